@@ -1,0 +1,280 @@
+//! Equations of motion of the polar crane (DESIGN §2.2).
+//!
+//! Generalised coordinates `q = (φ, r, l, α, β)`: slew angle, trolley radius,
+//! rope length, radial and tangential swing. The payload sits at
+//! `X = r + l sα cβ`, `Y = l sβ`, `Z = −l cα cβ` in the rotating bridge frame
+//! `(e_r, e_t, e_z)`.
+//!
+//! The mass matrix and bias terms are assembled from the payload's and the
+//! trolley's Jacobians rather than by hand expansion: for a point mass `m` at
+//! `p(q)`, d'Alembert's principle gives the generalised inertial force
+//! `m Jᵀ (J q̈ + J̇ q̇ + g e_z)`. Expressed in the rotating frame (an orthogonal
+//! change of basis, which leaves `JᵀJ` unchanged), the Jacobian's `φ` column
+//! is `e_z × ρ` and the bias acceleration is the relative convective term plus
+//! Coriolis `2Ω e_z × ρ̇_rel` and centripetal `−Ω² ρ_⊥` accelerations (the
+//! Euler term `Ω̇ e_z × ρ` is the `φ̈` column). `tests/lagrangian.rs` checks the
+//! result against complex-step derivatives of `T − V`.
+//!
+//! No small-angle simplification is made anywhere.
+
+use nalgebra::{SMatrix, SVector, Vector3};
+
+use crate::params::{CraneParams, DriveKind};
+
+/// Index of the slew angle `φ` in `q`.
+pub const PHI: usize = 0;
+/// Index of the trolley radius `r` in `q`.
+pub const R: usize = 1;
+/// Index of the rope length `l` in `q`.
+pub const L: usize = 2;
+/// Index of the radial swing `α` in `q`.
+pub const ALPHA: usize = 3;
+/// Index of the tangential swing `β` in `q`.
+pub const BETA: usize = 4;
+
+/// A vector over the five generalised coordinates.
+pub type Vec5 = SVector<f64, 5>;
+/// A matrix over the five generalised coordinates.
+pub type Mat5 = SMatrix<f64, 5, 5>;
+
+/// Largest tangential swing the model accepts [rad] (85°): at `|β| = 90°` the
+/// `α` coordinate degenerates (`M[αα] = m2 l² cos²β = 0`).
+pub const BETA_LIMIT: f64 = 85.0 * std::f64::consts::PI / 180.0;
+
+/// Mechanical state: generalised coordinates and their rates.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CraneState {
+    /// `(φ [rad], r [m], l [m], α [rad], β [rad])`.
+    pub q: Vec5,
+    /// `(Ω = φ̇ [rad/s], ṙ [m/s], l̇ [m/s], α̇ [rad/s], β̇ [rad/s])`.
+    pub qd: Vec5,
+}
+
+impl CraneState {
+    /// The state at rest with the payload hanging plumb.
+    pub fn at_rest(slew: f64, radius: f64, rope: f64) -> Self {
+        Self { q: Vec5::new(slew, radius, rope, 0.0, 0.0), qd: Vec5::zeros() }
+    }
+
+    /// The state as the 10 numbers `(q, q̇)` of `simulate`'s rows.
+    pub fn to_array(&self) -> [f64; 10] {
+        let mut out = [0.0; 10];
+        out[..5].copy_from_slice(self.q.as_slice());
+        out[5..].copy_from_slice(self.qd.as_slice());
+        out
+    }
+
+    /// Payload position `(X, Y, Z)` in the bridge frame [m].
+    pub fn payload_position(&self) -> Vector3<f64> {
+        let (sa, ca) = self.q[ALPHA].sin_cos();
+        let (sb, cb) = self.q[BETA].sin_cos();
+        let (r, l) = (self.q[R], self.q[L]);
+        Vector3::new(r + l * sa * cb, l * sb, -l * ca * cb)
+    }
+}
+
+/// Why a state left the model's domain.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Fault {
+    /// A coordinate or rate became NaN or infinite.
+    NonFinite,
+    /// `|β|` reached [`BETA_LIMIT`], where the swing coordinates degenerate.
+    SwingDomain,
+}
+
+impl std::fmt::Display for Fault {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Fault::NonFinite => write!(f, "the state became non-finite"),
+            Fault::SwingDomain => write!(f, "|beta| reached the model's limit of 85 degrees"),
+        }
+    }
+}
+
+/// Payload kinematics in the rotating frame: position `ρ`, Jacobian
+/// `A = ∂v/∂q̇` (3×5) and bias acceleration `b` such that the inertial
+/// acceleration in bridge components is `A q̈ + b`.
+#[derive(Debug, Clone, Copy)]
+pub struct PointKinematics {
+    /// Jacobian `A` (rows `e_r, e_t, e_z`; columns `φ, r, l, α, β`).
+    pub jacobian: SMatrix<f64, 3, 5>,
+    /// Bias acceleration `b = J̇ q̇` in bridge components [m/s²].
+    pub bias: Vector3<f64>,
+}
+
+/// Payload Jacobian and bias acceleration at `(q, q̇)`.
+pub fn payload_kinematics(state: &CraneState) -> PointKinematics {
+    let (q, qd) = (&state.q, &state.qd);
+    let (sa, ca) = q[ALPHA].sin_cos();
+    let (sb, cb) = q[BETA].sin_cos();
+    let (r, l) = (q[R], q[L]);
+    let (om, rd, ld, ad, bd) = (qd[PHI], qd[R], qd[L], qd[ALPHA], qd[BETA]);
+
+    let x = r + l * sa * cb;
+    let y = l * sb;
+    // Velocity relative to the bridge.
+    let xd = rd + ld * sa * cb + l * ad * ca * cb - l * bd * sa * sb;
+    let yd = ld * sb + l * bd * cb;
+
+    #[rustfmt::skip]
+    let jacobian = SMatrix::<f64, 3, 5>::new(
+        -y,  1.0, sa * cb,  l * ca * cb, -l * sa * sb,
+        x,   0.0, sb,       0.0,          l * cb,
+        0.0, 0.0, -ca * cb, l * sa * cb,  l * ca * sb,
+    );
+
+    // Relative convective acceleration Σ ∂²ρ/∂qi∂qj q̇i q̇j over (r, l, α, β).
+    let xdd = 2.0 * ld * ad * ca * cb - 2.0 * ld * bd * sa * sb
+        - l * (ad * ad + bd * bd) * sa * cb
+        - 2.0 * l * ad * bd * ca * sb;
+    let ydd = 2.0 * ld * bd * cb - l * bd * bd * sb;
+    let zdd = 2.0 * ld * ad * sa * cb + 2.0 * ld * bd * ca * sb + l * (ad * ad + bd * bd) * ca * cb
+        - 2.0 * l * ad * bd * sa * sb;
+    // Plus Coriolis 2Ω e_z × ρ̇_rel and centripetal −Ω² (X, Y, 0).
+    let bias = Vector3::new(
+        xdd - 2.0 * om * yd - om * om * x,
+        ydd + 2.0 * om * xd - om * om * y,
+        zdd,
+    );
+    PointKinematics { jacobian, bias }
+}
+
+/// Mass matrix `M(q)` and bias `h(q, q̇)` (Coriolis, centrifugal, gravity) of
+/// `M q̈ + h = Q`.
+pub fn mass_matrix_and_bias(params: &CraneParams, state: &CraneState) -> (Mat5, Vec5) {
+    let payload = payload_kinematics(state);
+    let (r, om, rd) = (state.q[R], state.qd[PHI], state.qd[R]);
+
+    let mut mass = payload.jacobian.transpose() * payload.jacobian * params.payload_mass;
+    let gravity = Vector3::new(0.0, 0.0, params.gravity);
+    let mut bias = payload.jacobian.transpose() * (payload.bias + gravity) * params.payload_mass;
+
+    // Trolley at ρ_s = (r, 0, 0): Jacobian columns φ = (0, r, 0), r = (1, 0, 0);
+    // bias (−Ω² r, 2Ω ṙ, 0).
+    let m1 = params.trolley_mass;
+    mass[(PHI, PHI)] += params.bridge_inertia + m1 * r * r;
+    mass[(R, R)] += m1;
+    mass[(L, L)] += params.hoist_mass;
+    bias[PHI] += m1 * r * 2.0 * om * rd;
+    bias[R] -= m1 * r * om * om;
+    (mass, bias)
+}
+
+/// Viscous generalised forces `−c q̇` of drive friction and swing damping.
+pub fn damping_forces(params: &CraneParams, qd: &Vec5) -> Vec5 {
+    -Vec5::new(
+        params.slew_damping * qd[PHI],
+        params.trolley_damping * qd[R],
+        params.hoist_damping * qd[L],
+        params.swing_damping * qd[ALPHA],
+        params.swing_damping * qd[BETA],
+    )
+}
+
+/// Solves `M x = rhs` where the entries of `x` listed in `prescribed` are
+/// given: the other rows form the reduced SPD system
+/// `M_UU x_U = rhs_U − M_UK x_K`, solved by Cholesky. Returns NaNs if the
+/// reduced matrix is not positive definite (a degenerate state), which the
+/// integrator's guard turns into a fault.
+pub fn solve_partitioned(mass: &Mat5, rhs: &Vec5, prescribed: [Option<f64>; 5]) -> Vec5 {
+    let mut reduced = *mass;
+    let mut b = *rhs;
+    for (k, value) in prescribed.iter().enumerate() {
+        if let Some(value) = *value {
+            for i in 0..5 {
+                b[i] -= mass[(i, k)] * value;
+            }
+        }
+    }
+    for (k, value) in prescribed.iter().enumerate() {
+        if let Some(value) = *value {
+            reduced.row_mut(k).fill(0.0);
+            reduced.column_mut(k).fill(0.0);
+            reduced[(k, k)] = 1.0;
+            b[k] = value;
+        }
+    }
+    match reduced.cholesky() {
+        Some(chol) => chol.solve(&b),
+        None => Vec5::repeat(f64::NAN),
+    }
+}
+
+/// Accelerations `q̈` for axis inputs `u = (slew, trolley, hoist)`: an
+/// acceleration for a kinematic axis, a generalised force (torque or force,
+/// along the increasing coordinate) for a force axis.
+///
+/// All-kinematic drives take the closed form of the swing rows
+/// ([`kinematic_swing`]); any force axis takes the partitioned solve of the
+/// full system.
+pub fn accelerations(params: &CraneParams, kinds: [DriveKind; 3], state: &CraneState, u: [f64; 3]) -> Vec5 {
+    if kinds == [DriveKind::Kinematic; 3] {
+        let (add, bdd) = kinematic_swing(params, state, u);
+        return Vec5::new(u[0], u[1], u[2], add, bdd);
+    }
+    let (mass, bias) = mass_matrix_and_bias(params, state);
+    let mut rhs = damping_forces(params, &state.qd) - bias;
+    let mut prescribed = [None; 5];
+    for axis in 0..3 {
+        match kinds[axis] {
+            DriveKind::Kinematic => prescribed[axis] = Some(u[axis]),
+            DriveKind::Force => rhs[axis] += u[axis],
+        }
+    }
+    solve_partitioned(&mass, &rhs, prescribed)
+}
+
+/// Swing accelerations `(α̈, β̈)` for prescribed `(φ̈, r̈, l̈)`: the swing rows
+/// of the Lagrangian, divided through by `m2 l cβ` and `m2 l` (DESIGN §2.2,
+/// kinematic drives), plus swing damping. The hoist acceleration does not
+/// enter: it acts along the rope.
+pub fn kinematic_swing(params: &CraneParams, state: &CraneState, u: [f64; 3]) -> (f64, f64) {
+    let (q, qd) = (&state.q, &state.qd);
+    let (sa, ca) = q[ALPHA].sin_cos();
+    let (sb, cb) = q[BETA].sin_cos();
+    let (r, l) = (q[R], q[L]);
+    let (om, rd, ld, ad, bd) = (qd[PHI], qd[R], qd[L], qd[ALPHA], qd[BETA]);
+    let (omd, rdd) = (u[0], u[1]);
+    let g = params.gravity;
+    let om2 = om * om;
+
+    let alpha_row = -g * sa + (r * om2 - rdd) * ca + l * om2 * sa * ca * cb + 2.0 * l * ad * bd * sb
+        + 2.0 * l * om * bd * ca * cb
+        + l * omd * ca * sb
+        - 2.0 * ld * ad * cb
+        + 2.0 * ld * om * ca * sb;
+    let beta_row = -g * ca * sb + (rdd - r * om2) * sa * sb - (r * omd + 2.0 * rd * om) * cb - l * omd * sa
+        - l * ad * ad * sb * cb
+        - 2.0 * l * ad * om * ca * cb * cb
+        + l * om2 * ca * ca * sb * cb
+        - 2.0 * ld * bd
+        - 2.0 * ld * om * sa;
+
+    let damping = params.swing_damping / (params.payload_mass * l * l);
+    let add = alpha_row / (l * cb) - damping * ad / (cb * cb);
+    let bdd = beta_row / l - damping * bd;
+    (add, bdd)
+}
+
+/// Total mechanical energy `T + V` [J], with `V = m2 g Z` (zero at the
+/// suspension height).
+pub fn energy(params: &CraneParams, state: &CraneState) -> f64 {
+    let (mass, _) = mass_matrix_and_bias(params, state);
+    0.5 * state.qd.dot(&(mass * state.qd)) + params.payload_mass * params.gravity * state.payload_position().z
+}
+
+/// Generalised momentum `p = ∂T/∂q̇ = M q̇`; `p[PHI]` is the vertical angular
+/// momentum of the whole crane [kg·m²/s].
+pub fn momentum(params: &CraneParams, state: &CraneState) -> Vec5 {
+    let (mass, _) = mass_matrix_and_bias(params, state);
+    mass * state.qd
+}
+
+/// Jacobi integral of the swing for prescribed constant `r`, `l`, `Ω`:
+/// `Σ_{α,β} q̇_i ∂L/∂q̇_i − L` [J], conserved when the drives hold `ṙ = l̇ = 0`
+/// and `Ω` constant (a scleronomic system in the rotating frame).
+pub fn jacobi_integral(params: &CraneParams, state: &CraneState) -> f64 {
+    let p = momentum(params, state);
+    let lagrangian = energy(params, state) - 2.0 * params.payload_mass * params.gravity * state.payload_position().z;
+    state.qd[ALPHA] * p[ALPHA] + state.qd[BETA] * p[BETA] - lagrangian
+}

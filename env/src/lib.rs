@@ -1,0 +1,23 @@
+//! # cranegym-env
+//!
+//! The pure-Rust core of cranegym: exact nonlinear dynamics of a polar
+//! (circular) crane — a bridge slewing about the building axis, a trolley on
+//! the bridge, a payload swinging on a hoisted rope — with speed-reference
+//! drives, fixed-step RK4, randomization, the transfer-without-sway task, and
+//! a vectorized batch. No Python, no IPC: the bindings in `bindings/` are thin
+//! adapters over this crate.
+//!
+//! The physics follows DESIGN §2 and the study in
+//! `references/circular-crane-antisway-study.md` (Li et al., a Lagrangian
+//! model of a nuclear plant's circular crane).
+
+pub mod dynamics;
+pub mod error;
+pub mod integrator;
+pub mod params;
+pub mod simulate;
+
+pub use dynamics::{CraneState, Fault};
+pub use error::{CraneError, Result};
+pub use params::{Axis, CraneParams, DriveKind, DriveParams, DriveSet};
+pub use simulate::simulate;
