@@ -11,13 +11,21 @@
 //! `references/circular-crane-antisway-study.md` (Li et al., a Lagrangian
 //! model of a nuclear plant's circular crane).
 
+pub mod config;
+pub mod dist;
+pub mod drive;
 pub mod dynamics;
+pub mod env;
 pub mod error;
 pub mod integrator;
 pub mod params;
 pub mod simulate;
+pub mod task;
 
+pub use config::EnvConfig;
+pub use dist::Dist;
 pub use dynamics::{CraneState, Fault};
+pub use env::CraneEnv;
 pub use error::{CraneError, Result};
 pub use params::{Axis, CraneParams, DriveKind, DriveParams, DriveSet};
 pub use simulate::simulate;

@@ -270,26 +270,28 @@ pub struct DriveParams {
 
 impl DriveParams {
     /// Default slew drive: 20 m/min at the 21 m rail (Table 1), 0.1 m/s² at
-    /// the rail, 6e5 N·m, which saturates near rated load at the outer radius.
+    /// the rail, 9e5 N·m: 1.5 times the torque that accelerates the rated
+    /// load at 16 m radius, the margin left for the swing's reaction.
     pub fn default_slew() -> Self {
         Self {
             kind: DriveKind::Force,
             max_speed: 20.0 / 60.0 / 21.0,
             max_accel: 0.1 / 21.0,
-            max_force: 6.0e5,
+            max_force: 9.0e5,
             time_constant: 0.5,
             bandwidth: 3.0,
         }
     }
 
-    /// Default trolley drive: 10 m/min (Table 1), 0.1 m/s², 25 kN, which
-    /// saturates above ~170 t of payload.
+    /// Default trolley drive: 10 m/min (Table 1), 0.1 m/s², 40 kN: 1.35
+    /// times the force that accelerates trolley and rated load, so that the
+    /// swing's reaction `m2 g θ` saturates it only near rated load.
     pub fn default_trolley() -> Self {
         Self {
             kind: DriveKind::Force,
             max_speed: 10.0 / 60.0,
             max_accel: 0.1,
-            max_force: 2.5e4,
+            max_force: 4.0e4,
             time_constant: 0.5,
             bandwidth: 3.0,
         }

@@ -9,10 +9,10 @@ use crate::error::{CraneError, Result, check_finite};
 use crate::integrator::{apply_stops, check_domain, rk4};
 use crate::params::{CraneParams, DriveKind};
 
-/// Default substeps per control interval of `simulate` and of the presets;
-/// chosen by `tests/convergence.rs` (swing error <= 1e-4 rad over 120 s at
-/// `dt = 0.1 s`).
-pub const DEFAULT_SUBSTEPS: usize = 2;
+/// Default substeps per control interval of `simulate` and of the polar
+/// crane presets: at `dt = 0.1 s` one RK4 step keeps the swing error below
+/// 1e-4 rad over 120 s (`tests/convergence.rs`; the tower crane needs 2).
+pub const DEFAULT_SUBSTEPS: usize = 1;
 
 /// Integrates one control interval `dt` in `substeps` RK4 substeps with the
 /// axis inputs `u` held, applying stops and domain checks after each substep.

@@ -8,10 +8,14 @@ use std::f64::consts::PI;
 use cranegym_env::dynamics::{self, ALPHA, BETA, CraneState, L, PHI, R, Vec5};
 use cranegym_env::integrator::apply_stops;
 use cranegym_env::params::{CraneParams, DriveKind};
-use cranegym_env::simulate::{DEFAULT_SUBSTEPS, simulate};
+use cranegym_env::simulate::simulate;
 
 const K: DriveKind = DriveKind::Kinematic;
 const F: DriveKind = DriveKind::Force;
+
+/// Substeps at `dt = 0.1 s` for the conservation checks: fine enough that
+/// integration drift stays far below the tolerances.
+const SUBSTEPS: usize = 4;
 
 fn params() -> CraneParams {
     CraneParams::default()
@@ -159,7 +163,7 @@ fn steady_deflection_under_constant_acceleration() {
             state([0.0, 0.0, 12.0, alpha, 0.0], [0.0, 0.05, 0.0, 0.0, 0.0]),
             &vec![[0.0, a, 0.0]; 100],
             0.1,
-            DEFAULT_SUBSTEPS,
+            SUBSTEPS,
         )
         .expect("simulate");
         for row in &rows {
@@ -187,7 +191,7 @@ fn conical_pendulum_under_constant_slew_rate() {
             state([0.0, r, l, alpha, 0.0], [omega, 0.0, 0.0, 0.0, 0.0]),
             &vec![[0.0; 3]; 1200],
             0.1,
-            DEFAULT_SUBSTEPS,
+            SUBSTEPS,
         )
         .expect("simulate");
         for row in &rows {
@@ -235,7 +239,7 @@ fn energy_and_angular_momentum_are_conserved_without_inputs() {
     // Free slew and trolley, hoist held at constant length (a workless
     // constraint): energy and the vertical angular momentum are conserved.
     let initial = state([0.3, 8.0, 9.0, 0.15, -0.1], [0.01, 0.05, 0.0, -0.05, 0.08]);
-    let rows = simulate(&p, [F, F, K], initial, &vec![[0.0; 3]; 1200], 0.1, DEFAULT_SUBSTEPS).expect("simulate");
+    let rows = simulate(&p, [F, F, K], initial, &vec![[0.0; 3]; 1200], 0.1, SUBSTEPS).expect("simulate");
     let to_state = |row: &[f64; 10]| state(row[..5].try_into().expect("q"), row[5..].try_into().expect("qd"));
     let e0 = dynamics::energy(&p, &initial);
     let p0 = dynamics::momentum(&p, &initial)[PHI];
@@ -257,7 +261,7 @@ fn energy_and_angular_momentum_are_conserved_without_inputs() {
 fn jacobi_integral_is_conserved_at_constant_slew_rate() {
     let p = params();
     let initial = state([0.0, 15.0, 10.0, 0.2, 0.1], [0.1, 0.0, 0.0, 0.0, -0.05]);
-    let rows = simulate(&p, [K; 3], initial, &vec![[0.0; 3]; 1200], 0.1, DEFAULT_SUBSTEPS).expect("simulate");
+    let rows = simulate(&p, [K; 3], initial, &vec![[0.0; 3]; 1200], 0.1, SUBSTEPS).expect("simulate");
     let j0 = dynamics::jacobi_integral(&p, &initial);
     let scale = p.payload_mass * p.gravity * initial.q[L] * (1.0 - 0.2_f64.cos());
     let mut energy_change: f64 = 0.0;

@@ -1,0 +1,265 @@
+//! The transfer-without-sway task (DESIGN §4): observation, reward, episode
+//! end.
+//!
+//! # Observation (`float32`, every entry in `[−1, 1]`, clipped)
+//!
+//! | index | name | definition |
+//! |---|---|---|
+//! | 0 | `trolley_radius` | `r / max(|trolley_min|, |trolley_max|)` |
+//! | 1 | `trolley_error` | `(r* − r) / (trolley_max − trolley_min)` |
+//! | 2 | `slew_error` | `wrap(φ* − φ) / π` |
+//! | 3 | `slew_error_arc` | `r* wrap(φ* − φ) / position_scale` |
+//! | 4 | `rope_length` | `l / rope_max` |
+//! | 5 | `rope_error` | `(l* − l) / (rope_max − rope_min)` |
+//! | 6 | `slew_speed` | `Ω / slew.max_speed` |
+//! | 7 | `trolley_speed` | `ṙ / trolley.max_speed` |
+//! | 8 | `hoist_speed` | `l̇ / hoist.max_speed` |
+//! | 9 | `swing_radial` | `α / swing_limit` |
+//! | 10 | `swing_tangential` | `β / swing_limit` |
+//! | 11 | `swing_radial_rate` | `α̇ / (swing_limit √(g/l))` |
+//! | 12 | `swing_tangential_rate` | `β̇ / (swing_limit √(g/l))` |
+//! | 13 | `payload_error_radial` | target minus payload along `e_r`, `/ position_scale` |
+//! | 14 | `payload_error_tangential` | the same along `e_t` |
+//! | 15.. | `previous_action_*` | the last action applied (2 or 3 entries) |
+//! | next | `time_left` | `1 − t / time_limit` |
+//! | last, if `privileged` | `mass_ratio` | `m2 / (m1 + m2)` |
+//!
+//! Swing angles and rates are those of the bridge frame; the rates are scaled
+//! by the pendulum frequency so that a swing of amplitude `swing_limit` maps
+//! to a unit circle in `(angle, rate)`.
+//!
+//! # Reward
+//!
+//! Per step, in `[−1, 0]`:
+//! `r = −(w_p e_p + w_s e_s + w_a e_a) / (w_p + w_s + w_a)` with
+//! - `e_p = min(d / position_scale, 1)`, `d` the payload's horizontal distance
+//!   to the target;
+//! - `e_s = min((θ_eq / swing_scale)², 1)`, `θ_eq` the equivalent swing
+//!   amplitude ([`equivalent_amplitude`]), proportional to the square root of
+//!   the swing energy;
+//! - `e_a = Σ (a_t − a_{t−1})² / (4 n_axes)`, the action rate.
+//!
+//! On success `settle_bonus` is added. A fault costs the worst return of the
+//! rest of the episode, `−(steps left)`, so ending an episode by a fault
+//! never pays. The total return is thus bounded by
+//! `[−steps, settle_bonus]`.
+//!
+//! # Episode end
+//! - **terminated / success**: payload within `position_tolerance` of the
+//!   target and `θ_eq < swing_tolerance`, held for `hold_time`;
+//! - **terminated / end_stop**: the trolley reached an end stop;
+//! - **terminated / swing_limit**: `max(|α|, |β|) > swing_limit`;
+//! - **terminated / invalid_state**: the state left the model's domain;
+//! - **truncated / time_limit**: `t >= time_limit`.
+
+use std::f64::consts::PI;
+
+use crate::config::EnvConfig;
+use crate::dynamics::{ALPHA, BETA, CraneState, L, PHI, R};
+use crate::params::CraneParams;
+
+/// Why an episode ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
+#[repr(u8)]
+pub enum Cause {
+    /// Not ended.
+    #[default]
+    Running = 0,
+    /// Settled at the target.
+    Success = 1,
+    /// Time limit reached (truncation).
+    TimeLimit = 2,
+    /// The trolley hit an end stop.
+    EndStop = 3,
+    /// A swing angle exceeded the safety limit.
+    SwingLimit = 4,
+    /// The state left the model's domain (non-finite, |β| at the limit).
+    InvalidState = 5,
+}
+
+impl Cause {
+    /// All causes, indexed by their code.
+    pub const ALL: [Cause; 6] =
+        [Cause::Running, Cause::Success, Cause::TimeLimit, Cause::EndStop, Cause::SwingLimit, Cause::InvalidState];
+
+    /// The name used in infos and reports.
+    pub fn name(self) -> &'static str {
+        match self {
+            Cause::Running => "running",
+            Cause::Success => "success",
+            Cause::TimeLimit => "time_limit",
+            Cause::EndStop => "end_stop",
+            Cause::SwingLimit => "swing_limit",
+            Cause::InvalidState => "invalid_state",
+        }
+    }
+
+    /// Whether the cause ends the episode by termination (not truncation).
+    pub fn is_terminal(self) -> bool {
+        matches!(self, Cause::Success | Cause::EndStop | Cause::SwingLimit | Cause::InvalidState)
+    }
+}
+
+/// The target of an episode.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Target {
+    /// Slew angle φ* [rad].
+    pub slew: f64,
+    /// Trolley radius r* [m].
+    pub trolley: f64,
+    /// Rope length l* [m].
+    pub rope: f64,
+}
+
+/// Number of fixed observation entries before the previous action.
+const FIXED_OBS: usize = 15;
+
+/// Names of the observation entries for a config, in order.
+pub fn observation_names(config: &EnvConfig) -> Vec<String> {
+    let mut names: Vec<String> = [
+        "trolley_radius",
+        "trolley_error",
+        "slew_error",
+        "slew_error_arc",
+        "rope_length",
+        "rope_error",
+        "slew_speed",
+        "trolley_speed",
+        "hoist_speed",
+        "swing_radial",
+        "swing_tangential",
+        "swing_radial_rate",
+        "swing_tangential_rate",
+        "payload_error_radial",
+        "payload_error_tangential",
+    ]
+    .iter()
+    .map(|s| s.to_string())
+    .collect();
+    for axis in ["slew", "trolley", "hoist"].iter().take(config.task.axes.count()) {
+        names.push(format!("previous_action_{axis}"));
+    }
+    names.push("time_left".to_owned());
+    if config.task.privileged {
+        names.push("mass_ratio".to_owned());
+    }
+    names
+}
+
+/// Length of the observation vector for a config.
+pub fn observation_size(config: &EnvConfig) -> usize {
+    FIXED_OBS + config.task.axes.count() + 1 + usize::from(config.task.privileged)
+}
+
+/// `x` wrapped to `(−π, π]`.
+#[inline]
+pub fn wrap_angle(x: f64) -> f64 {
+    let y = x.rem_euclid(2.0 * PI);
+    if y > PI { y - 2.0 * PI } else { y }
+}
+
+/// Equivalent swing amplitude [rad]: the amplitude of a plane pendulum with
+/// the same swing energy per unit mass relative to the suspension point,
+/// `E = ½ l² (α̇² cos²β + β̇²) + g l (1 − cos α cos β) = 2 g l sin²(θ/2)`.
+/// Exact for a free swing under a resting trolley; the residual-swing metric.
+#[inline]
+pub fn equivalent_amplitude(params: &CraneParams, state: &CraneState) -> f64 {
+    let (l, a, b) = (state.q[L], state.q[ALPHA], state.q[BETA]);
+    let (ad, bd) = (state.qd[ALPHA], state.qd[BETA]);
+    let cb = b.cos();
+    let kinetic = 0.5 * l * l * (ad * ad * cb * cb + bd * bd);
+    let potential = params.gravity * l * (1.0 - a.cos() * cb);
+    let ratio = ((kinetic + potential) / (2.0 * params.gravity * l)).max(0.0);
+    2.0 * ratio.sqrt().min(1.0).asin()
+}
+
+/// Payload position error `target − payload` in bridge components
+/// `(e_r, e_t)` [m].
+#[inline]
+pub fn payload_error(state: &CraneState, target: &Target) -> (f64, f64) {
+    let delta = target.slew - state.q[PHI];
+    let (s, c) = delta.sin_cos();
+    let p = state.payload_position();
+    (target.trolley * c - p.x, target.trolley * s - p.y)
+}
+
+/// Writes the observation into `out` (length [`observation_size`]).
+#[allow(clippy::too_many_arguments)]
+pub fn observe(
+    config: &EnvConfig,
+    params: &CraneParams,
+    state: &CraneState,
+    target: &Target,
+    previous_action: &[f64; 3],
+    time: f64,
+    out: &mut [f32],
+) {
+    let c = &config.crane;
+    let t = &config.task;
+    let d = &config.drives;
+    let (q, qd) = (&state.q, &state.qd);
+    let slew_error = wrap_angle(target.slew - q[PHI]);
+    let (error_r, error_t) = payload_error(state, target);
+    let rate_scale = t.swing_limit * (params.gravity / q[L]).sqrt();
+    let values = [
+        q[R] / c.trolley_min.abs().max(c.trolley_max.abs()),
+        (target.trolley - q[R]) / (c.trolley_max - c.trolley_min),
+        slew_error / PI,
+        target.trolley * slew_error / t.reward.position_scale,
+        q[L] / c.rope_max,
+        (target.rope - q[L]) / (c.rope_max - c.rope_min),
+        qd[PHI] / d.slew.max_speed,
+        qd[R] / d.trolley.max_speed,
+        qd[L] / d.hoist.max_speed,
+        q[ALPHA] / t.swing_limit,
+        q[BETA] / t.swing_limit,
+        qd[ALPHA] / rate_scale,
+        qd[BETA] / rate_scale,
+        error_r / t.reward.position_scale,
+        error_t / t.reward.position_scale,
+    ];
+    let axes = t.axes.count();
+    let (fixed, rest) = out.split_at_mut(FIXED_OBS);
+    for (slot, value) in fixed.iter_mut().zip(values) {
+        *slot = value.clamp(-1.0, 1.0) as f32;
+    }
+    for (slot, value) in rest.iter_mut().zip(previous_action.iter().take(axes)) {
+        *slot = *value as f32;
+    }
+    rest[axes] = (1.0 - time / t.time_limit).clamp(0.0, 1.0) as f32;
+    if t.privileged {
+        rest[axes + 1] = (params.payload_mass / (params.payload_mass + params.trolley_mass)) as f32;
+    }
+}
+
+/// Per-step reward terms and the in-tolerance flag.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Assessment {
+    /// Reward of the step, before bonus or fault penalty.
+    pub reward: f64,
+    /// Payload's horizontal distance to the target [m].
+    pub position_error: f64,
+    /// Equivalent swing amplitude [rad].
+    pub swing_amplitude: f64,
+    /// Whether both success tolerances are met now.
+    pub in_tolerance: bool,
+}
+
+/// Scores a state after an action change `action_change = a_t − a_{t−1}`.
+pub fn assess(config: &EnvConfig, params: &CraneParams, state: &CraneState, target: &Target, action_change: &[f64]) -> Assessment {
+    let t = &config.task;
+    let w = &t.reward;
+    let (ex, ey) = payload_error(state, target);
+    let position_error = ex.hypot(ey);
+    let swing_amplitude = equivalent_amplitude(params, state);
+    let e_p = (position_error / w.position_scale).min(1.0);
+    let e_s = (swing_amplitude / w.swing_scale).powi(2).min(1.0);
+    let e_a = action_change.iter().map(|d| d * d).sum::<f64>() / (4.0 * action_change.len() as f64);
+    let total = w.position_weight + w.swing_weight + w.action_rate_weight;
+    Assessment {
+        reward: -(w.position_weight * e_p + w.swing_weight * e_s + w.action_rate_weight * e_a) / total,
+        position_error,
+        swing_amplitude,
+        in_tolerance: position_error <= t.position_tolerance && swing_amplitude <= t.swing_tolerance,
+    }
+}

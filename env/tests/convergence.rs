@@ -1,0 +1,79 @@
+//! Justifies the default substeps (DESIGN §2.2): over a 120 s episode of
+//! hard full-speed moves, the swing angles at each preset's `dt` and
+//! substeps stay within 1e-4 rad of a converged solution (512 substeps), on
+//! the most demanding default scenario: the shortest default rope, the rated
+//! load and the preset's drives (the force drives' PI loops add the fastest
+//! poles). Where a preset needs more than one substep, one fewer must miss.
+//!
+//! Measured (max swing error, rad): polar_crane 3.6e-5 at 1 substep;
+//! polar_crane_kinematic 3.7e-5 at 1; tower_crane 4.9e-2 at 1, 9.4e-6 at 2.
+
+use cranegym_env::config::EnvConfig;
+use cranegym_env::dynamics::{ALPHA, BETA};
+use cranegym_env::env::{sample_episode, step};
+use cranegym_env::simulate::DEFAULT_SUBSTEPS;
+use rand::SeedableRng;
+use rand_pcg::Pcg64;
+
+fn scenario(preset: &str, substeps: Option<usize>) -> EnvConfig {
+    // Start where the ±11.3 s full-speed runs stay clear of the end stops,
+    // with the heaviest payload of the preset's randomization.
+    let (trolley, payload) = if preset == "tower_crane" { (25.0, 1.0e4) } else { (4.0, 2.17e5) };
+    let mut text = format!(
+        "[task]\ntime_limit = 1000.0\nswing_limit = 0.5\n\
+         [task.start]\nslew = 0.0\ntrolley = {trolley}\nrope = 5.0\n[randomize]\npayload_mass = {payload}\n"
+    );
+    if let Some(substeps) = substeps {
+        text.push_str(&format!("[sim]\nsubsteps = {substeps}\n"));
+    }
+    EnvConfig::load(preset, Some(text.parse().expect("toml"))).expect("config")
+}
+
+/// Full-speed references that reverse every 11.3 s (not a multiple of the
+/// swing period), on slew and trolley.
+fn action(k: usize) -> [f32; 2] {
+    let phase = (k / 113) % 4;
+    let slew = if phase < 2 { 1.0 } else { -1.0 };
+    let trolley = if phase % 2 == 0 { 1.0 } else { -1.0 };
+    [slew, trolley]
+}
+
+fn swing_trajectory(config: &EnvConfig) -> Vec<[f64; 2]> {
+    let (episode, mut state) = sample_episode(config, &mut Pcg64::seed_from_u64(0));
+    let steps = (120.0 / config.sim.dt).round() as usize;
+    (0..steps)
+        .map(|k| {
+            let t = step(config, &episode, &mut state, &action(k));
+            assert!(!t.terminated(), "the scenario must not end early: {:?}", t.cause);
+            [state.crane.q[ALPHA], state.crane.q[BETA]]
+        })
+        .collect()
+}
+
+fn max_error(a: &[[f64; 2]], b: &[[f64; 2]]) -> f64 {
+    a.iter().zip(b).map(|(x, y)| (x[0] - y[0]).abs().max((x[1] - y[1]).abs())).fold(0.0, f64::max)
+}
+
+#[test]
+fn preset_substeps_meet_the_swing_accuracy() {
+    for preset in ["polar_crane", "polar_crane_kinematic", "tower_crane"] {
+        let reference = swing_trajectory(&scenario(preset, Some(512)));
+        let peak = reference.iter().map(|s| s[0].abs().max(s[1].abs())).fold(0.0, f64::max);
+        assert!(peak > 1e-2, "{preset}: the scenario must swing ({peak} rad)");
+        let config = scenario(preset, None);
+        let substeps = config.sim.substeps;
+        let error = max_error(&swing_trajectory(&config), &reference);
+        println!("{preset}: {substeps} substeps: max swing error {error:.2e} rad (peak swing {peak:.3e} rad)");
+        assert!(error <= 1e-4, "{preset}: error {error} rad with {substeps} substeps");
+        if substeps > 1 {
+            let error = max_error(&swing_trajectory(&scenario(preset, Some(substeps - 1))), &reference);
+            println!("{preset}: {} substeps: max swing error {error:.2e} rad", substeps - 1);
+            assert!(error > 1e-4, "{preset}: {} substeps would do: error {error}", substeps - 1);
+        }
+    }
+}
+
+#[test]
+fn the_default_preset_uses_the_default_substeps() {
+    assert_eq!(EnvConfig::default().sim.substeps, DEFAULT_SUBSTEPS);
+}
