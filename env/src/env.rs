@@ -213,8 +213,8 @@ pub fn step(config: &EnvConfig, episode: &Episode, state: &mut EnvState, action:
             break;
         }
     }
-    state.time += config.sim.dt;
     state.steps += 1;
+    state.time = f64::from(state.steps) * config.sim.dt;
 
     let axes = config.task.axes.count();
     let mut change = [0.0; 3];
@@ -244,7 +244,7 @@ pub fn step(config: &EnvConfig, episode: &Episode, state: &mut EnvState, action:
             }
         }
     }
-    let steps_left = (config.task.time_limit / config.sim.dt).round() - f64::from(state.steps);
+    let steps_left = task::episode_steps(config) - f64::from(state.steps);
     match cause {
         Cause::Success => reward += config.task.reward.settle_bonus,
         Cause::EndStop | Cause::SwingLimit | Cause::InvalidState => reward -= steps_left.max(0.0),
@@ -300,7 +300,7 @@ impl CraneEnv {
             &self.state.crane,
             &self.episode.target,
             &self.state.previous_action,
-            self.state.time,
+            self.state.steps,
             out,
         );
         let noise = self.config.task.observation_noise;

@@ -11,6 +11,7 @@
 //! `references/circular-crane-antisway-study.md` (Li et al., a Lagrangian
 //! model of a nuclear plant's circular crane).
 
+pub mod batch;
 pub mod config;
 pub mod dist;
 pub mod drive;
@@ -22,6 +23,7 @@ pub mod params;
 pub mod simulate;
 pub mod task;
 
+pub use batch::{AutoReset, Batch, StepOutput};
 pub use config::EnvConfig;
 pub use dist::Dist;
 pub use dynamics::{CraneState, Fault};

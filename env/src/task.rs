@@ -21,7 +21,7 @@
 //! | 13 | `payload_error_radial` | target minus payload along `e_r`, `/ position_scale` |
 //! | 14 | `payload_error_tangential` | the same along `e_t` |
 //! | 15.. | `previous_action_*` | the last action applied (2 or 3 entries) |
-//! | next | `time_left` | `1 − t / time_limit` |
+//! | next | `time_left` | `1 − steps / episode_steps` (`episode_steps = time_limit / dt`) |
 //! | last, if `privileged` | `mass_ratio` | `m2 / (m1 + m2)` |
 //!
 //! Swing angles and rates are those of the bridge frame; the rates are scaled
@@ -151,6 +151,11 @@ pub fn observation_size(config: &EnvConfig) -> usize {
     FIXED_OBS + config.task.axes.count() + 1 + usize::from(config.task.privileged)
 }
 
+/// Control steps in a full episode, `time_limit / dt` rounded.
+pub fn episode_steps(config: &EnvConfig) -> f64 {
+    (config.task.time_limit / config.sim.dt).round()
+}
+
 /// `x` wrapped to `(−π, π]`.
 #[inline]
 pub fn wrap_angle(x: f64) -> f64 {
@@ -191,7 +196,7 @@ pub fn observe(
     state: &CraneState,
     target: &Target,
     previous_action: &[f64; 3],
-    time: f64,
+    steps: u32,
     out: &mut [f32],
 ) {
     let c = &config.crane;
@@ -226,7 +231,7 @@ pub fn observe(
     for (slot, value) in rest.iter_mut().zip(previous_action.iter().take(axes)) {
         *slot = *value as f32;
     }
-    rest[axes] = (1.0 - time / t.time_limit).clamp(0.0, 1.0) as f32;
+    rest[axes] = (1.0 - f64::from(steps) / episode_steps(config)).clamp(0.0, 1.0) as f32;
     if t.privileged {
         rest[axes + 1] = (params.payload_mass / (params.payload_mass + params.trolley_mass)) as f32;
     }

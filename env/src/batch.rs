@@ -1,0 +1,328 @@
+//! A batch of environments stepped in one call (EnvPool's design: env logic
+//! in [`crate::env`], batching and threads here).
+//!
+//! - Env `i` of a batch seeded `s` draws from the stream seeded `s + i` —
+//!   the convention of gymnasium's `SyncVectorEnv` and SB3's `make_vec_env`
+//!   — so results depend neither on the thread count nor on how the batch is
+//!   split.
+//! - Outputs are written into caller-provided buffers; nothing is allocated
+//!   per step.
+//! - Batches of fewer than `2 ×` [`MIN_ENVS_PER_THREAD`] envs, or with one
+//!   thread, run in the calling thread. Otherwise the batch is cut into one
+//!   contiguous chunk per thread: the caller steps the first and a private
+//!   pool of `num_threads − 1` workers the others, so exactly `num_threads`
+//!   threads work and none is woken per env.
+//! - Inputs are checked before any env moves: a bad action loses nothing.
+
+use std::sync::Arc;
+
+use crate::config::EnvConfig;
+use crate::env::{CraneEnv, Transition};
+use crate::error::{CraneError, Result, check_finite};
+use crate::task::{Cause, observation_size};
+
+/// Smallest chunk worth a thread of its own (about 10 µs of work at the
+/// default settings, the cost of waking a worker).
+pub const MIN_ENVS_PER_THREAD: usize = 32;
+
+/// What happens to an env whose episode ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum AutoReset {
+    /// The step that ends an episode returns its last observation; the next
+    /// step resets the env instead of stepping it (its action is ignored,
+    /// reward 0, not done). Gymnasium's default.
+    NextStep,
+    /// The ending step resets the env at once and returns the new episode's
+    /// first observation; the last one goes to `final_observations`.
+    /// Stable-baselines3's convention.
+    SameStep,
+    /// No automatic reset: stepping an ended env is an error.
+    Disabled,
+}
+
+/// Per-episode summary fields written to `infos`, one row per env.
+pub const INFO_FIELDS: [&str; 8] = [
+    "cause",
+    "episode_return",
+    "episode_length",
+    "final_position_error",
+    "residual_swing",
+    "residual_swing_mm",
+    "peak_swing",
+    "episode_time",
+];
+
+/// Output buffers of one batch step. Shapes: `observations` and
+/// `final_observations` `n × obs_size`, `infos` `n × INFO_FIELDS.len()`, the
+/// others `n`. Flags are bytes (0 or 1).
+#[derive(Debug)]
+pub struct StepOutput<'a> {
+    /// Observation after the step (the new episode's first where an episode
+    /// ended under [`AutoReset::SameStep`]).
+    pub observations: &'a mut [f32],
+    /// Reward of the step.
+    pub rewards: &'a mut [f32],
+    /// 1 where the episode terminated.
+    pub terminated: &'a mut [u8],
+    /// 1 where the episode was truncated.
+    pub truncated: &'a mut [u8],
+    /// Last observation of an ended episode (written only where done under
+    /// [`AutoReset::SameStep`]).
+    pub final_observations: &'a mut [f32],
+    /// Episode summary ([`INFO_FIELDS`]) where done, zeros elsewhere.
+    pub infos: &'a mut [f64],
+}
+
+/// The environments of a batch and their threads.
+pub struct Batch {
+    config: Arc<EnvConfig>,
+    envs: Vec<CraneEnv>,
+    ended: Vec<bool>,
+    autoreset: AutoReset,
+    pool: Option<rayon::ThreadPool>,
+    num_threads: usize,
+}
+
+impl std::fmt::Debug for Batch {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Batch")
+            .field("config", &self.config.name)
+            .field("num_envs", &self.envs.len())
+            .field("num_threads", &self.num_threads)
+            .field("autoreset", &self.autoreset)
+            .finish()
+    }
+}
+
+/// The per-env slices of a contiguous range of a batch.
+struct Lanes<'a> {
+    envs: &'a mut [CraneEnv],
+    ended: &'a mut [bool],
+    actions: &'a [f32],
+    out: StepOutput<'a>,
+}
+
+impl<'a> Lanes<'a> {
+    /// Splits into chunks of at most `size` envs.
+    fn split(self, size: usize, action_size: usize, obs_size: usize) -> Vec<Lanes<'a>> {
+        let info_size = INFO_FIELDS.len();
+        let o = self.out;
+        self.envs
+            .chunks_mut(size)
+            .zip(self.ended.chunks_mut(size))
+            .zip(self.actions.chunks(size * action_size))
+            .zip(o.observations.chunks_mut(size * obs_size))
+            .zip(o.rewards.chunks_mut(size))
+            .zip(o.terminated.chunks_mut(size))
+            .zip(o.truncated.chunks_mut(size))
+            .zip(o.final_observations.chunks_mut(size * obs_size))
+            .zip(o.infos.chunks_mut(size * info_size))
+            .map(|((((((((envs, ended), actions), observations), rewards), terminated), truncated), final_observations), infos)| Lanes {
+                envs,
+                ended,
+                actions,
+                out: StepOutput { observations, rewards, terminated, truncated, final_observations, infos },
+            })
+            .collect()
+    }
+
+    fn step(self, autoreset: AutoReset, action_size: usize, obs_size: usize) {
+        let info_size = INFO_FIELDS.len();
+        let o = self.out;
+        for (i, env) in self.envs.iter_mut().enumerate() {
+            let obs = &mut o.observations[i * obs_size..(i + 1) * obs_size];
+            let info = &mut o.infos[i * info_size..(i + 1) * info_size];
+            info.fill(0.0);
+            if self.ended[i] {
+                // NextStep: this step is the reset.
+                env.reset(None);
+                env.observe(obs);
+                self.ended[i] = false;
+                o.rewards[i] = 0.0;
+                o.terminated[i] = 0;
+                o.truncated[i] = 0;
+                continue;
+            }
+            let t = env.step(&self.actions[i * action_size..(i + 1) * action_size]);
+            o.rewards[i] = t.reward as f32;
+            o.terminated[i] = u8::from(t.terminated());
+            o.truncated[i] = u8::from(t.truncated());
+            if t.cause == Cause::Running {
+                env.observe(obs);
+                continue;
+            }
+            write_info(env, &t, info);
+            match autoreset {
+                AutoReset::SameStep => {
+                    env.observe(&mut o.final_observations[i * obs_size..(i + 1) * obs_size]);
+                    env.reset(None);
+                    env.observe(obs);
+                }
+                AutoReset::NextStep | AutoReset::Disabled => {
+                    env.observe(obs);
+                    self.ended[i] = true;
+                }
+            }
+        }
+    }
+}
+
+fn write_info(env: &CraneEnv, t: &Transition, info: &mut [f64]) {
+    let state = env.state();
+    let rope = state.crane.q[crate::dynamics::L];
+    let residual_mm = if t.swing_amplitude.is_finite() { rope * t.swing_amplitude.sin() * 1000.0 } else { f64::NAN };
+    let values = [
+        f64::from(t.cause as u8),
+        state.episode_return,
+        f64::from(state.steps),
+        t.position_error,
+        t.swing_amplitude,
+        residual_mm,
+        state.peak_swing,
+        state.time,
+    ];
+    info.copy_from_slice(&values);
+}
+
+impl Batch {
+    /// `num_envs` environments on `num_threads` threads (default: the
+    /// available parallelism), env `i` seeded `seed + i`.
+    pub fn new(config: EnvConfig, num_envs: usize, seed: u64, num_threads: Option<usize>, autoreset: AutoReset) -> Result<Self> {
+        if num_envs == 0 {
+            return Err(CraneError::invalid("num_envs", 0, "at least 1 environment"));
+        }
+        config.validate()?;
+        let num_threads = match num_threads {
+            Some(0) => return Err(CraneError::invalid("num_threads", 0, "at least 1 thread")),
+            Some(n) => n,
+            None => std::thread::available_parallelism().map_or(1, |n| n.get()),
+        };
+        let pool = if num_threads > 1 {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(num_threads - 1)
+                .thread_name(|i| format!("cranegym-{i}"))
+                .build()
+                .map_err(|e| CraneError::State(format!("cannot start {} worker threads: {e}", num_threads - 1)))?;
+            Some(pool)
+        } else {
+            None
+        };
+        let config = Arc::new(config);
+        let envs = (0..num_envs).map(|i| CraneEnv::new(config.clone(), seed.wrapping_add(i as u64))).collect();
+        Ok(Self { config, envs, ended: vec![false; num_envs], autoreset, pool, num_threads })
+    }
+
+    /// Number of environments.
+    pub fn len(&self) -> usize {
+        self.envs.len()
+    }
+
+    /// Whether the batch is empty (never: `new` requires one env).
+    pub fn is_empty(&self) -> bool {
+        self.envs.is_empty()
+    }
+
+    /// The configuration shared by every env.
+    pub fn config(&self) -> &EnvConfig {
+        &self.config
+    }
+
+    /// Threads that step the batch.
+    pub fn num_threads(&self) -> usize {
+        self.num_threads
+    }
+
+    /// Autoreset mode.
+    pub fn autoreset(&self) -> AutoReset {
+        self.autoreset
+    }
+
+    /// Length of one observation.
+    pub fn observation_size(&self) -> usize {
+        observation_size(&self.config)
+    }
+
+    /// Length of one action.
+    pub fn action_size(&self) -> usize {
+        self.config.task.axes.count()
+    }
+
+    /// The environments (read-only: for inspection and reference rollouts).
+    pub fn envs(&self) -> &[CraneEnv] {
+        &self.envs
+    }
+
+    /// Resets every env (or those where `mask` is true), reseeding env `i`
+    /// with `seed + i` if a seed is given, and writes the observations of the
+    /// reset envs into `observations` (`n × obs_size`).
+    pub fn reset(&mut self, seed: Option<u64>, mask: Option<&[bool]>, observations: &mut [f32]) -> Result<()> {
+        let n = self.len();
+        let obs_size = self.observation_size();
+        expect_len("observations", observations.len(), n * obs_size, || format!("({n}, {obs_size})"))?;
+        if let Some(mask) = mask {
+            expect_len("mask", mask.len(), n, || format!("({n},)"))?;
+        }
+        for (i, env) in self.envs.iter_mut().enumerate() {
+            if mask.is_some_and(|m| !m[i]) {
+                continue;
+            }
+            env.reset(seed.map(|s| s.wrapping_add(i as u64)));
+            env.observe(&mut observations[i * obs_size..(i + 1) * obs_size]);
+            self.ended[i] = false;
+        }
+        Ok(())
+    }
+
+    /// Steps every env with its row of `actions` (`n × action_size`, each
+    /// entry finite; values outside `[−1, 1]` are clipped).
+    pub fn step(&mut self, actions: &[f32], out: StepOutput<'_>) -> Result<()> {
+        let n = self.len();
+        let (action_size, obs_size) = (self.action_size(), self.observation_size());
+        expect_len("actions", actions.len(), n * action_size, || format!("({n}, {action_size})"))?;
+        let info_size = INFO_FIELDS.len();
+        for (what, len, expected, shape) in [
+            ("observations", out.observations.len(), n * obs_size, format!("({n}, {obs_size})")),
+            ("final_observations", out.final_observations.len(), n * obs_size, format!("({n}, {obs_size})")),
+            ("rewards", out.rewards.len(), n, format!("({n},)")),
+            ("terminated", out.terminated.len(), n, format!("({n},)")),
+            ("truncated", out.truncated.len(), n, format!("({n},)")),
+            ("infos", out.infos.len(), n * info_size, format!("({n}, {info_size})")),
+        ] {
+            expect_len(what, len, expected, || shape.clone())?;
+        }
+        check_finite("actions", actions.iter().map(|a| f64::from(*a)))?;
+        if self.autoreset == AutoReset::Disabled
+            && let Some(i) = self.ended.iter().position(|e| *e)
+        {
+            return Err(CraneError::State(format!("env {i}'s episode has ended; call reset() before stepping it again")));
+        }
+
+        let autoreset = self.autoreset;
+        let lanes = Lanes { envs: &mut self.envs, ended: &mut self.ended, actions, out };
+        match &self.pool {
+            Some(pool) if n >= 2 * MIN_ENVS_PER_THREAD => {
+                let threads = self.num_threads.min(n / MIN_ENVS_PER_THREAD);
+                let mut chunks = lanes.split(n.div_ceil(threads), action_size, obs_size).into_iter();
+                let first = chunks.next();
+                pool.in_place_scope(|scope| {
+                    for chunk in chunks {
+                        scope.spawn(move |_| chunk.step(autoreset, action_size, obs_size));
+                    }
+                    if let Some(first) = first {
+                        first.step(autoreset, action_size, obs_size);
+                    }
+                });
+            }
+            _ => lanes.step(autoreset, action_size, obs_size),
+        }
+        Ok(())
+    }
+}
+
+fn expect_len(what: &'static str, got: usize, expected: usize, shape: impl Fn() -> String) -> Result<()> {
+    if got == expected {
+        Ok(())
+    } else {
+        Err(CraneError::Shape { what, expected: shape(), got: format!("{got} elements") })
+    }
+}

@@ -1,0 +1,221 @@
+//! The vectorized batch: seeding, threads, autoreset, input checks.
+
+use std::sync::Arc;
+
+use cranegym_env::batch::{AutoReset, Batch, INFO_FIELDS, StepOutput};
+use cranegym_env::config::EnvConfig;
+use cranegym_env::env::CraneEnv;
+use cranegym_env::error::CraneError;
+
+struct Buffers {
+    obs: Vec<f32>,
+    rewards: Vec<f32>,
+    terminated: Vec<u8>,
+    truncated: Vec<u8>,
+    final_obs: Vec<f32>,
+    infos: Vec<f64>,
+}
+
+impl Buffers {
+    fn new(batch: &Batch) -> Self {
+        let n = batch.len();
+        let d = batch.observation_size();
+        Self {
+            obs: vec![0.0; n * d],
+            rewards: vec![0.0; n],
+            terminated: vec![0; n],
+            truncated: vec![0; n],
+            final_obs: vec![0.0; n * d],
+            infos: vec![0.0; n * INFO_FIELDS.len()],
+        }
+    }
+
+    fn output(&mut self) -> StepOutput<'_> {
+        StepOutput {
+            observations: &mut self.obs,
+            rewards: &mut self.rewards,
+            terminated: &mut self.terminated,
+            truncated: &mut self.truncated,
+            final_observations: &mut self.final_obs,
+            infos: &mut self.infos,
+        }
+    }
+}
+
+/// Deterministic pseudo-random actions in [−1.2, 1.2] (some clipped).
+fn actions(n: usize, size: usize, k: usize) -> Vec<f32> {
+    (0..n * size).map(|j| (((j * 7919 + k * 104729) % 1000) as f32 / 1000.0 - 0.5) * 2.4).collect()
+}
+
+fn short_episodes() -> EnvConfig {
+    EnvConfig::load("polar_crane", Some("[task]\ntime_limit = 5.0".parse().expect("toml"))).expect("config")
+}
+
+fn rollout(config: EnvConfig, n: usize, threads: usize, steps: usize, mode: AutoReset) -> Vec<(Vec<f32>, Vec<f32>, Vec<u8>)> {
+    let mut batch = Batch::new(config, n, 42, Some(threads), mode).expect("batch");
+    let mut buffers = Buffers::new(&batch);
+    batch.reset(Some(42), None, &mut buffers.obs).expect("reset");
+    (0..steps)
+        .map(|k| {
+            batch.step(&actions(n, batch.action_size(), k), buffers.output()).expect("step");
+            (buffers.obs.clone(), buffers.rewards.clone(), buffers.truncated.clone())
+        })
+        .collect()
+}
+
+#[test]
+fn results_do_not_depend_on_the_thread_count() {
+    let one = rollout(short_episodes(), 256, 1, 120, AutoReset::SameStep);
+    let two = rollout(short_episodes(), 256, 2, 120, AutoReset::SameStep);
+    let three = rollout(short_episodes(), 256, 3, 120, AutoReset::SameStep);
+    assert!(one == two && two == three);
+    // 120 steps of 5 s episodes: every env went through two autoresets.
+    assert!(one.iter().filter(|(_, _, trunc)| trunc.iter().any(|t| *t == 1)).count() >= 2);
+}
+
+#[test]
+fn env_i_of_a_batch_is_a_single_env_seeded_seed_plus_i() {
+    let config = short_episodes();
+    let n = 8;
+    let mut batch = Batch::new(config.clone(), n, 1000, Some(1), AutoReset::SameStep).expect("batch");
+    let mut buffers = Buffers::new(&batch);
+    let d = batch.observation_size();
+    batch.reset(Some(1000), None, &mut buffers.obs).expect("reset");
+    let mut singles: Vec<CraneEnv> = (0..n).map(|i| CraneEnv::new(Arc::new(config.clone()), 1000 + i as u64)).collect();
+    let mut single_obs = vec![0.0f32; d];
+    for (i, env) in singles.iter_mut().enumerate() {
+        env.observe(&mut single_obs);
+        assert_eq!(&buffers.obs[i * d..(i + 1) * d], &single_obs[..]);
+    }
+    for k in 0..80 {
+        let a = actions(n, 2, k);
+        batch.step(&a, buffers.output()).expect("step");
+        for (i, env) in singles.iter_mut().enumerate() {
+            let t = env.step(&a[i * 2..i * 2 + 2]);
+            assert_eq!(buffers.rewards[i], t.reward as f32);
+            if t.cause.is_terminal() || t.truncated() {
+                env.reset(None);
+            }
+            env.observe(&mut single_obs);
+            assert_eq!(&buffers.obs[i * d..(i + 1) * d], &single_obs[..], "env {i}, step {k}");
+        }
+    }
+}
+
+#[test]
+fn same_step_autoreset_keeps_the_final_observation() {
+    let config = short_episodes();
+    let steps = (config.task.time_limit / config.sim.dt).round() as usize;
+    let mut batch = Batch::new(config, 4, 0, Some(1), AutoReset::SameStep).expect("batch");
+    let mut buffers = Buffers::new(&batch);
+    let d = batch.observation_size();
+    batch.reset(Some(0), None, &mut buffers.obs).expect("reset");
+    let zero = vec![0.0; 8];
+    let mut previous = buffers.obs.clone();
+    for k in 0..steps {
+        batch.step(&zero, buffers.output()).expect("step");
+        if k + 1 < steps {
+            assert!(buffers.truncated.iter().all(|t| *t == 0));
+            previous = buffers.obs.clone();
+        }
+    }
+    assert!(buffers.truncated.iter().all(|t| *t == 1) && buffers.terminated.iter().all(|t| *t == 0));
+    let time_left = d - 1;
+    for i in 0..4 {
+        // The final observation continues the old episode (no time left);
+        // the returned one starts the new episode (all time left).
+        assert_eq!(buffers.final_obs[i * d + time_left], 0.0);
+        assert!((previous[i * d + time_left] - 1.0 / steps as f32).abs() < 1e-6);
+        assert_eq!(buffers.obs[i * d + time_left], 1.0);
+        let info = &buffers.infos[i * INFO_FIELDS.len()..(i + 1) * INFO_FIELDS.len()];
+        assert_eq!(info[0], 2.0, "cause time_limit");
+        assert_eq!(info[2], steps as f64, "episode length");
+    }
+}
+
+#[test]
+fn next_step_autoreset_ignores_the_action_of_the_reset_step() {
+    let config = short_episodes();
+    let steps = (config.task.time_limit / config.sim.dt).round() as usize;
+    let mut a = Batch::new(config.clone(), 2, 5, Some(1), AutoReset::NextStep).expect("batch");
+    let mut b = Batch::new(config, 2, 5, Some(1), AutoReset::NextStep).expect("batch");
+    let (mut ba, mut bb) = (Buffers::new(&a), Buffers::new(&b));
+    a.reset(Some(5), None, &mut ba.obs).expect("reset");
+    b.reset(Some(5), None, &mut bb.obs).expect("reset");
+    let zero = vec![0.0; 4];
+    for _ in 0..steps {
+        a.step(&zero, ba.output()).expect("step");
+        b.step(&zero, bb.output()).expect("step");
+    }
+    assert!(ba.truncated.iter().all(|t| *t == 1));
+    let d = a.observation_size();
+    // The ending step returned the old episode's last observation.
+    assert_eq!(ba.obs[d - 1], 0.0);
+    // The reset step: different actions, identical result, reward 0, not done.
+    a.step(&[1.0, 1.0, 1.0, 1.0], ba.output()).expect("step");
+    b.step(&[-1.0, 0.3, 0.0, -1.0], bb.output()).expect("step");
+    assert_eq!(ba.obs, bb.obs);
+    assert_eq!(ba.obs[d - 1], 1.0);
+    assert!(ba.rewards.iter().all(|r| *r == 0.0));
+    assert!(ba.truncated.iter().chain(&ba.terminated).all(|f| *f == 0));
+}
+
+#[test]
+fn disabled_autoreset_refuses_to_step_an_ended_episode() {
+    let config = short_episodes();
+    let steps = (config.task.time_limit / config.sim.dt).round() as usize;
+    let mut batch = Batch::new(config, 1, 0, Some(1), AutoReset::Disabled).expect("batch");
+    let mut buffers = Buffers::new(&batch);
+    batch.reset(None, None, &mut buffers.obs).expect("reset");
+    for _ in 0..steps {
+        batch.step(&[0.0, 0.0], buffers.output()).expect("step");
+    }
+    let err = batch.step(&[0.0, 0.0], buffers.output()).expect_err("ended");
+    assert!(err.to_string().contains("call reset()"), "{err}");
+    batch.reset(None, None, &mut buffers.obs).expect("reset");
+    batch.step(&[0.0, 0.0], buffers.output()).expect("step after reset");
+}
+
+#[test]
+fn bad_actions_are_rejected_before_anything_moves() {
+    let mut batch = Batch::new(short_episodes(), 4, 0, Some(1), AutoReset::SameStep).expect("batch");
+    let mut buffers = Buffers::new(&batch);
+    batch.reset(None, None, &mut buffers.obs).expect("reset");
+    let before = buffers.obs.clone();
+    let mut bad = vec![0.0f32; 8];
+    bad[5] = f32::NAN;
+    let err = batch.step(&bad, buffers.output()).expect_err("nan");
+    assert!(matches!(err, CraneError::NonFinite { index: 5, .. }), "{err}");
+    let err = batch.step(&[0.0; 6], buffers.output()).expect_err("shape");
+    assert!(err.to_string().contains("expected (4, 2), got 6 elements"), "{err}");
+    assert_eq!(buffers.obs, before);
+    // The envs did not move: the next good step equals a fresh batch's.
+    let mut fresh = Batch::new(short_episodes(), 4, 0, Some(1), AutoReset::SameStep).expect("batch");
+    let mut fresh_buffers = Buffers::new(&fresh);
+    fresh.reset(None, None, &mut fresh_buffers.obs).expect("reset");
+    batch.step(&[0.5; 8], buffers.output()).expect("step");
+    fresh.step(&[0.5; 8], fresh_buffers.output()).expect("step");
+    assert_eq!(buffers.obs, fresh_buffers.obs);
+}
+
+#[test]
+fn masked_reset_touches_only_the_masked_envs() {
+    let mut batch = Batch::new(short_episodes(), 3, 9, Some(1), AutoReset::NextStep).expect("batch");
+    let mut buffers = Buffers::new(&batch);
+    batch.reset(None, None, &mut buffers.obs).expect("reset");
+    for k in 0..10 {
+        batch.step(&actions(3, 2, k), buffers.output()).expect("step");
+    }
+    let d = batch.observation_size();
+    let mut obs = buffers.obs.clone();
+    batch.reset(Some(100), Some(&[false, true, false]), &mut obs).expect("reset");
+    assert_eq!(&obs[..d], &buffers.obs[..d]);
+    assert_eq!(&obs[2 * d..], &buffers.obs[2 * d..]);
+    let single = {
+        let mut env = CraneEnv::new(Arc::new(short_episodes()), 101);
+        let mut o = vec![0.0; d];
+        env.observe(&mut o);
+        o
+    };
+    assert_eq!(&obs[d..2 * d], &single[..]);
+}
