@@ -64,13 +64,39 @@ impl CraneState {
         out
     }
 
-    /// Payload position `(X, Y, Z)` in the bridge frame [m].
-    pub fn payload_position(&self) -> Vector3<f64> {
+    /// Sines and cosines of the swing angles.
+    #[inline]
+    pub fn swing_trig(&self) -> SwingTrig {
         let (sa, ca) = self.q[ALPHA].sin_cos();
         let (sb, cb) = self.q[BETA].sin_cos();
-        let (r, l) = (self.q[R], self.q[L]);
-        Vector3::new(r + l * sa * cb, l * sb, -l * ca * cb)
+        SwingTrig { sa, ca, sb, cb }
     }
+
+    /// Payload position `(X, Y, Z)` in the bridge frame [m].
+    pub fn payload_position(&self) -> Vector3<f64> {
+        self.payload_position_with(&self.swing_trig())
+    }
+
+    /// [`CraneState::payload_position`] with the swing trigonometry at hand.
+    #[inline]
+    pub fn payload_position_with(&self, t: &SwingTrig) -> Vector3<f64> {
+        let (r, l) = (self.q[R], self.q[L]);
+        Vector3::new(r + l * t.sa * t.cb, l * t.sb, -l * t.ca * t.cb)
+    }
+}
+
+/// `sin α, cos α, sin β, cos β` of a state, computed once where several
+/// quantities need them.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SwingTrig {
+    /// `sin α`.
+    pub sa: f64,
+    /// `cos α`.
+    pub ca: f64,
+    /// `sin β`.
+    pub sb: f64,
+    /// `cos β`.
+    pub cb: f64,
 }
 
 /// Why a state left the model's domain.
@@ -207,6 +233,7 @@ pub fn solve_partitioned(mass: &Mat5, rhs: &Vec5, prescribed: [Option<f64>; 5]) 
 /// All-kinematic drives take the closed form of the swing rows
 /// ([`kinematic_swing`]); any force axis takes the partitioned solve of the
 /// full system.
+#[inline]
 pub fn accelerations(params: &CraneParams, kinds: [DriveKind; 3], state: &CraneState, u: [f64; 3]) -> Vec5 {
     if kinds == [DriveKind::Kinematic; 3] {
         let (add, bdd) = kinematic_swing(params, state, u);
@@ -228,6 +255,7 @@ pub fn accelerations(params: &CraneParams, kinds: [DriveKind; 3], state: &CraneS
 /// of the Lagrangian, divided through by `m2 l cβ` and `m2 l` (DESIGN §2.2,
 /// kinematic drives), plus swing damping. The hoist acceleration does not
 /// enter: it acts along the rope.
+#[inline(always)]
 pub fn kinematic_swing(params: &CraneParams, state: &CraneState, u: [f64; 3]) -> (f64, f64) {
     let (q, qd) = (&state.q, &state.qd);
     let (sa, ca) = q[ALPHA].sin_cos();

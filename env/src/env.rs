@@ -15,9 +15,11 @@ use rand_distr::{Distribution, StandardNormal};
 use rand_pcg::Pcg64;
 
 use crate::config::{ActionAxes, ActionMode, EnvConfig};
-use crate::drive::{DriveGains, DriveState, axis_output};
-use crate::dynamics::{self, CraneState, L, Vec5};
-use crate::integrator::{apply_stops, check_domain, rk4};
+use crate::drive::{DriveGains, DriveState, axis_output, shaped_rate};
+use crate::dynamics::{self, CraneState, Fault, L, Vec5};
+use crate::integrator::{StopEvents, apply_stops, check_domain, rk4};
+use crate::params::DriveKind;
+use crate::simulate;
 use crate::params::CraneParams;
 use crate::task::{self, Cause, Target};
 
@@ -54,6 +56,9 @@ pub struct EnvState {
     pub episode_return: f64,
     /// Largest swing angle `max(|α|, |β|)` so far [rad].
     pub peak_swing: f64,
+    /// Target minus payload in bridge components `(e_r, e_t)` [m], as of the
+    /// last step (computed once for reward and observation).
+    pub payload_error: (f64, f64),
 }
 
 /// Outcome of one step.
@@ -113,8 +118,10 @@ pub fn sample_episode(config: &EnvConfig, rng: &mut Pcg64) -> (Episode, EnvState
         hold: 0.0,
         episode_return: 0.0,
         peak_swing: alpha.abs().max(beta.abs()),
+        payload_error: (0.0, 0.0),
     };
-    (episode, state)
+    let payload_error = task::payload_error(&state.crane, &episode.target, &state.crane.swing_trig());
+    (episode, EnvState { payload_error, ..state })
 }
 
 /// Per-axis commands (speed or acceleration references in SI units) and
@@ -162,25 +169,20 @@ fn unpack(y: &LoopState) -> (CraneState, DriveState) {
     (crane, drives)
 }
 
-/// Advances `state` by one control period under `action` (any length up to
-/// 3; entries are clipped to `[−1, 1]`, missing axes are zero) and scores it.
-/// Noise for the observation is not drawn here: the step is deterministic.
-pub fn step(config: &EnvConfig, episode: &Episode, state: &mut EnvState, action: &[f32]) -> Transition {
-    let mut applied = [0.0; 3];
-    for (slot, a) in applied.iter_mut().zip(action) {
-        *slot = f64::from(*a).clamp(-1.0, 1.0);
-    }
-    if !state.delayed.is_empty() {
-        state.delayed.push(applied);
-        applied = state.delayed.remove(0);
-    }
-    let (command, modes) = commands(config, episode, state, &applied);
+/// One control period of the mechanics and the force drives' states
+/// `(q, q̇, w, z)`, integrated together.
+fn advance_closed_loop(
+    config: &EnvConfig,
+    episode: &Episode,
+    state: &mut EnvState,
+    command: &[f64; 3],
+    modes: &[ActionMode; 3],
+) -> Result<StopEvents, Fault> {
     let params = &episode.params;
     let kinds = config.drives.kinds();
     let drives = config.drives.axes();
     let h = config.sim.substep();
-
-    let mut cause = Cause::Running;
+    let mut events = StopEvents::default();
     for _ in 0..config.sim.substeps {
         let y = pack(&state.crane, &state.drives);
         let next = rk4(&y, h, |y| {
@@ -200,19 +202,48 @@ pub fn step(config: &EnvConfig, episode: &Episode, state: &mut EnvState, action:
             dy.fixed_rows_mut::<6>(10).copy_from_slice(&rates);
             dy
         });
-        let (mut crane, drive_state) = unpack(&next);
-        let stops = apply_stops(params, kinds, &mut crane);
+        let (crane, drive_state) = unpack(&next);
         state.crane = crane;
         state.drives = drive_state;
-        if check_domain(&state.crane).is_err() {
-            cause = Cause::InvalidState;
-            break;
-        }
-        if stops.trolley {
-            cause = Cause::EndStop;
-            break;
-        }
+        let stops = apply_stops(params, kinds, &mut state.crane);
+        events.trolley |= stops.trolley;
+        events.hoist |= stops.hoist;
+        check_domain(&state.crane)?;
     }
+    Ok(events)
+}
+
+/// Advances `state` by one control period under `action` (any length up to
+/// 3; entries are clipped to `[−1, 1]`, missing axes are zero) and scores it.
+/// Noise for the observation is not drawn here: the step is deterministic.
+pub fn step(config: &EnvConfig, episode: &Episode, state: &mut EnvState, action: &[f32]) -> Transition {
+    let mut applied = [0.0; 3];
+    for (slot, a) in applied.iter_mut().zip(action) {
+        *slot = f64::from(*a).clamp(-1.0, 1.0);
+    }
+    if !state.delayed.is_empty() {
+        state.delayed.push(applied);
+        applied = state.delayed.remove(0);
+    }
+    let (command, modes) = commands(config, episode, state, &applied);
+    let params = &episode.params;
+    let kinds = config.drives.kinds();
+    let drives = config.drives.axes();
+
+    let stepped = if kinds == [DriveKind::Kinematic; 3] {
+        // No drive states: integrate the mechanics alone, the drives'
+        // accelerations following the axis speeds.
+        simulate::advance_with(params, kinds, &mut state.crane, config.sim.dt, config.sim.substeps, |crane| {
+            std::array::from_fn(|axis| shaped_rate(drives[axis], modes[axis], command[axis], crane.qd[axis]))
+        })
+    } else {
+        advance_closed_loop(config, episode, state, &command, &modes)
+    };
+    let mut cause = match stepped {
+        Err(_) => Cause::InvalidState,
+        Ok(stops) if stops.trolley => Cause::EndStop,
+        Ok(_) => Cause::Running,
+    };
     state.steps += 1;
     state.time = f64::from(state.steps) * config.sim.dt;
 
@@ -252,6 +283,7 @@ pub fn step(config: &EnvConfig, episode: &Episode, state: &mut EnvState, action:
         _ => {}
     }
     state.episode_return += reward;
+    state.payload_error = assessment.map_or((f64::NAN, f64::NAN), |a| a.payload_error);
     Transition {
         reward,
         cause,
@@ -294,20 +326,12 @@ impl CraneEnv {
 
     /// Writes the current observation (with the configured noise).
     pub fn observe(&mut self, out: &mut [f32]) {
-        task::observe(
-            &self.config,
-            &self.episode.params,
-            &self.state.crane,
-            &self.episode.target,
-            &self.state.previous_action,
-            self.state.steps,
-            out,
-        );
+        task::observe(&self.config, &self.episode, &self.state, out);
         let noise = self.config.task.observation_noise;
         if noise > 0.0 {
             for value in out.iter_mut() {
                 let z: f64 = StandardNormal.sample(&mut self.rng);
-                *value = (f64::from(*value) + noise * z).clamp(-1.0, 1.0) as f32;
+                *value = task::bounded(f64::from(*value) + noise * z);
             }
         }
     }

@@ -13,7 +13,7 @@ use crate::dynamics::{self, BETA, BETA_LIMIT, CraneState, Fault, L, R, Vec5};
 use crate::params::{CraneParams, DriveKind};
 
 /// One classical fourth-order Runge–Kutta step of `ẏ = f(y)` with step `h`.
-#[inline]
+#[inline(always)]
 pub fn rk4<const N: usize>(y: &SVector<f64, N>, h: f64, f: impl Fn(&SVector<f64, N>) -> SVector<f64, N>) -> SVector<f64, N> {
     let k1 = f(y);
     let k2 = f(&(y + k1 * (0.5 * h)));

@@ -6,7 +6,7 @@ use nalgebra::SVector;
 
 use crate::dynamics::{self, BETA, BETA_LIMIT, CraneState, L, R};
 use crate::error::{CraneError, Result, check_finite};
-use crate::integrator::{apply_stops, check_domain, rk4};
+use crate::integrator::{StopEvents, apply_stops, check_domain, rk4};
 use crate::params::{CraneParams, DriveKind};
 
 /// Default substeps per control interval of `simulate` and of the polar
@@ -23,26 +23,46 @@ pub fn advance(
     u: [f64; 3],
     dt: f64,
     substeps: usize,
-) -> std::result::Result<(), dynamics::Fault> {
+) -> std::result::Result<StopEvents, dynamics::Fault> {
+    advance_with(params, kinds, state, dt, substeps, |_| u)
+}
+
+/// [`advance`] with axis inputs that depend on the state (a kinematic
+/// drive's acceleration depends on the axis speed). Returns the stops hit in
+/// any substep.
+#[inline]
+pub fn advance_with(
+    params: &CraneParams,
+    kinds: [DriveKind; 3],
+    state: &mut CraneState,
+    dt: f64,
+    substeps: usize,
+    inputs: impl Fn(&CraneState) -> [f64; 3],
+) -> std::result::Result<StopEvents, dynamics::Fault> {
     let h = dt / substeps as f64;
+    let mut events = StopEvents::default();
     for _ in 0..substeps {
         let y = pack(state);
         let next = rk4(&y, h, |y| {
             let s = unpack(y);
-            let qdd = dynamics::accelerations(params, kinds, &s, u);
+            let qdd = dynamics::accelerations(params, kinds, &s, inputs(&s));
             pack(&CraneState { q: s.qd, qd: qdd })
         });
         *state = unpack(&next);
-        apply_stops(params, kinds, state);
+        let stops = apply_stops(params, kinds, state);
+        events.trolley |= stops.trolley;
+        events.hoist |= stops.hoist;
         check_domain(state)?;
     }
-    Ok(())
+    Ok(events)
 }
 
+#[inline(always)]
 fn pack(state: &CraneState) -> SVector<f64, 10> {
     SVector::<f64, 10>::from_iterator(state.q.iter().chain(state.qd.iter()).copied())
 }
 
+#[inline(always)]
 fn unpack(y: &SVector<f64, 10>) -> CraneState {
     CraneState { q: y.fixed_rows::<5>(0).into_owned(), qd: y.fixed_rows::<5>(5).into_owned() }
 }

@@ -55,7 +55,8 @@
 use std::f64::consts::PI;
 
 use crate::config::EnvConfig;
-use crate::dynamics::{ALPHA, BETA, CraneState, L, PHI, R};
+use crate::dynamics::{ALPHA, BETA, CraneState, L, PHI, R, SwingTrig};
+use crate::env::{EnvState, Episode};
 use crate::params::CraneParams;
 
 /// Why an episode ended.
@@ -168,12 +169,12 @@ pub fn wrap_angle(x: f64) -> f64 {
 /// `E = ½ l² (α̇² cos²β + β̇²) + g l (1 − cos α cos β) = 2 g l sin²(θ/2)`.
 /// Exact for a free swing under a resting trolley; the residual-swing metric.
 #[inline]
-pub fn equivalent_amplitude(params: &CraneParams, state: &CraneState) -> f64 {
-    let (l, a, b) = (state.q[L], state.q[ALPHA], state.q[BETA]);
+pub fn equivalent_amplitude(params: &CraneParams, state: &CraneState, trig: &SwingTrig) -> f64 {
+    let l = state.q[L];
     let (ad, bd) = (state.qd[ALPHA], state.qd[BETA]);
-    let cb = b.cos();
+    let cb = trig.cb;
     let kinetic = 0.5 * l * l * (ad * ad * cb * cb + bd * bd);
-    let potential = params.gravity * l * (1.0 - a.cos() * cb);
+    let potential = params.gravity * l * (1.0 - trig.ca * cb);
     let ratio = ((kinetic + potential) / (2.0 * params.gravity * l)).max(0.0);
     2.0 * ratio.sqrt().min(1.0).asin()
 }
@@ -181,30 +182,23 @@ pub fn equivalent_amplitude(params: &CraneParams, state: &CraneState) -> f64 {
 /// Payload position error `target − payload` in bridge components
 /// `(e_r, e_t)` [m].
 #[inline]
-pub fn payload_error(state: &CraneState, target: &Target) -> (f64, f64) {
+pub fn payload_error(state: &CraneState, target: &Target, trig: &SwingTrig) -> (f64, f64) {
     let delta = target.slew - state.q[PHI];
     let (s, c) = delta.sin_cos();
-    let p = state.payload_position();
+    let p = state.payload_position_with(trig);
     (target.trolley * c - p.x, target.trolley * s - p.y)
 }
 
-/// Writes the observation into `out` (length [`observation_size`]).
-#[allow(clippy::too_many_arguments)]
-pub fn observe(
-    config: &EnvConfig,
-    params: &CraneParams,
-    state: &CraneState,
-    target: &Target,
-    previous_action: &[f64; 3],
-    steps: u32,
-    out: &mut [f32],
-) {
+/// Writes the observation of `state` into `out` (length
+/// [`observation_size`]).
+pub fn observe(config: &EnvConfig, episode: &Episode, state: &EnvState, out: &mut [f32]) {
     let c = &config.crane;
     let t = &config.task;
     let d = &config.drives;
-    let (q, qd) = (&state.q, &state.qd);
+    let (params, target) = (&episode.params, &episode.target);
+    let (q, qd) = (&state.crane.q, &state.crane.qd);
     let slew_error = wrap_angle(target.slew - q[PHI]);
-    let (error_r, error_t) = payload_error(state, target);
+    let (error_r, error_t) = state.payload_error;
     let rate_scale = t.swing_limit * (params.gravity / q[L]).sqrt();
     let values = [
         q[R] / c.trolley_min.abs().max(c.trolley_max.abs()),
@@ -226,15 +220,22 @@ pub fn observe(
     let axes = t.axes.count();
     let (fixed, rest) = out.split_at_mut(FIXED_OBS);
     for (slot, value) in fixed.iter_mut().zip(values) {
-        *slot = value.clamp(-1.0, 1.0) as f32;
+        *slot = bounded(value);
     }
-    for (slot, value) in rest.iter_mut().zip(previous_action.iter().take(axes)) {
+    for (slot, value) in rest.iter_mut().zip(state.previous_action.iter().take(axes)) {
         *slot = *value as f32;
     }
-    rest[axes] = (1.0 - f64::from(steps) / episode_steps(config)).clamp(0.0, 1.0) as f32;
+    rest[axes] = bounded(1.0 - f64::from(state.steps) / episode_steps(config));
     if t.privileged {
         rest[axes + 1] = (params.payload_mass / (params.payload_mass + params.trolley_mass)) as f32;
     }
+}
+
+/// Clips to `[−1, 1]`; NaN (a state that left the model's domain) reads 0,
+/// so an observation is never NaN.
+#[inline]
+pub fn bounded(value: f64) -> f32 {
+    if value.is_nan() { 0.0 } else { value.clamp(-1.0, 1.0) as f32 }
 }
 
 /// Per-step reward terms and the in-tolerance flag.
@@ -246,6 +247,8 @@ pub struct Assessment {
     pub position_error: f64,
     /// Equivalent swing amplitude [rad].
     pub swing_amplitude: f64,
+    /// Target minus payload in bridge components `(e_r, e_t)` [m].
+    pub payload_error: (f64, f64),
     /// Whether both success tolerances are met now.
     pub in_tolerance: bool,
 }
@@ -254,9 +257,10 @@ pub struct Assessment {
 pub fn assess(config: &EnvConfig, params: &CraneParams, state: &CraneState, target: &Target, action_change: &[f64]) -> Assessment {
     let t = &config.task;
     let w = &t.reward;
-    let (ex, ey) = payload_error(state, target);
-    let position_error = ex.hypot(ey);
-    let swing_amplitude = equivalent_amplitude(params, state);
+    let trig = state.swing_trig();
+    let (ex, ey) = payload_error(state, target, &trig);
+    let position_error = (ex * ex + ey * ey).sqrt();
+    let swing_amplitude = equivalent_amplitude(params, state, &trig);
     let e_p = (position_error / w.position_scale).min(1.0);
     let e_s = (swing_amplitude / w.swing_scale).powi(2).min(1.0);
     let e_a = action_change.iter().map(|d| d * d).sum::<f64>() / (4.0 * action_change.len() as f64);
@@ -265,6 +269,7 @@ pub fn assess(config: &EnvConfig, params: &CraneParams, state: &CraneState, targ
         reward: -(w.position_weight * e_p + w.swing_weight * e_s + w.action_rate_weight * e_a) / total,
         position_error,
         swing_amplitude,
+        payload_error: (ex, ey),
         in_tolerance: position_error <= t.position_tolerance && swing_amplitude <= t.swing_tolerance,
     }
 }
