@@ -1,0 +1,78 @@
+"""cranegym: anti-sway control of a polar (circular) crane, in Rust, from Python.
+
+The environment's physics, drives, task and batching run in Rust
+(``cranegym._native``); this package adds the gymnasium and
+stable-baselines3 interfaces:
+
+- :func:`simulate`: open-loop simulation, the validation entry point;
+- :class:`CraneEnv`: a ``gymnasium.Env`` (ids ``cranegym/PolarCrane-v0`` and
+  ``cranegym/TowerCrane-v0``);
+- :class:`CraneVectorEnv`: a ``gymnasium.vector.VectorEnv``;
+- :class:`CraneVecEnv`: a stable-baselines3 ``VecEnv`` (needs
+  ``stable-baselines3``).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium
+
+from cranegym._native import (
+    ConfigError,
+    NonFiniteError,
+    ShapeError,
+    SimulationError,
+    StateError,
+    __version__,
+    parameter_names,
+    preset_text,
+    presets,
+)
+from cranegym._config import resolve as load_config
+from cranegym.envs import CraneEnv
+from cranegym.simulation import simulate
+from cranegym.vector import CraneVectorEnv
+
+__all__ = [
+    "ConfigError",
+    "CraneEnv",
+    "CraneVecEnv",
+    "CraneVectorEnv",
+    "NonFiniteError",
+    "ShapeError",
+    "SimulationError",
+    "StateError",
+    "__version__",
+    "load_config",
+    "parameter_names",
+    "preset_text",
+    "presets",
+    "simulate",
+]
+
+ENV_IDS = {"cranegym/PolarCrane-v0": "polar_crane", "cranegym/TowerCrane-v0": "tower_crane"}
+
+
+def register_envs() -> None:
+    """Registers the gymnasium ids (done on import)."""
+    for env_id, preset in ENV_IDS.items():
+        if env_id not in gymnasium.registry:
+            gymnasium.register(
+                id=env_id,
+                entry_point="cranegym.envs:CraneEnv",
+                vector_entry_point="cranegym.vector:CraneVectorEnv",
+                kwargs={"config": preset},
+            )
+
+
+register_envs()
+
+
+def __getattr__(name: str) -> Any:
+    # stable-baselines3 (and torch) load only when its VecEnv is asked for.
+    if name == "CraneVecEnv":
+        from cranegym.sb3 import CraneVecEnv
+
+        return CraneVecEnv
+    raise AttributeError(f"module 'cranegym' has no attribute {name!r}")

@@ -1,0 +1,201 @@
+"""The single-environment gymnasium interface."""
+
+from __future__ import annotations
+
+from typing import Any, SupportsFloat
+
+import gymnasium as gym
+import numpy as np
+
+from cranegym import _native
+from cranegym._config import StepBuffers, action_space, as_actions, episode_info, observation_space, resolve
+
+
+class CraneEnv(gym.Env[np.ndarray, np.ndarray]):
+    """Transfer a payload with a polar crane and leave it without sway.
+
+    ## Description
+
+    A polar (circular) crane in a reactor building: a 42 m bridge slews about
+    the building's vertical axis on a circular rail, a trolley travels along
+    the bridge, and the payload hangs on a hoisted rope as a spherical
+    pendulum. Slewing adds centrifugal and Coriolis coupling that a gantry
+    crane does not have. The dynamics are the full nonlinear Lagrangian model
+    in five generalised coordinates ``(φ, r, l, α, β)``: slew angle, trolley
+    radius, rope length, radial and tangential swing (DESIGN §2), integrated
+    by fixed-step RK4 in Rust. The drives are speed-controlled: by default
+    force drives (a PI speed loop with a saturated torque/force) on slew and
+    trolley, so that the payload mass matters, and a kinematic hoist.
+
+    Each episode the payload starts at rest at a random slew angle, trolley
+    radius and rope length, with a random payload mass, and must be brought
+    to a random target and held there with the swing settled. The physics
+    follows Li et al., *Nonlinear Dynamic Modeling and Simulation of Circular
+    Crane Anti-sway Payload*.
+
+    ## Action Space
+
+    ``Box(-1, 1, (2,), float32)`` (``(3,)`` with ``task={"axes": "all"}``):
+    speed references as fractions of each drive's ``max_speed``
+    (acceleration references with ``task={"action_mode": "acceleration"}``).
+    Values outside ``[-1, 1]`` are clipped; NaN or infinite values raise
+    :class:`cranegym.NonFiniteError`.
+
+    | Num | Action | Unit at ±1 (default preset) |
+    |-----|--------|------------------------------|
+    | 0 | slew speed reference | ±0.0159 rad/s (20 m/min at the rail) |
+    | 1 | trolley speed reference | ±0.167 m/s (10 m/min) |
+    | 2 | hoist speed reference (3-axis option) | ±0.167 m/s |
+
+    Without a hoist action the hoist follows a time-optimal profile to the
+    target rope length.
+
+    ## Observation Space
+
+    ``Box(-1, 1, (18,), float32)``, every entry scaled and clipped to
+    ``[-1, 1]``:
+
+    | Num | Observation | Definition |
+    |-----|-------------|------------|
+    | 0 | trolley radius | ``r / max(|trolley_min|, |trolley_max|)`` |
+    | 1 | trolley error | ``(r* - r) / (trolley_max - trolley_min)`` |
+    | 2 | slew error | ``wrap(φ* - φ) / π`` |
+    | 3 | slew error as arc | ``r* wrap(φ* - φ) / position_scale`` |
+    | 4 | rope length | ``l / rope_max`` |
+    | 5 | rope error | ``(l* - l) / (rope_max - rope_min)`` |
+    | 6 | slew speed | ``Ω / slew.max_speed`` |
+    | 7 | trolley speed | ``ṙ / trolley.max_speed`` |
+    | 8 | hoist speed | ``l̇ / hoist.max_speed`` |
+    | 9 | radial swing | ``α / swing_limit`` |
+    | 10 | tangential swing | ``β / swing_limit`` |
+    | 11 | radial swing rate | ``α̇ / (swing_limit √(g/l))`` |
+    | 12 | tangential swing rate | ``β̇ / (swing_limit √(g/l))`` |
+    | 13 | payload error, radial | target minus payload along the bridge ``/ position_scale`` |
+    | 14 | payload error, tangential | the same across the bridge |
+    | 15-16 | previous action | the last applied action (3 entries with 3 axes) |
+    | 17 | time left | ``1 - steps / (time_limit / dt)`` |
+    | 18 | mass ratio (option ``privileged``) | ``m2 / (m1 + m2)`` |
+
+    Swing angles are in the bridge frame. ``task={"observation_noise": σ}``
+    adds Gaussian noise of standard deviation ``σ`` to every entry.
+
+    ## Rewards
+
+    Per step ``r = -(w_p e_p + w_s e_s + w_a e_a) / (w_p + w_s + w_a)`` in
+    ``[-1, 0]``, where ``e_p = min(d / position_scale, 1)`` with ``d`` the
+    payload's horizontal distance to the target, ``e_s = min((θ_eq /
+    swing_scale)², 1)`` with ``θ_eq`` the swing amplitude equivalent to the
+    swing energy, and ``e_a`` the squared action change. Reaching the target
+    adds ``settle_bonus`` (default 50); a fault costs ``-(steps left)``, the
+    worst return the rest of the episode could have had. Defaults: ``w_p =
+    w_s = 1``, ``w_a = 0.2``, ``position_scale = 10 m``, ``swing_scale =
+    0.02 rad``.
+
+    ## Starting State
+
+    Payload at rest and plumb (initial swing configurable) at slew angle
+    ``U(-π, π)``, trolley radius ``U(6, 16) m``, rope length ``U(5, 30) m``;
+    payload mass ``U(20, 217) t``. Target: slew offset ``U(-0.4, 0.4) rad``,
+    trolley radius ``U(6, 16) m``, the same rope length.
+
+    ## Episode End
+
+    - Terminated, success: payload within 0.1 m of the target and ``θ_eq <
+      0.005 rad``, held for 3 s (``info["cause"] == "success"``).
+    - Terminated, fault: the trolley hits an end stop (``"end_stop"``), a
+      swing angle exceeds 0.1 rad (``"swing_limit"``), or the state leaves
+      the model's domain (``"invalid_state"``).
+    - Truncated: the 90 s time limit (``"time_limit"``).
+
+    The ending step's ``info`` holds ``cause``, ``is_success``,
+    ``episode_return``, ``episode_length``, ``final_position_error`` [m],
+    ``residual_swing`` [rad], ``residual_swing_mm``, ``peak_swing`` [rad] and
+    ``episode_time`` [s]; other steps' infos are empty.
+
+    ## Arguments
+
+    ```python
+    import gymnasium as gym
+    import cranegym
+
+    env = gym.make("cranegym/PolarCrane-v0")                      # default preset
+    env = gym.make("cranegym/PolarCrane-v0", config="tower_crane")
+    env = gym.make("cranegym/PolarCrane-v0", config="my_crane.toml",
+                   task={"time_limit": 60.0}, randomize={"payload_mass": 1.5e5})
+    ```
+
+    - ``config``: a preset name (``cranegym.presets()``) or a TOML file.
+    - ``render_mode``: ``None`` or ``"rgb_array"`` (top and side views).
+    - ``**overrides``: config sections as dicts, or dotted keys; unknown keys
+      and invalid values raise :class:`cranegym.ConfigError`.
+
+    ## Version History
+
+    - v0: initial version.
+    """
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 10}
+
+    def __init__(self, config: str = "polar_crane", render_mode: str | None = None, **overrides: Any) -> None:
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode: expected None or one of {self.metadata['render_modes']}, got {render_mode!r}")
+        self.config: dict[str, Any] = resolve(config, overrides)
+        self._batch = _native.Batch(config, 1, 0, 1, "disabled", overrides or None)
+        self.observation_space = observation_space(self._batch)
+        self.action_space = action_space(self._batch)
+        self.render_mode = render_mode
+        self.metadata = {**self.metadata, "render_fps": round(1.0 / self._batch.dt)}
+        self._needs_reset = True
+        self._seeded = False
+        # Payload path for rendering, kept only when rendering.
+        self._trace: list[np.ndarray] = []
+
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict[str, Any]]:
+        super().reset(seed=seed)
+        if seed is None and not self._seeded:
+            # First reset without a seed: draw one from gymnasium's RNG.
+            seed = int(self.np_random.integers(2**63))
+        self._seeded = True
+        observation = np.empty((1, self._batch.observation_size), dtype=np.float32)
+        self._batch.reset(observation, seed=seed)
+        self._needs_reset = False
+        if self.render_mode is not None:
+            self._trace = [self._batch.states()[0]]
+        return observation[0], {}
+
+    def step(self, action: Any) -> tuple[np.ndarray, SupportsFloat, bool, bool, dict[str, Any]]:
+        if self._batch.closed:
+            raise _native.StateError("the environment is closed")
+        if self._needs_reset:
+            raise _native.StateError("call reset() before step()")
+        buffers = StepBuffers(1, self._batch.observation_size)
+        buffers.step(self._batch, as_actions(action, 1, self._batch.action_size))
+        terminated, truncated = bool(buffers.terminated[0]), bool(buffers.truncated[0])
+        info: dict[str, Any] = {}
+        if terminated or truncated:
+            info = episode_info(buffers.infos[0])
+            self._needs_reset = True
+        if self.render_mode is not None:
+            self._trace.append(self._batch.states()[0])
+        return buffers.observations[0], float(buffers.rewards[0]), terminated, truncated, info
+
+    def render(self) -> np.ndarray | None:
+        if self.render_mode is None:
+            gym.logger.warn('render() without a render_mode; create the env with render_mode="rgb_array"')
+            return None
+        from cranegym.render import render_frame
+
+        return render_frame(self.config, self._batch.states()[0], self._batch.targets()[0], self._trace)
+
+    def close(self) -> None:
+        self._batch.close()
+
+    @property
+    def episode(self) -> dict[str, Any]:
+        """This episode's sampled crane parameters, target, time and steps."""
+        return self._batch.episode(0)
+
+    @property
+    def crane_state(self) -> np.ndarray:
+        """The mechanical state ``(φ, r, l, α, β, φ̇, ṙ, l̇, α̇, β̇)``."""
+        return self._batch.states()[0]

@@ -1,0 +1,71 @@
+"""Direct simulation: the system-identification and validation entry point."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+import numpy as np
+
+from cranegym import _native
+
+STATE_NAMES = ("phi", "r", "l", "alpha", "beta", "phi_dot", "r_dot", "l_dot", "alpha_dot", "beta_dot")
+
+
+def _vector(name: str, value: Any, shape: tuple[int, ...], meaning: str) -> np.ndarray:
+    array = np.asarray(value)
+    if array.dtype.kind not in "fiu":
+        raise TypeError(f"{name}: expected real numbers, got dtype {array.dtype}")
+    if array.shape != shape and not (len(shape) == 2 and array.ndim == 2 and array.shape[1] == shape[1]):
+        expected = f"({shape[0]},)" if len(shape) == 1 else "(T, 3)"
+        raise _native.ShapeError(f"wrong shape for `{name}`: expected {expected} for {meaning}, got {tuple(array.shape)}")
+    return np.ascontiguousarray(array, dtype=np.float64)
+
+
+def simulate(
+    params: Mapping[str, float] | str | None,
+    q0: Sequence[float],
+    qd0: Sequence[float],
+    inputs: Any,
+    dt: float,
+    drive: str | Sequence[str] = "kinematic",
+    substeps: int = _native.DEFAULT_SUBSTEPS,
+) -> np.ndarray:
+    """Simulates the crane open-loop with inputs held over each control interval.
+
+    Args:
+        params: crane parameters by name (``cranegym.parameter_names()``;
+            missing ones take their defaults), a preset name (its
+            ``[crane]`` section), or ``None`` for the defaults.
+        q0: initial ``(φ, r, l, α, β)`` [rad, m, m, rad, rad].
+        qd0: initial rates ``(φ̇, ṙ, l̇, α̇, β̇)``.
+        inputs: shape ``(T, 3)``, ``(slew, trolley, hoist)`` per interval:
+            accelerations (``φ̈`` rad/s², ``r̈``, ``l̈`` m/s²) for a kinematic
+            axis; for a force axis the generalised force along the increasing
+            coordinate (N·m, N; holding a hanging load takes ``Q_l = -m2 g``).
+        dt: control interval [s].
+        drive: ``"kinematic"``, ``"force"``, or one of those per axis.
+        substeps: RK4 substeps per interval.
+
+    Returns:
+        ``float64`` array of shape ``(T + 1, 10)``: the states at the control
+        instants, ordered ``(φ, r, l, α, β, φ̇, ṙ, l̇, α̇, β̇)``.
+
+    Raises:
+        cranegym.ShapeError, cranegym.NonFiniteError, cranegym.ConfigError,
+        cranegym.SimulationError (the state left the model's domain), TypeError.
+    """
+    q0_array = _vector("q0", q0, (5,), "(phi, r, l, alpha, beta)")
+    qd0_array = _vector("qd0", qd0, (5,), "the rates of (phi, r, l, alpha, beta)")
+    inputs_array = _vector("inputs", inputs, (0, 3), "(slew, trolley, hoist) per step")
+    if isinstance(substeps, bool) or not isinstance(substeps, (int, np.integer)) or substeps < 1:
+        raise _native.ConfigError(f"invalid value for `substeps`: expected an integer >= 1, got {substeps!r}")
+    return _native.simulate(
+        dict(params) if isinstance(params, Mapping) else params,
+        q0_array,
+        qd0_array,
+        inputs_array,
+        float(dt),
+        drive,
+        int(substeps),
+    )

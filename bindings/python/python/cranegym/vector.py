@@ -1,0 +1,123 @@
+"""The gymnasium vector interface over the Rust batch."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium.vector import AutoresetMode, VectorEnv
+from gymnasium.vector.utils import batch_space
+
+from cranegym import _native
+from cranegym._config import StepBuffers, action_space, as_actions, episode_info, observation_space, reset_batch, resolve
+
+_NATIVE_MODES = {
+    AutoresetMode.NEXT_STEP: "next_step",
+    AutoresetMode.SAME_STEP: "same_step",
+    AutoresetMode.DISABLED: "disabled",
+}
+
+
+class CraneVectorEnv(VectorEnv):
+    """``num_envs`` crane environments stepped together in Rust.
+
+    The environment is :class:`cranegym.CraneEnv`'s (see its docstring for
+    spaces, reward and episode end); one call steps the whole batch with the
+    GIL released, on ``num_threads`` threads (default: all cores).
+
+    Env ``i`` reset with seed ``s`` is exactly a :class:`cranegym.CraneEnv`
+    reset with seed ``s + i``. ``reset(seed=[s0, s1, ...])`` seeds each env
+    individually; ``reset(options={"reset_mask": mask})`` resets only the
+    envs where ``mask`` is true.
+
+    Autoreset (``metadata["autoreset_mode"]``): ``NEXT_STEP`` (default) — the
+    step after an episode ends resets that env and ignores its action;
+    ``SAME_STEP`` — the ending step resets at once and puts the last
+    observation in ``infos["final_obs"]`` and the episode summary in
+    ``infos["final_info"]``; ``DISABLED`` — reset ended envs yourself with
+    ``reset_mask``. Episode summaries (``cause``, ``episode_return`` ...) are
+    in ``infos`` with gymnasium's ``_key`` masks, only for envs that ended.
+    """
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 10, "autoreset_mode": AutoresetMode.NEXT_STEP}
+
+    def __init__(
+        self,
+        num_envs: int = 1,
+        config: str = "polar_crane",
+        seed: int = 0,
+        num_threads: int | None = None,
+        autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP,
+        render_mode: str | None = None,
+        **overrides: Any,
+    ) -> None:
+        mode = AutoresetMode(autoreset_mode)
+        self.config: dict[str, Any] = resolve(config, overrides)
+        self._batch = _native.Batch(config, num_envs, seed, num_threads, _NATIVE_MODES[mode], overrides or None)
+        self.num_envs = num_envs
+        self.single_observation_space = observation_space(self._batch)
+        self.single_action_space = action_space(self._batch)
+        self.observation_space = batch_space(self.single_observation_space, num_envs)
+        self.action_space = batch_space(self.single_action_space, num_envs)
+        self.metadata = {**self.metadata, "autoreset_mode": mode, "render_fps": round(1.0 / self._batch.dt)}
+        self.render_mode = render_mode
+        self._seed = seed
+        self._reset_once = False
+        self._observations = np.zeros((num_envs, self._batch.observation_size), dtype=np.float32)
+
+    @property
+    def autoreset_mode(self) -> AutoresetMode:
+        """The autoreset mode this env was created with."""
+        return self.metadata["autoreset_mode"]
+
+    def reset(
+        self,
+        *,
+        seed: int | list[int | None] | None = None,
+        options: dict[str, Any] | None = None,
+    ) -> tuple[np.ndarray, dict[str, Any]]:
+        options = options or {}
+        mask = options.get("reset_mask")
+        if seed is None and not self._reset_once:
+            seed = self._seed
+        self._reset_once = True
+        # Envs outside the mask keep their current observation.
+        observations = self._observations.copy()
+        reset_batch(self._batch, observations, seed, mask)
+        self._observations = observations
+        return observations, {}
+
+    def step(self, actions: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
+        buffers = StepBuffers(self.num_envs, self._batch.observation_size)
+        buffers.step(self._batch, as_actions(actions, self.num_envs, self._batch.action_size))
+        infos: dict[str, Any] = {}
+        for i in np.flatnonzero(buffers.terminated | buffers.truncated):
+            info = episode_info(buffers.infos[i])
+            if self.autoreset_mode == AutoresetMode.SAME_STEP:
+                infos = self._add_info(infos, {"final_obs": buffers.final_observations[i], "final_info": info}, i)
+            else:
+                infos = self._add_info(infos, info, i)
+        self._observations = buffers.observations
+        return buffers.observations, buffers.rewards, buffers.terminated, buffers.truncated, infos
+
+    def render(self) -> tuple[np.ndarray, ...] | None:
+        if self.render_mode is None:
+            gym.logger.warn('render() without a render_mode; create the env with render_mode="rgb_array"')
+            return None
+        from cranegym.render import render_frame
+
+        states, targets = self._batch.states(), self._batch.targets()
+        return tuple(render_frame(self.config, states[i], targets[i]) for i in range(self.num_envs))
+
+    def close_extras(self, **kwargs: Any) -> None:
+        self._batch.close()
+
+    def episode(self, index: int) -> dict[str, Any]:
+        """Env ``index``'s sampled crane parameters, target, time and steps."""
+        return self._batch.episode(index)
+
+    @property
+    def crane_states(self) -> np.ndarray:
+        """Mechanical states of all envs, shape ``(num_envs, 10)``."""
+        return self._batch.states()

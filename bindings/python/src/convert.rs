@@ -1,0 +1,120 @@
+//! Conversions between Python values and core types.
+
+use cranegym_env::params::{CraneParams, DriveKind};
+use numpy::{Element, PyReadonlyArray, PyReadwriteArray, PyUntypedArrayMethods};
+use numpy::ndarray::Dimension;
+use pyo3::exceptions::{PyTypeError, PyValueError};
+use pyo3::prelude::*;
+use pyo3::types::{PyBool, PyDict, PyFloat, PyInt, PyList, PyString, PyTuple};
+
+use crate::errors::{ConfigError, Result};
+
+/// A Python value as TOML: bool, int, float, str, dict, list or tuple
+/// (numpy scalars included, through `__index__` / `__float__`).
+pub fn to_toml(obj: &Bound<'_, PyAny>) -> PyResult<toml::Value> {
+    // bool before int: Python's bool is a subclass of int.
+    if obj.is_instance_of::<PyBool>() {
+        Ok(toml::Value::Boolean(obj.extract()?))
+    } else if obj.is_instance_of::<PyInt>() {
+        Ok(toml::Value::Integer(obj.extract()?))
+    } else if obj.is_instance_of::<PyFloat>() {
+        Ok(toml::Value::Float(obj.extract()?))
+    } else if let Ok(s) = obj.cast::<PyString>() {
+        Ok(toml::Value::String(s.to_str()?.to_owned()))
+    } else if let Ok(d) = obj.cast::<PyDict>() {
+        Ok(toml::Value::Table(dict_to_toml(d)?))
+    } else if let Ok(l) = obj.cast::<PyList>() {
+        l.iter().map(|x| to_toml(&x)).collect::<PyResult<Vec<_>>>().map(toml::Value::Array)
+    } else if let Ok(t) = obj.cast::<PyTuple>() {
+        t.iter().map(|x| to_toml(&x)).collect::<PyResult<Vec<_>>>().map(toml::Value::Array)
+    } else if obj.hasattr("__index__")? {
+        Ok(toml::Value::Integer(obj.call_method0("__index__")?.extract()?))
+    } else if obj.hasattr("__float__")? {
+        Ok(toml::Value::Float(obj.call_method0("__float__")?.extract()?))
+    } else {
+        Err(PyTypeError::new_err(format!(
+            "expected a bool, number, str, dict or list, got {}",
+            obj.get_type().name()?
+        )))
+    }
+}
+
+/// A dict with str keys as a TOML table; errors name the key path.
+pub fn dict_to_toml(d: &Bound<'_, PyDict>) -> PyResult<toml::Table> {
+    let mut table = toml::Table::new();
+    for (k, v) in d.iter() {
+        let key: String = k
+            .extract()
+            .map_err(|_| PyTypeError::new_err(format!("config keys must be str, got {}", k.repr().map(|r| r.to_string()).unwrap_or_default())))?;
+        let value = to_toml(&v).map_err(|e| {
+            let py = d.py();
+            PyErr::from_type(e.get_type(py), format!("{key}: {}", e.value(py)))
+        })?;
+        table.insert(key, value);
+    }
+    Ok(table)
+}
+
+/// Crane parameters from `None` (defaults), a preset name (its `[crane]`
+/// section) or a dict of parameter names over the defaults.
+pub fn crane_params(params: Option<&Bound<'_, PyAny>>) -> Result<CraneParams> {
+    let Some(params) = params else {
+        return Ok(CraneParams::default());
+    };
+    if let Ok(name) = params.extract::<String>() {
+        return Ok(cranegym_env::EnvConfig::load(&name, None)?.crane);
+    }
+    let dict = params.cast::<PyDict>().map_err(|_| {
+        PyTypeError::new_err(format!(
+            "params: expected a dict of crane parameters or a preset name, got {}",
+            params.get_type().name().map(|n| n.to_string()).unwrap_or_default()
+        ))
+    })?;
+    let mut out = CraneParams::default();
+    for (k, v) in dict.iter() {
+        let name: String = k.extract().map_err(|_| PyTypeError::new_err("params: keys must be str"))?;
+        let value: f64 = v.extract().map_err(|_| {
+            ConfigError::new_err(format!(
+                "invalid value for `{name}`: expected a number, got {}",
+                v.repr().map(|r| r.to_string()).unwrap_or_default()
+            ))
+        })?;
+        out.set(&name, value)?;
+    }
+    out.validate()?;
+    Ok(out)
+}
+
+/// Drive kinds from `"kinematic"`, `"force"`, or a sequence of three.
+pub fn drive_kinds(drive: &Bound<'_, PyAny>) -> Result<[DriveKind; 3]> {
+    if let Ok(name) = drive.extract::<String>() {
+        return Ok([DriveKind::parse(&name)?; 3]);
+    }
+    let names: Vec<String> = drive.extract().map_err(|_| {
+        PyTypeError::new_err("drive: expected \"kinematic\", \"force\" or a sequence of 3 of those (slew, trolley, hoist)")
+    })?;
+    if names.len() != 3 {
+        return Err(ConfigError::new_err(format!(
+            "drive: expected 3 drive kinds (slew, trolley, hoist), got {}",
+            names.len()
+        ))
+        .into());
+    }
+    Ok([DriveKind::parse(&names[0])?, DriveKind::parse(&names[1])?, DriveKind::parse(&names[2])?])
+}
+
+/// A C-contiguous read-only slice of an array argument.
+pub fn slice<'a, T: Element, D: Dimension>(name: &str, a: &'a PyReadonlyArray<'_, T, D>) -> PyResult<&'a [T]> {
+    if !a.is_c_contiguous() {
+        return Err(PyValueError::new_err(format!("{name}: expected a C-contiguous array")));
+    }
+    a.as_slice().map_err(|e| PyValueError::new_err(format!("{name}: {e}")))
+}
+
+/// A C-contiguous writable slice of an output array argument.
+pub fn slice_mut<'a, T: Element, D: Dimension>(name: &str, a: &'a mut PyReadwriteArray<'_, T, D>) -> PyResult<&'a mut [T]> {
+    if !a.is_c_contiguous() {
+        return Err(PyValueError::new_err(format!("{name}: expected a C-contiguous array")));
+    }
+    a.as_slice_mut().map_err(|e| PyValueError::new_err(format!("{name}: {e}")))
+}

@@ -1,0 +1,81 @@
+//! The one place where core errors become Python exceptions.
+//!
+//! Exception classes (all exported from `cranegym`):
+//! - `ConfigError(ValueError)`: invalid values, unknown names, TOML errors;
+//! - `ShapeError(ValueError)`: arrays of the wrong shape;
+//! - `NonFiniteError(ValueError)`: NaN or infinite inputs;
+//! - `SimulationError(RuntimeError)`: the state left the model's domain;
+//! - `StateError(RuntimeError)`: an operation not allowed now (closed env,
+//!   stepping an ended episode);
+//! - file errors are `OSError` (`FileNotFoundError` for a missing file).
+
+use cranegym_env::CraneError;
+use pyo3::create_exception;
+use pyo3::exceptions::{PyFileNotFoundError, PyOSError, PyRuntimeError, PyValueError};
+use pyo3::prelude::*;
+
+create_exception!(cranegym, ConfigError, PyValueError, "An invalid configuration value, name or document.");
+create_exception!(cranegym, ShapeError, PyValueError, "An array with the wrong shape.");
+create_exception!(cranegym, NonFiniteError, PyValueError, "A NaN or infinite value where a finite one is required.");
+create_exception!(cranegym, SimulationError, PyRuntimeError, "The simulated state left the model's domain of validity.");
+create_exception!(cranegym, StateError, PyRuntimeError, "An operation that is not allowed in the current state.");
+
+
+/// A core error or a Python error, so that bindings can use `?` on both.
+#[derive(Debug)]
+pub enum Error {
+    /// From the core crate.
+    Core(CraneError),
+    /// Raised by Python or by a conversion.
+    Py(PyErr),
+}
+
+impl From<CraneError> for Error {
+    fn from(e: CraneError) -> Self {
+        Error::Core(e)
+    }
+}
+
+impl From<PyErr> for Error {
+    fn from(e: PyErr) -> Self {
+        Error::Py(e)
+    }
+}
+
+impl From<Error> for PyErr {
+    fn from(e: Error) -> PyErr {
+        match e {
+            Error::Py(e) => e,
+            Error::Core(e) => {
+                let message = e.to_string();
+                match e {
+                    CraneError::InvalidValue { .. } | CraneError::UnknownName { .. } | CraneError::Config { .. } => {
+                        ConfigError::new_err(message)
+                    }
+                    CraneError::Shape { .. } => ShapeError::new_err(message),
+                    CraneError::NonFinite { .. } => NonFiniteError::new_err(message),
+                    CraneError::Simulation { .. } => SimulationError::new_err(message),
+                    CraneError::State(_) => StateError::new_err(message),
+                    CraneError::Io { message: ref os, .. } if os.contains("No such file") => {
+                        PyFileNotFoundError::new_err(message)
+                    }
+                    CraneError::Io { .. } => PyOSError::new_err(message),
+                }
+            }
+        }
+    }
+}
+
+/// Result of a binding call.
+pub type Result<T> = std::result::Result<T, Error>;
+
+/// Registers the exception classes on the module.
+pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    let py = m.py();
+    m.add("ConfigError", py.get_type::<ConfigError>())?;
+    m.add("ShapeError", py.get_type::<ShapeError>())?;
+    m.add("NonFiniteError", py.get_type::<NonFiniteError>())?;
+    m.add("SimulationError", py.get_type::<SimulationError>())?;
+    m.add("StateError", py.get_type::<StateError>())?;
+    Ok(())
+}

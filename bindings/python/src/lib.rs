@@ -1,0 +1,332 @@
+//! `cranegym._native`: the thin pyo3 layer over `cranegym-env`.
+//!
+//! It converts and validates; the physics lives in the core crate. Heavy
+//! calls release the GIL (`py.detach`). The Python package `cranegym` wraps
+//! these classes in gymnasium and stable-baselines3 interfaces.
+
+mod convert;
+mod errors;
+
+use cranegym_env::batch::{AutoReset, Batch as CoreBatch, INFO_FIELDS, StepOutput};
+use cranegym_env::config::{self, EnvConfig};
+use cranegym_env::dynamics::{CraneState, Vec5};
+use cranegym_env::params::CraneParams;
+use cranegym_env::simulate::DEFAULT_SUBSTEPS;
+use cranegym_env::task::{Cause, observation_names};
+use numpy::ndarray::Array2;
+use numpy::{IntoPyArray, PyArray2, PyReadonlyArray1, PyReadonlyArray2, PyReadwriteArray1, PyReadwriteArray2, PyUntypedArrayMethods};
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+
+use crate::convert::{crane_params, dict_to_toml, drive_kinds, slice, slice_mut};
+use crate::errors::{Result, ShapeError, StateError};
+
+fn load(config: &str, overrides: Option<&Bound<'_, PyDict>>) -> Result<EnvConfig> {
+    let overrides = overrides.map(dict_to_toml).transpose()?;
+    Ok(EnvConfig::load(config, overrides)?)
+}
+
+/// Loads, merges and validates a configuration; returns it as TOML text.
+#[pyfunction]
+#[pyo3(signature = (config = "polar_crane", overrides = None))]
+fn load_config(config: &str, overrides: Option<&Bound<'_, PyDict>>) -> Result<String> {
+    Ok(load(config, overrides)?.to_toml_string())
+}
+
+/// Names of the compiled-in presets.
+#[pyfunction]
+fn presets() -> Vec<&'static str> {
+    config::preset_names()
+}
+
+/// The TOML text of a compiled-in preset.
+#[pyfunction]
+fn preset_text(name: &str) -> Result<&'static str> {
+    config::preset_text(name).ok_or_else(|| {
+        cranegym_env::CraneError::UnknownName { kind: "preset", name: name.to_owned(), expected: config::preset_names().join(", ") }
+            .into()
+    })
+}
+
+/// Names of the crane parameters, in the order of `CraneParams`.
+#[pyfunction]
+fn parameter_names() -> Vec<&'static str> {
+    CraneParams::NAMES.to_vec()
+}
+
+/// Open-loop simulation (`cranegym.simulate` validates and calls this).
+#[pyfunction]
+#[pyo3(signature = (params, q0, qd0, inputs, dt, drive, substeps = DEFAULT_SUBSTEPS))]
+#[allow(clippy::too_many_arguments)]
+fn simulate<'py>(
+    py: Python<'py>,
+    params: Option<&Bound<'py, PyAny>>,
+    q0: PyReadonlyArray1<'py, f64>,
+    qd0: PyReadonlyArray1<'py, f64>,
+    inputs: PyReadonlyArray2<'py, f64>,
+    dt: f64,
+    drive: &Bound<'py, PyAny>,
+    substeps: usize,
+) -> Result<Bound<'py, PyArray2<f64>>> {
+    let params = crane_params(params)?;
+    let kinds = drive_kinds(drive)?;
+    let q0 = five("q0", slice("q0", &q0)?)?;
+    let qd0 = five("qd0", slice("qd0", &qd0)?)?;
+    let shape = inputs.shape();
+    if shape[1] != 3 {
+        return Err(ShapeError::new_err(format!(
+            "wrong shape for `inputs`: expected (T, 3) for (slew, trolley, hoist), got ({}, {})",
+            shape[0], shape[1]
+        ))
+        .into());
+    }
+    let flat = slice("inputs", &inputs)?;
+    let rows: Vec<[f64; 3]> = flat.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect();
+    let initial = CraneState { q: Vec5::from(q0), qd: Vec5::from(qd0) };
+    let states = py.detach(|| cranegym_env::simulate(&params, kinds, initial, &rows, dt, substeps))?;
+    let n = states.len();
+    let array = Array2::from_shape_vec((n, 10), states.into_iter().flatten().collect())
+        .map_err(|e| pyo3::exceptions::PyRuntimeError::new_err(e.to_string()))?;
+    Ok(array.into_pyarray(py))
+}
+
+fn five(what: &'static str, values: &[f64]) -> Result<[f64; 5]> {
+    values.try_into().map_err(|_| {
+        ShapeError::new_err(format!(
+            "wrong shape for `{what}`: expected (5,) for (phi, r, l, alpha, beta), got ({},)",
+            values.len()
+        ))
+        .into()
+    })
+}
+
+fn autoreset_mode(name: &str) -> Result<AutoReset> {
+    match name {
+        "next_step" => Ok(AutoReset::NextStep),
+        "same_step" => Ok(AutoReset::SameStep),
+        "disabled" => Ok(AutoReset::Disabled),
+        other => Err(cranegym_env::CraneError::UnknownName {
+            kind: "autoreset mode",
+            name: other.to_owned(),
+            expected: "next_step, same_step, disabled".to_owned(),
+        }
+        .into()),
+    }
+}
+
+/// A batch of crane environments stepped in one call.
+///
+/// Buffers are allocated by the caller (the Python wrappers) and written in
+/// place; `step` and `reset` release the GIL.
+#[pyclass(module = "cranegym._native")]
+struct Batch {
+    inner: Option<CoreBatch>,
+}
+
+impl Batch {
+    fn get(&self) -> Result<&CoreBatch> {
+        self.inner.as_ref().ok_or_else(|| StateError::new_err("the environment is closed").into())
+    }
+
+    fn get_mut(&mut self) -> Result<&mut CoreBatch> {
+        self.inner.as_mut().ok_or_else(|| StateError::new_err("the environment is closed").into())
+    }
+}
+
+#[pymethods]
+impl Batch {
+    #[new]
+    #[pyo3(signature = (config = "polar_crane", num_envs = 1, seed = 0, num_threads = None, autoreset = "same_step", overrides = None))]
+    fn new(
+        config: &str,
+        num_envs: usize,
+        seed: u64,
+        num_threads: Option<usize>,
+        autoreset: &str,
+        overrides: Option<&Bound<'_, PyDict>>,
+    ) -> Result<Self> {
+        let config = load(config, overrides)?;
+        let batch = CoreBatch::new(config, num_envs, seed, num_threads, autoreset_mode(autoreset)?)?;
+        Ok(Self { inner: Some(batch) })
+    }
+
+    /// Number of environments.
+    #[getter]
+    fn num_envs(&self) -> Result<usize> {
+        Ok(self.get()?.len())
+    }
+
+    /// Threads stepping the batch.
+    #[getter]
+    fn num_threads(&self) -> Result<usize> {
+        Ok(self.get()?.num_threads())
+    }
+
+    /// Length of one observation.
+    #[getter]
+    fn observation_size(&self) -> Result<usize> {
+        Ok(self.get()?.observation_size())
+    }
+
+    /// Length of one action.
+    #[getter]
+    fn action_size(&self) -> Result<usize> {
+        Ok(self.get()?.action_size())
+    }
+
+    /// Names of the observation entries.
+    #[getter]
+    fn observation_names(&self) -> Result<Vec<String>> {
+        Ok(observation_names(self.get()?.config()))
+    }
+
+    /// The configuration as TOML text.
+    #[getter]
+    fn config_toml(&self) -> Result<String> {
+        Ok(self.get()?.config().to_toml_string())
+    }
+
+    /// Control period [s].
+    #[getter]
+    fn dt(&self) -> Result<f64> {
+        Ok(self.get()?.config().sim.dt)
+    }
+
+    /// Whether `close` was called.
+    #[getter]
+    fn closed(&self) -> bool {
+        self.inner.is_none()
+    }
+
+    /// Resets all envs (or those where `mask` is true) and writes their
+    /// observations; env `i` is reseeded `seed + i` when a seed is given.
+    #[pyo3(signature = (observations, seed = None, mask = None))]
+    fn reset(
+        &mut self,
+        py: Python<'_>,
+        mut observations: PyReadwriteArray2<'_, f32>,
+        seed: Option<u64>,
+        mask: Option<PyReadonlyArray1<'_, bool>>,
+    ) -> Result<()> {
+        let batch = self.get_mut()?;
+        let obs = slice_mut("observations", &mut observations)?;
+        let mask = mask.as_ref().map(|m| slice("mask", m)).transpose()?;
+        py.detach(|| batch.reset(seed, mask, obs))?;
+        Ok(())
+    }
+
+    /// Steps every env; see `cranegym_env::batch::StepOutput` for the
+    /// buffers.
+    #[allow(clippy::too_many_arguments)]
+    fn step(
+        &mut self,
+        py: Python<'_>,
+        actions: PyReadonlyArray2<'_, f32>,
+        mut observations: PyReadwriteArray2<'_, f32>,
+        mut rewards: PyReadwriteArray1<'_, f32>,
+        mut terminated: PyReadwriteArray1<'_, u8>,
+        mut truncated: PyReadwriteArray1<'_, u8>,
+        mut final_observations: PyReadwriteArray2<'_, f32>,
+        mut infos: PyReadwriteArray2<'_, f64>,
+    ) -> Result<()> {
+        let batch = self.get_mut()?;
+        let actions = slice("actions", &actions)?;
+        let out = StepOutput {
+            observations: slice_mut("observations", &mut observations)?,
+            rewards: slice_mut("rewards", &mut rewards)?,
+            terminated: slice_mut("terminated", &mut terminated)?,
+            truncated: slice_mut("truncated", &mut truncated)?,
+            final_observations: slice_mut("final_observations", &mut final_observations)?,
+            infos: slice_mut("infos", &mut infos)?,
+        };
+        py.detach(|| batch.step(actions, out))?;
+        Ok(())
+    }
+
+    /// Mechanical states `(φ, r, l, α, β, φ̇, ṙ, l̇, α̇, β̇)`, shape `(n, 10)`.
+    fn states<'py>(&self, py: Python<'py>) -> Result<Bound<'py, PyArray2<f64>>> {
+        let batch = self.get()?;
+        let flat: Vec<f64> = batch.envs().iter().flat_map(|e| e.state().crane.to_array()).collect();
+        let array = Array2::from_shape_vec((batch.len(), 10), flat)
+            .map_err(|e| pyo3::exceptions::PyRuntimeError::new_err(e.to_string()))?;
+        Ok(array.into_pyarray(py))
+    }
+
+    /// Targets `(φ*, r*, l*)`, shape `(n, 3)`.
+    fn targets<'py>(&self, py: Python<'py>) -> Result<Bound<'py, PyArray2<f64>>> {
+        let batch = self.get()?;
+        let flat: Vec<f64> = batch
+            .envs()
+            .iter()
+            .flat_map(|e| {
+                let t = e.episode().target;
+                [t.slew, t.trolley, t.rope]
+            })
+            .collect();
+        let array = Array2::from_shape_vec((batch.len(), 3), flat)
+            .map_err(|e| pyo3::exceptions::PyRuntimeError::new_err(e.to_string()))?;
+        Ok(array.into_pyarray(py))
+    }
+
+    /// Env `index`'s episode: its sampled crane parameters, target, time and
+    /// step count.
+    fn episode<'py>(&self, py: Python<'py>, index: usize) -> Result<Bound<'py, PyDict>> {
+        let batch = self.get()?;
+        let env = batch.envs().get(index).ok_or_else(|| {
+            pyo3::exceptions::PyIndexError::new_err(format!("env index {index} out of range for {} envs", batch.len()))
+        })?;
+        let episode = env.episode();
+        let out = PyDict::new(py);
+        let params = PyDict::new(py);
+        for name in CraneParams::NAMES {
+            params.set_item(*name, episode.params.field(name))?;
+        }
+        out.set_item("params", params)?;
+        let t = episode.target;
+        out.set_item("target", (t.slew, t.trolley, t.rope))?;
+        out.set_item("time", env.state().time)?;
+        out.set_item("steps", env.state().steps)?;
+        Ok(out)
+    }
+
+    /// Releases the envs and threads; later calls raise `StateError`.
+    fn close(&mut self) {
+        self.inner = None;
+    }
+
+    fn __repr__(&self) -> String {
+        match &self.inner {
+            Some(b) => format!(
+                "Batch(config={:?}, num_envs={}, num_threads={}, autoreset={:?})",
+                b.config().name,
+                b.len(),
+                b.num_threads(),
+                b.autoreset()
+            ),
+            None => "Batch(closed)".to_owned(),
+        }
+    }
+}
+
+/// The names of the episode-end causes, indexed by their code in `infos`.
+#[pyfunction]
+fn cause_names() -> Vec<&'static str> {
+    Cause::ALL.iter().map(|c| c.name()).collect()
+}
+
+#[pymodule(name = "_native")]
+mod native {
+    #[pymodule_export]
+    use super::{Batch, cause_names, load_config, parameter_names, preset_text, presets, simulate};
+
+    #[pymodule_init]
+    fn init(m: &Bound<'_, PyModule>) -> PyResult<()> {
+        crate::errors::register(m)?;
+        m.add("INFO_FIELDS", super::INFO_FIELDS.to_vec())?;
+        m.add("DEFAULT_SUBSTEPS", super::DEFAULT_SUBSTEPS)?;
+        m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+        Ok(())
+    }
+
+    use pyo3::prelude::*;
+}
