@@ -1,0 +1,45 @@
+# cranegym — one entry point for set-up, the main job, tests and benchmarks.
+# Every target installs what it needs into .venv (Python 3.11 + pip, a Rust
+# toolchain and maturin are all it assumes).
+
+PYTHON ?= python3
+VENV := .venv
+BIN := $(VENV)/bin
+PY := $(BIN)/python
+export PYO3_PYTHON := $(abspath $(PY))
+export VIRTUAL_ENV := $(abspath $(VENV))
+export PATH := $(abspath $(BIN)):$(PATH)
+
+.PHONY: all install demo test test-rust test-python bench reproduce clean
+
+all: demo
+
+$(BIN)/activate:
+	$(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install --quiet "maturin>=1.9.4,<2" "pytest>=8"
+
+# Build the extension in release mode and install the package with its
+# training and plotting extras (stable-baselines3, torch, matplotlib ...).
+install: $(BIN)/activate
+	cd bindings/python && $(abspath $(BIN))/maturin develop --release --quiet --extras train,plot
+
+# The main job on the embedded default preset.
+demo: install
+	$(PY) -m agents.reproduce_paper --out results/paper
+
+reproduce: install
+	$(PY) -m agents.reproduce_paper --out results/paper
+
+test-rust: $(BIN)/activate
+	cargo test --workspace --release
+
+test-python: install
+	$(PY) -m pytest tests -q
+
+test: test-rust test-python
+
+bench: install
+	$(PY) -m agents.bench
+
+clean:
+	rm -rf $(VENV) target
