@@ -76,12 +76,12 @@ impl DriveState {
 /// along the same first-order lag instead of crossing it.
 #[inline]
 pub fn shaped_rate(drive: &DriveParams, mode: ActionMode, command: f64, x: f64) -> f64 {
-    let tau = drive.time_constant;
+    // A product with the reciprocal, which the compiler hoists out of the
+    // RK4 stages, instead of a division per evaluation.
+    let rate = drive.time_constant.recip();
     match mode {
-        ActionMode::Speed => ((command - x) / tau).clamp(-drive.max_accel, drive.max_accel),
-        ActionMode::Acceleration => {
-            command.clamp((-drive.max_speed - x) / tau, (drive.max_speed - x) / tau)
-        }
+        ActionMode::Speed => ((command - x) * rate).clamp(-drive.max_accel, drive.max_accel),
+        ActionMode::Acceleration => command.clamp((-drive.max_speed - x) * rate, (drive.max_speed - x) * rate),
     }
 }
 

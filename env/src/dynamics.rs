@@ -278,9 +278,10 @@ pub fn kinematic_swing(params: &CraneParams, state: &CraneState, u: [f64; 3]) ->
         - 2.0 * ld * bd
         - 2.0 * ld * om * sa;
 
-    let damping = params.swing_damping / (params.payload_mass * l * l);
-    let add = alpha_row / (l * cb) - damping * ad / (cb * cb);
-    let bdd = beta_row / l - damping * bd;
+    let (inv_l, inv_cb) = (1.0 / l, 1.0 / cb);
+    let damping = params.swing_damping * inv_l * inv_l / params.payload_mass;
+    let add = (alpha_row * inv_l - damping * ad * inv_cb) * inv_cb;
+    let bdd = beta_row * inv_l - damping * bd;
     (add, bdd)
 }
 

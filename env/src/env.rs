@@ -21,7 +21,7 @@ use crate::integrator::{StopEvents, apply_stops, check_domain, rk4};
 use crate::params::DriveKind;
 use crate::simulate;
 use crate::params::CraneParams;
-use crate::task::{self, Cause, Target};
+use crate::task::{self, Cause, ObservationScales, Target};
 
 /// Everything fixed for the duration of an episode.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -296,6 +296,7 @@ pub fn step(config: &EnvConfig, episode: &Episode, state: &mut EnvState, action:
 #[derive(Debug, Clone)]
 pub struct CraneEnv {
     config: Arc<EnvConfig>,
+    scales: ObservationScales,
     rng: Pcg64,
     episode: Episode,
     state: EnvState,
@@ -306,7 +307,8 @@ impl CraneEnv {
     pub fn new(config: Arc<EnvConfig>, seed: u64) -> Self {
         let mut rng = Pcg64::seed_from_u64(seed);
         let (episode, state) = sample_episode(&config, &mut rng);
-        Self { config, rng, episode, state }
+        let scales = ObservationScales::new(&config);
+        Self { config, scales, rng, episode, state }
     }
 
     /// Starts a new episode, reseeding the stream first if `seed` is given.
@@ -326,7 +328,7 @@ impl CraneEnv {
 
     /// Writes the current observation (with the configured noise).
     pub fn observe(&mut self, out: &mut [f32]) {
-        task::observe(&self.config, &self.episode, &self.state, out);
+        task::observe(&self.config, &self.scales, &self.episode, &self.state, out);
         let noise = self.config.task.observation_noise;
         if noise > 0.0 {
             for value in out.iter_mut() {

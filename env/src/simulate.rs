@@ -59,7 +59,8 @@ pub fn advance_with(
 
 #[inline(always)]
 fn pack(state: &CraneState) -> SVector<f64, 10> {
-    SVector::<f64, 10>::from_iterator(state.q.iter().chain(state.qd.iter()).copied())
+    let (q, qd) = (&state.q, &state.qd);
+    SVector::<f64, 10>::from([q[0], q[1], q[2], q[3], q[4], qd[0], qd[1], qd[2], qd[3], qd[4]])
 }
 
 #[inline(always)]

@@ -52,7 +52,7 @@
 //! - **terminated / invalid_state**: the state left the model's domain;
 //! - **truncated / time_limit**: `t >= time_limit`.
 
-use std::f64::consts::PI;
+use std::f64::consts::{PI, TAU};
 
 use crate::config::EnvConfig;
 use crate::dynamics::{ALPHA, BETA, CraneState, L, PHI, R, SwingTrig};
@@ -157,11 +157,11 @@ pub fn episode_steps(config: &EnvConfig) -> f64 {
     (config.task.time_limit / config.sim.dt).round()
 }
 
-/// `x` wrapped to `(−π, π]`.
+/// `x` wrapped to `[−π, π]` (by the nearest whole turn, which is cheaper
+/// than a floating-point remainder).
 #[inline]
 pub fn wrap_angle(x: f64) -> f64 {
-    let y = x.rem_euclid(2.0 * PI);
-    if y > PI { y - 2.0 * PI } else { y }
+    x - TAU * (x * (1.0 / TAU)).round()
 }
 
 /// Equivalent swing amplitude [rad]: the amplitude of a plane pendulum with
@@ -189,43 +189,81 @@ pub fn payload_error(state: &CraneState, target: &Target, trig: &SwingTrig) -> (
     (target.trolley * c - p.x, target.trolley * s - p.y)
 }
 
+/// Reciprocals of a config's observation scales, computed once per batch so
+/// that an observation costs products, not divisions.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ObservationScales {
+    /// `1 / scale` of the 15 fixed entries; for the swing rates, of
+    /// `swing_limit` (the `√(g/l)` factor varies and is applied per step).
+    inverse: [f64; FIXED_OBS],
+    /// `1 / episode_steps`.
+    inverse_episode_steps: f64,
+}
+
+impl ObservationScales {
+    /// The scales of `config` (see the table in the module docs).
+    pub fn new(config: &EnvConfig) -> Self {
+        let c = &config.crane;
+        let t = &config.task;
+        let d = &config.drives;
+        let position = t.reward.position_scale;
+        let scales = [
+            c.trolley_min.abs().max(c.trolley_max.abs()),
+            c.trolley_max - c.trolley_min,
+            PI,
+            position,
+            c.rope_max,
+            c.rope_max - c.rope_min,
+            d.slew.max_speed,
+            d.trolley.max_speed,
+            d.hoist.max_speed,
+            t.swing_limit,
+            t.swing_limit,
+            t.swing_limit,
+            t.swing_limit,
+            position,
+            position,
+        ];
+        Self { inverse: scales.map(f64::recip), inverse_episode_steps: episode_steps(config).recip() }
+    }
+}
+
 /// Writes the observation of `state` into `out` (length
 /// [`observation_size`]).
-pub fn observe(config: &EnvConfig, episode: &Episode, state: &EnvState, out: &mut [f32]) {
-    let c = &config.crane;
+pub fn observe(config: &EnvConfig, scales: &ObservationScales, episode: &Episode, state: &EnvState, out: &mut [f32]) {
     let t = &config.task;
-    let d = &config.drives;
     let (params, target) = (&episode.params, &episode.target);
     let (q, qd) = (&state.crane.q, &state.crane.qd);
     let slew_error = wrap_angle(target.slew - q[PHI]);
     let (error_r, error_t) = state.payload_error;
-    let rate_scale = t.swing_limit * (params.gravity / q[L]).sqrt();
+    // Rates in units of the pendulum frequency √(g/l).
+    let period_scale = (q[L] / params.gravity).sqrt();
     let values = [
-        q[R] / c.trolley_min.abs().max(c.trolley_max.abs()),
-        (target.trolley - q[R]) / (c.trolley_max - c.trolley_min),
-        slew_error / PI,
-        target.trolley * slew_error / t.reward.position_scale,
-        q[L] / c.rope_max,
-        (target.rope - q[L]) / (c.rope_max - c.rope_min),
-        qd[PHI] / d.slew.max_speed,
-        qd[R] / d.trolley.max_speed,
-        qd[L] / d.hoist.max_speed,
-        q[ALPHA] / t.swing_limit,
-        q[BETA] / t.swing_limit,
-        qd[ALPHA] / rate_scale,
-        qd[BETA] / rate_scale,
-        error_r / t.reward.position_scale,
-        error_t / t.reward.position_scale,
+        q[R],
+        target.trolley - q[R],
+        slew_error,
+        target.trolley * slew_error,
+        q[L],
+        target.rope - q[L],
+        qd[PHI],
+        qd[R],
+        qd[L],
+        q[ALPHA],
+        q[BETA],
+        qd[ALPHA] * period_scale,
+        qd[BETA] * period_scale,
+        error_r,
+        error_t,
     ];
     let axes = t.axes.count();
     let (fixed, rest) = out.split_at_mut(FIXED_OBS);
-    for (slot, value) in fixed.iter_mut().zip(values) {
-        *slot = bounded(value);
+    for ((slot, value), inverse) in fixed.iter_mut().zip(values).zip(scales.inverse) {
+        *slot = bounded(value * inverse);
     }
     for (slot, value) in rest.iter_mut().zip(state.previous_action.iter().take(axes)) {
         *slot = *value as f32;
     }
-    rest[axes] = bounded(1.0 - f64::from(state.steps) / episode_steps(config));
+    rest[axes] = bounded(1.0 - f64::from(state.steps) * scales.inverse_episode_steps);
     if t.privileged {
         rest[axes + 1] = (params.payload_mass / (params.payload_mass + params.trolley_mass)) as f32;
     }

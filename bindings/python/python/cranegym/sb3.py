@@ -2,7 +2,8 @@
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
+from types import MappingProxyType
 from typing import Any
 
 import numpy as np
@@ -10,6 +11,12 @@ from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices
 
 from cranegym import _native
 from cranegym._config import StepBuffers, action_space, as_actions, episode_info, observation_space, reset_batch, resolve
+
+
+# The info of an env whose episode goes on: one shared, read-only empty
+# mapping instead of a fresh dict per env and step (a fresh dict per env costs
+# ~90 µs per step at 1024 envs, a third of the Rust step itself).
+NO_INFO: Mapping[str, Any] = MappingProxyType({})
 
 
 class CraneVecEnv(VecEnv):
@@ -20,8 +27,10 @@ class CraneVecEnv(VecEnv):
     ``infos[i]`` holds ``terminal_observation`` (the old episode's last),
     ``TimeLimit.truncated`` (ended by the time limit rather than terminated),
     ``is_success`` and the episode summary (``cause``, ``episode_return``,
-    ``final_position_error``, ``residual_swing`` ...). Other infos are empty
-    dicts. Works with ``VecNormalize``, ``VecMonitor``, PPO, SAC and TD3.
+    ``final_position_error``, ``residual_swing`` ...) in a fresh dict. The
+    other entries are one shared, read-only empty mapping (``NO_INFO``):
+    reading them works as for an empty dict, writing raises ``TypeError``.
+    Works with ``VecNormalize``, ``VecMonitor``, PPO, SAC and TD3.
 
     One Rust call steps the batch with the GIL released; env ``i`` of a batch
     seeded ``s`` is :class:`cranegym.CraneEnv` reset with seed ``s + i``.
@@ -62,14 +71,14 @@ class CraneVecEnv(VecEnv):
     def step_async(self, actions: np.ndarray) -> None:
         self._actions = as_actions(actions, self.num_envs, self._batch.action_size)
 
-    def step_wait(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[dict[str, Any]]]:
+    def step_wait(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[Mapping[str, Any]]]:
         if self._actions is None:
             raise _native.StateError("step_wait() without step_async()")
         buffers = StepBuffers(self.num_envs, self._batch.observation_size)
         buffers.step(self._batch, self._actions)
         self._actions = None
         dones = buffers.terminated | buffers.truncated
-        infos: list[dict[str, Any]] = [{} for _ in range(self.num_envs)]
+        infos: list[Mapping[str, Any]] = [NO_INFO] * self.num_envs
         for i in np.flatnonzero(dones):
             info = episode_info(buffers.infos[i])
             info["terminal_observation"] = buffers.final_observations[i]
