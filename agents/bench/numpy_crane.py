@@ -255,7 +255,7 @@ class NumpyCraneBatch:
     def observe(self) -> np.ndarray:
         c, t, d = self.c["crane"], self.c["task"], self.c["drives"]
         q, qd, tg = self.q, self.qd, self.target
-        scale = t["reward"]["position_scale"]
+        scale = c["trolley_max"] - c["trolley_min"]
         wrapped = np.mod(tg[:, 0] - q[:, PHI], 2 * np.pi)
         wrapped = np.where(wrapped > np.pi, wrapped - 2 * np.pi, wrapped)
         rate_scale = t["swing_limit"] * np.sqrt(self.p["gravity"] / q[:, L])
@@ -305,16 +305,20 @@ class NumpyCraneBatch:
         invalid = ~np.isfinite(y[:, :10]).all(axis=1) | (np.abs(self.q[:, BETA]) >= np.radians(85.0))
 
         w = t["reward"]
+        previous_distance = np.sqrt((self.error**2).sum(axis=1))
         self.error = self._payload_error(self.q, self.target)
         distance = np.sqrt((self.error**2).sum(axis=1))
         amplitude = self._amplitude()
         change = applied[:, : self.axes] - self.previous[:, : self.axes]
         self.previous = applied
         e_p = np.minimum(distance / w["position_scale"], 1.0)
+        crane, drives = self.c["crane"], self.c["drives"]
+        speed_scale = drives["trolley"]["max_speed"] + drives["slew"]["max_speed"] * max(abs(crane["trolley_min"]), abs(crane["trolley_max"]))
+        e_v = np.clip((distance - previous_distance) / (speed_scale * self.dt), -1.0, 1.0)
         e_s = np.minimum((amplitude / w["swing_scale"]) ** 2, 1.0)
         e_a = (change**2).sum(axis=1) / (4.0 * self.axes)
-        total = w["position_weight"] + w["swing_weight"] + w["action_rate_weight"]
-        reward = -(w["position_weight"] * e_p + w["swing_weight"] * e_s + w["action_rate_weight"] * e_a) / total
+        weights = w["position_weight"], w["progress_weight"], w["swing_weight"], w["action_rate_weight"]
+        reward = -(weights[0] * e_p + weights[1] * e_v + weights[2] * e_s + weights[3] * e_a) / sum(weights)
         swing = np.maximum(np.abs(self.q[:, ALPHA]), np.abs(self.q[:, BETA]))
         in_tolerance = (distance <= t["position_tolerance"]) & (amplitude <= t["swing_tolerance"])
         self.hold = np.where(in_tolerance, self.hold + self.dt, 0.0)

@@ -146,6 +146,10 @@ impl Default for TargetConfig {
 pub struct RewardConfig {
     /// Weight of the payload's position error. Default `1.0`.
     pub position_weight: f64,
+    /// Weight of the progress term, the change of the position error per
+    /// step (potential-based shaping, Ng et al. 1999: it rewards each step's
+    /// approach and leaves the optimal policy unchanged). Default `1.0`.
+    pub progress_weight: f64,
     /// Weight of the swing energy. Default `1.0`.
     pub swing_weight: f64,
     /// Weight of the action rate. Default `0.2`.
@@ -163,6 +167,7 @@ impl Default for RewardConfig {
     fn default() -> Self {
         Self {
             position_weight: 1.0,
+            progress_weight: 1.0,
             swing_weight: 1.0,
             action_rate_weight: 0.2,
             settle_bonus: 50.0,
@@ -187,10 +192,11 @@ pub struct TaskConfig {
     /// Control periods between an action and its effect. Default `0`.
     pub action_delay: usize,
     /// Success: payload within this horizontal distance of the target [m].
-    /// Default `0.1`.
+    /// Default `0.2`: the automatic approach of a heavy crane, after which
+    /// operators set down at creep speed.
     pub position_tolerance: f64,
-    /// Success: equivalent swing amplitude below this [rad]. Default `0.005`
-    /// (0.29°, 5 cm at 10 m of rope).
+    /// Success: equivalent swing amplitude below this [rad]. Default `0.01`
+    /// (0.57°, 10 cm at 10 m of rope, as much as the position tolerance).
     pub swing_tolerance: f64,
     /// Success: both tolerances held this long [s]. Default `3.0`.
     pub hold_time: f64,
@@ -218,8 +224,8 @@ impl Default for TaskConfig {
             axes: ActionAxes::SlewTrolley,
             action_mode: ActionMode::Speed,
             action_delay: 0,
-            position_tolerance: 0.1,
-            swing_tolerance: 0.005,
+            position_tolerance: 0.2,
+            swing_tolerance: 0.01,
             hold_time: 3.0,
             swing_limit: 0.1,
             observation_noise: 0.0,
@@ -379,6 +385,7 @@ impl EnvConfig {
             ("task.hold_time", t.hold_time),
             ("task.observation_noise", t.observation_noise),
             ("task.reward.position_weight", t.reward.position_weight),
+            ("task.reward.progress_weight", t.reward.progress_weight),
             ("task.reward.swing_weight", t.reward.swing_weight),
             ("task.reward.action_rate_weight", t.reward.action_rate_weight),
             ("task.reward.settle_bonus", t.reward.settle_bonus),
@@ -388,7 +395,7 @@ impl EnvConfig {
             }
         }
         let r = &t.reward;
-        if r.position_weight + r.swing_weight + r.action_rate_weight <= 0.0 {
+        if r.position_weight + r.progress_weight + r.swing_weight + r.action_rate_weight <= 0.0 {
             return Err(CraneError::invalid("task.reward", "all weights 0", "at least one weight > 0"));
         }
         if !(t.swing_limit > t.swing_tolerance && t.swing_limit < BETA_LIMIT) {

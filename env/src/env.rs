@@ -226,6 +226,7 @@ pub fn step(config: &EnvConfig, episode: &Episode, state: &mut EnvState, action:
         applied = state.delayed.remove(0);
     }
     let (command, modes) = commands(config, episode, state, &applied);
+    let previous_distance = state.payload_error.0.hypot(state.payload_error.1);
     let params = &episode.params;
     let kinds = config.drives.kinds();
     let drives = config.drives.axes();
@@ -257,7 +258,7 @@ pub fn step(config: &EnvConfig, episode: &Episode, state: &mut EnvState, action:
     let assessment = if cause == Cause::InvalidState {
         None
     } else {
-        Some(task::assess(config, params, &state.crane, &episode.target, &change[..axes]))
+        Some(task::assess(config, params, &state.crane, &episode.target, &change[..axes], previous_distance))
     };
     let mut reward = assessment.map_or(-1.0, |a| a.reward);
     let swing = state.crane.q[dynamics::ALPHA].abs().max(state.crane.q[dynamics::BETA].abs());

@@ -8,7 +8,7 @@
 //! | 0 | `trolley_radius` | `r / max(|trolley_min|, |trolley_max|)` |
 //! | 1 | `trolley_error` | `(r* − r) / (trolley_max − trolley_min)` |
 //! | 2 | `slew_error` | `wrap(φ* − φ) / π` |
-//! | 3 | `slew_error_arc` | `r* wrap(φ* − φ) / position_scale` |
+//! | 3 | `slew_error_arc` | `r* wrap(φ* − φ) / (trolley_max − trolley_min)` |
 //! | 4 | `rope_length` | `l / rope_max` |
 //! | 5 | `rope_error` | `(l* − l) / (rope_max − rope_min)` |
 //! | 6 | `slew_speed` | `Ω / slew.max_speed` |
@@ -18,7 +18,7 @@
 //! | 10 | `swing_tangential` | `β / swing_limit` |
 //! | 11 | `swing_radial_rate` | `α̇ / (swing_limit √(g/l))` |
 //! | 12 | `swing_tangential_rate` | `β̇ / (swing_limit √(g/l))` |
-//! | 13 | `payload_error_radial` | target minus payload along `e_r`, `/ position_scale` |
+//! | 13 | `payload_error_radial` | target minus payload along `e_r`, `/ (trolley_max − trolley_min)` |
 //! | 14 | `payload_error_tangential` | the same along `e_t` |
 //! | 15.. | `previous_action_*` | the last action applied (2 or 3 entries) |
 //! | next | `time_left` | `1 − steps / episode_steps` (`episode_steps = time_limit / dt`) |
@@ -30,19 +30,27 @@
 //!
 //! # Reward
 //!
-//! Per step, in `[−1, 0]`:
-//! `r = −(w_p e_p + w_s e_s + w_a e_a) / (w_p + w_s + w_a)` with
+//! Per step, in `[−1, w_v / W]`:
+//! `r = −(w_p e_p + w_v e_v + w_s e_s + w_a e_a) / W`, `W = w_p + w_v + w_s + w_a`,
+//! with
 //! - `e_p = min(d / position_scale, 1)`, `d` the payload's horizontal distance
-//!   to the target;
+//!   to the target (the integral of the position error);
+//! - `e_v = clamp((d − d_prev) / (v_max dt), −1, 1)`, the progress of the
+//!   step, `v_max` the fastest the drives move the payload
+//!   ([`payload_speed_scale`]). It is a potential-based shaping term
+//!   (Ng, Harada & Russell 1999): its sum over an episode is fixed by the
+//!   start and end distances, so it leaves the best policy unchanged while
+//!   rewarding every step of approach — without it, a 10 Hz agent sees only
+//!   the tiny per-step change of `e_p` on a minute-long move;
 //! - `e_s = min((θ_eq / swing_scale)², 1)`, `θ_eq` the equivalent swing
 //!   amplitude ([`equivalent_amplitude`]), proportional to the square root of
 //!   the swing energy;
 //! - `e_a = Σ (a_t − a_{t−1})² / (4 n_axes)`, the action rate.
 //!
-//! On success `settle_bonus` is added. A fault costs the worst return of the
-//! rest of the episode, `−(steps left)`, so ending an episode by a fault
-//! never pays. The total return is thus bounded by
-//! `[−steps, settle_bonus]`.
+//! Defaults: `w_p = w_v = w_s = 1`, `w_a = 0.2`, `position_scale = 10 m`,
+//! `swing_scale = 0.02 rad`. On success `settle_bonus` (50) is added. A fault
+//! costs `−(steps left)`, at least the worst return the rest of the episode
+//! could have had, so ending an episode by a fault never pays.
 //!
 //! # Episode end
 //! - **terminated / success**: payload within `position_tolerance` of the
@@ -206,7 +214,7 @@ impl ObservationScales {
         let c = &config.crane;
         let t = &config.task;
         let d = &config.drives;
-        let position = t.reward.position_scale;
+        let position = c.trolley_max - c.trolley_min;
         let scales = [
             c.trolley_min.abs().max(c.trolley_max.abs()),
             c.trolley_max - c.trolley_min,
@@ -291,8 +299,17 @@ pub struct Assessment {
     pub in_tolerance: bool,
 }
 
-/// Scores a state after an action change `action_change = a_t − a_{t−1}`.
-pub fn assess(config: &EnvConfig, params: &CraneParams, state: &CraneState, target: &Target, action_change: &[f64]) -> Assessment {
+/// Scores a state after an action change `action_change = a_t − a_{t−1}`;
+/// `previous_distance` is the payload's distance to the target before the
+/// step [m].
+pub fn assess(
+    config: &EnvConfig,
+    params: &CraneParams,
+    state: &CraneState,
+    target: &Target,
+    action_change: &[f64],
+    previous_distance: f64,
+) -> Assessment {
     let t = &config.task;
     let w = &t.reward;
     let trig = state.swing_trig();
@@ -300,14 +317,23 @@ pub fn assess(config: &EnvConfig, params: &CraneParams, state: &CraneState, targ
     let position_error = (ex * ex + ey * ey).sqrt();
     let swing_amplitude = equivalent_amplitude(params, state, &trig);
     let e_p = (position_error / w.position_scale).min(1.0);
+    let e_v = ((position_error - previous_distance) / (payload_speed_scale(config) * config.sim.dt)).clamp(-1.0, 1.0);
     let e_s = (swing_amplitude / w.swing_scale).powi(2).min(1.0);
     let e_a = action_change.iter().map(|d| d * d).sum::<f64>() / (4.0 * action_change.len() as f64);
-    let total = w.position_weight + w.swing_weight + w.action_rate_weight;
+    let total = w.position_weight + w.progress_weight + w.swing_weight + w.action_rate_weight;
     Assessment {
-        reward: -(w.position_weight * e_p + w.swing_weight * e_s + w.action_rate_weight * e_a) / total,
+        reward: -(w.position_weight * e_p + w.progress_weight * e_v + w.swing_weight * e_s + w.action_rate_weight * e_a) / total,
         position_error,
         swing_amplitude,
         payload_error: (ex, ey),
         in_tolerance: position_error <= t.position_tolerance && swing_amplitude <= t.swing_tolerance,
     }
+}
+
+/// The fastest the drives move the payload horizontally: trolley speed plus
+/// slew speed at the outer end stop [m/s].
+pub fn payload_speed_scale(config: &EnvConfig) -> f64 {
+    let c = &config.crane;
+    let d = &config.drives;
+    d.trolley.max_speed + d.slew.max_speed * c.trolley_min.abs().max(c.trolley_max.abs())
 }

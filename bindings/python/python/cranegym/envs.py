@@ -60,7 +60,7 @@ class CraneEnv(gym.Env[np.ndarray, np.ndarray]):
     | 0 | trolley radius | ``r / max(|trolley_min|, |trolley_max|)`` |
     | 1 | trolley error | ``(r* - r) / (trolley_max - trolley_min)`` |
     | 2 | slew error | ``wrap(φ* - φ) / π`` |
-    | 3 | slew error as arc | ``r* wrap(φ* - φ) / position_scale`` |
+    | 3 | slew error as arc | ``r* wrap(φ* - φ) / (trolley_max - trolley_min)`` |
     | 4 | rope length | ``l / rope_max`` |
     | 5 | rope error | ``(l* - l) / (rope_max - rope_min)`` |
     | 6 | slew speed | ``Ω / slew.max_speed`` |
@@ -70,7 +70,7 @@ class CraneEnv(gym.Env[np.ndarray, np.ndarray]):
     | 10 | tangential swing | ``β / swing_limit`` |
     | 11 | radial swing rate | ``α̇ / (swing_limit √(g/l))`` |
     | 12 | tangential swing rate | ``β̇ / (swing_limit √(g/l))`` |
-    | 13 | payload error, radial | target minus payload along the bridge ``/ position_scale`` |
+    | 13 | payload error, radial | target minus payload along the bridge ``/ (trolley_max - trolley_min)`` |
     | 14 | payload error, tangential | the same across the bridge |
     | 15-16 | previous action | the last applied action (3 entries with 3 axes) |
     | 17 | time left | ``1 - steps / (time_limit / dt)`` |
@@ -81,15 +81,23 @@ class CraneEnv(gym.Env[np.ndarray, np.ndarray]):
 
     ## Rewards
 
-    Per step ``r = -(w_p e_p + w_s e_s + w_a e_a) / (w_p + w_s + w_a)`` in
-    ``[-1, 0]``, where ``e_p = min(d / position_scale, 1)`` with ``d`` the
-    payload's horizontal distance to the target, ``e_s = min((θ_eq /
-    swing_scale)², 1)`` with ``θ_eq`` the swing amplitude equivalent to the
-    swing energy, and ``e_a`` the squared action change. Reaching the target
-    adds ``settle_bonus`` (default 50); a fault costs ``-(steps left)``, the
-    worst return the rest of the episode could have had. Defaults: ``w_p =
-    w_s = 1``, ``w_a = 0.2``, ``position_scale = 10 m``, ``swing_scale =
-    0.02 rad``.
+    Per step ``r = -(w_p e_p + w_v e_v + w_s e_s + w_a e_a) / W`` with ``W``
+    the sum of the weights, in ``[-1, w_v / W]``:
+
+    - ``e_p = min(d / position_scale, 1)``, ``d`` the payload's horizontal
+      distance to the target;
+    - ``e_v = clamp((d - d_prev) / (v_max dt), -1, 1)``, the step's progress
+      (potential-based shaping: its episode sum is fixed by the start and end
+      distances, so it leaves the best policy unchanged but rewards every
+      step of approach);
+    - ``e_s = min((θ_eq / swing_scale)², 1)``, ``θ_eq`` the swing amplitude
+      equivalent to the swing energy;
+    - ``e_a``: the squared action change.
+
+    Reaching the target adds ``settle_bonus``; a fault costs ``-(steps
+    left)``, at least the worst return the rest of the episode could have
+    had. Defaults: ``w_p = w_v = w_s = 1``, ``w_a = 0.2``, ``position_scale =
+    10 m``, ``swing_scale = 0.02 rad``, ``settle_bonus = 50``.
 
     ## Starting State
 
@@ -100,12 +108,16 @@ class CraneEnv(gym.Env[np.ndarray, np.ndarray]):
 
     ## Episode End
 
-    - Terminated, success: payload within 0.1 m of the target and ``θ_eq <
-      0.005 rad``, held for 3 s (``info["cause"] == "success"``).
+    - Terminated, success: payload within 0.2 m of the target and ``θ_eq <
+      0.01 rad``, held for 3 s (``info["cause"] == "success"``).
     - Terminated, fault: the trolley hits an end stop (``"end_stop"``), a
       swing angle exceeds 0.1 rad (``"swing_limit"``), or the state leaves
       the model's domain (``"invalid_state"``).
     - Truncated: the 90 s time limit (``"time_limit"``).
+
+    The control period is 0.1 s (10 Hz, 20 to 60 samples per swing period of
+    the 5-30 m ropes) and an episode lasts at most 900 steps: the longest
+    default move, 10 m of trolley travel at 10 m/min, takes a minute.
 
     The ending step's ``info`` holds ``cause``, ``is_success``,
     ``episode_return``, ``episode_length``, ``final_position_error`` [m],
