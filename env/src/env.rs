@@ -72,6 +72,8 @@ pub struct Transition {
     pub position_error: f64,
     /// Equivalent swing amplitude after the step [rad].
     pub swing_amplitude: f64,
+    /// Whether the success conditions held after the step.
+    pub in_tolerance: bool,
 }
 
 impl Transition {
@@ -290,6 +292,7 @@ pub fn step(config: &EnvConfig, episode: &Episode, state: &mut EnvState, action:
         cause,
         position_error: assessment.map_or(f64::NAN, |a| a.position_error),
         swing_amplitude: assessment.map_or(f64::NAN, |a| a.swing_amplitude),
+        in_tolerance: assessment.is_some_and(|a| a.in_tolerance),
     }
 }
 

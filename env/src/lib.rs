@@ -13,13 +13,19 @@
 
 pub mod batch;
 pub mod config;
+pub mod controller;
 pub mod dist;
 pub mod drive;
 pub mod dynamics;
 pub mod env;
+pub mod evaluation;
 pub mod error;
 pub mod integrator;
+pub mod metrics;
 pub mod params;
+pub mod policy;
+pub mod profile;
+pub mod shaper;
 pub mod simulate;
 pub mod task;
 

@@ -54,7 +54,8 @@
 //!
 //! # Episode end
 //! - **terminated / success**: payload within `position_tolerance` of the
-//!   target and `θ_eq < swing_tolerance`, held for `hold_time`;
+//!   target, `θ_eq < swing_tolerance` and every drive at rest (below 1 % of
+//!   its `max_speed`), held for `hold_time`;
 //! - **terminated / end_stop**: the trolley reached an end stop;
 //! - **terminated / swing_limit**: `max(|α|, |β|) > swing_limit`;
 //! - **terminated / invalid_state**: the state left the model's domain;
@@ -295,7 +296,8 @@ pub struct Assessment {
     pub swing_amplitude: f64,
     /// Target minus payload in bridge components `(e_r, e_t)` [m].
     pub payload_error: (f64, f64),
-    /// Whether both success tolerances are met now.
+    /// Whether the success conditions are met now: both tolerances, and
+    /// every drive at rest.
     pub in_tolerance: bool,
 }
 
@@ -326,8 +328,17 @@ pub fn assess(
         position_error,
         swing_amplitude,
         payload_error: (ex, ey),
-        in_tolerance: position_error <= t.position_tolerance && swing_amplitude <= t.swing_tolerance,
+        in_tolerance: position_error <= t.position_tolerance && swing_amplitude <= t.swing_tolerance && at_rest(config, state),
     }
+}
+
+/// Speed below which a drive counts as at rest, relative to its `max_speed`.
+pub const AT_REST: f64 = 0.01;
+
+/// Whether every axis moves slower than [`AT_REST`] of its `max_speed`.
+#[inline]
+pub fn at_rest(config: &EnvConfig, state: &CraneState) -> bool {
+    config.drives.axes().iter().enumerate().all(|(axis, drive)| state.qd[axis].abs() <= AT_REST * drive.max_speed)
 }
 
 /// The fastest the drives move the payload horizontally: trolley speed plus

@@ -108,8 +108,9 @@ class CraneEnv(gym.Env[np.ndarray, np.ndarray]):
 
     ## Episode End
 
-    - Terminated, success: payload within 0.2 m of the target and ``θ_eq <
-      0.01 rad``, held for 3 s (``info["cause"] == "success"``).
+    - Terminated, success: payload within 0.2 m of the target, ``θ_eq <
+      0.01 rad`` and the drives at rest, held for 3 s (``info["cause"] ==
+      "success"``).
     - Terminated, fault: the trolley hits an end stop (``"end_stop"``), a
       swing angle exceeds 0.1 rad (``"swing_limit"``), or the state leaves
       the model's domain (``"invalid_state"``).

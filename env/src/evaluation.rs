@@ -1,0 +1,239 @@
+//! Paired evaluation: every controller runs on the same seeded scenarios.
+//!
+//! Scenario `i` of an evaluation seeded `s` is the episode an env seeded
+//! `s + i` draws first (the batch's convention), so two evaluations with the
+//! same config and seed pose identical problems to whatever controls them.
+//! Rust controllers run each scenario to its end in parallel; external
+//! policies (Python) step all unfinished scenarios together.
+
+use std::sync::Arc;
+
+use rayon::prelude::*;
+
+use crate::config::EnvConfig;
+use crate::controller::Controller;
+use crate::dynamics::{ALPHA, BETA, L, PHI, R};
+use crate::env::{CraneEnv, Transition};
+use crate::error::{CraneError, Result, check_finite};
+use crate::metrics::{EpisodeMetrics, Recorder, Sample};
+use crate::task::Cause;
+
+/// Columns of a trace row.
+pub const TRACE_FIELDS: [&str; 11] = [
+    "time",
+    "slew",
+    "trolley",
+    "rope",
+    "swing_radial",
+    "swing_tangential",
+    "position_error",
+    "swing_amplitude",
+    "action_slew",
+    "action_trolley",
+    "action_hoist",
+];
+
+/// One scenario being run.
+struct Run {
+    env: CraneEnv,
+    recorder: Recorder,
+    observation: Vec<f32>,
+    action: Vec<f32>,
+    outcome: Option<EpisodeMetrics>,
+    trace: Option<Vec<[f64; 11]>>,
+}
+
+impl Run {
+    fn new(config: &Arc<EnvConfig>, seed: u64, traced: bool) -> Self {
+        let mut env = CraneEnv::new(config.clone(), seed);
+        let d = &config.drives;
+        let recorder_scale = [d.slew.max_speed / d.slew.max_accel, d.trolley.max_speed / d.trolley.max_accel, d.hoist.max_speed / d.hoist.max_accel];
+        let mut recorder = Recorder::new(config.sim.dt, recorder_scale);
+        let q = env.state().crane.q;
+        recorder.start(q[ALPHA].abs().max(q[BETA].abs()));
+        let mut observation = vec![0.0; crate::task::observation_size(config)];
+        env.observe(&mut observation);
+        let mut run = Self {
+            env,
+            recorder,
+            observation,
+            action: vec![0.0; config.task.axes.count()],
+            outcome: None,
+            trace: traced.then(Vec::new),
+        };
+        run.push_trace(f64::NAN, f64::NAN);
+        run
+    }
+
+    fn push_trace(&mut self, position_error: f64, swing_amplitude: f64) {
+        if let Some(trace) = &mut self.trace {
+            let s = self.env.state();
+            let q = s.crane.q;
+            let a = s.previous_action;
+            trace.push([s.time, q[PHI], q[R], q[L], q[ALPHA], q[BETA], position_error, swing_amplitude, a[0], a[1], a[2]]);
+        }
+    }
+
+    /// Steps with `self.action`, records, and finishes the episode if it ended.
+    fn advance(&mut self) {
+        let t: Transition = self.env.step(&self.action);
+        let config = self.env.config();
+        let state = self.env.state();
+        let (q, qd) = (&state.crane.q, &state.crane.qd);
+        let d = &config.drives;
+        let sample = Sample {
+            time: state.time,
+            position_error: t.position_error,
+            swing_amplitude: t.swing_amplitude,
+            swing_angle: q[ALPHA].abs().max(q[BETA].abs()),
+            rope: q[L],
+            speeds: [qd[PHI] / d.slew.max_speed, qd[R] / d.trolley.max_speed, qd[L] / d.hoist.max_speed],
+            action: state.previous_action,
+            in_tolerance: t.in_tolerance,
+        };
+        self.recorder.record(&sample);
+        self.push_trace(t.position_error, t.swing_amplitude);
+        self.env.observe(&mut self.observation);
+        if t.cause != Cause::Running {
+            self.outcome = Some(self.recorder.finish(t.cause));
+        }
+    }
+
+    fn run_to_end(&mut self, controller: &mut dyn Controller) {
+        controller.reset(&self.env);
+        while self.outcome.is_none() {
+            controller.act(&self.env, &self.observation, &mut self.action);
+            self.advance();
+        }
+    }
+}
+
+/// A set of scenarios for one configuration and seed.
+pub struct Evaluation {
+    config: Arc<EnvConfig>,
+    runs: Vec<Run>,
+    pool: rayon::ThreadPool,
+}
+
+impl std::fmt::Debug for Evaluation {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Evaluation").field("config", &self.config.name).field("episodes", &self.runs.len()).finish()
+    }
+}
+
+impl Evaluation {
+    /// `episodes` scenarios, scenario `i` seeded `seed + i`; the first
+    /// `traced` keep a trace of every step ([`TRACE_FIELDS`]).
+    pub fn new(config: EnvConfig, episodes: usize, seed: u64, num_threads: Option<usize>, traced: usize) -> Result<Self> {
+        if episodes == 0 {
+            return Err(CraneError::invalid("episodes", 0, "at least 1 episode"));
+        }
+        config.validate()?;
+        let config = Arc::new(config);
+        let runs = (0..episodes).map(|i| Run::new(&config, seed.wrapping_add(i as u64), i < traced)).collect();
+        let threads = num_threads.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads.max(1))
+            .build()
+            .map_err(|e| CraneError::State(format!("cannot start {threads} threads: {e}")))?;
+        Ok(Self { config, runs, pool })
+    }
+
+    /// Number of scenarios.
+    pub fn len(&self) -> usize {
+        self.runs.len()
+    }
+
+    /// Whether there are no scenarios (never: `new` requires one).
+    pub fn is_empty(&self) -> bool {
+        self.runs.is_empty()
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &EnvConfig {
+        &self.config
+    }
+
+    /// The scenarios' environments (for inspection: identical initial states
+    /// across controllers).
+    pub fn envs(&self) -> impl Iterator<Item = &CraneEnv> {
+        self.runs.iter().map(|r| &r.env)
+    }
+
+    /// Runs every unfinished scenario to its end under its own controller
+    /// (`controllers[i]` for scenario `i`), in parallel.
+    pub fn run(&mut self, controllers: &mut [Box<dyn Controller>]) -> Result<()> {
+        if controllers.len() != self.runs.len() {
+            return Err(CraneError::Shape {
+                what: "controllers",
+                expected: format!("{} controllers", self.runs.len()),
+                got: format!("{}", controllers.len()),
+            });
+        }
+        let runs = &mut self.runs;
+        self.pool.install(|| {
+            runs.par_iter_mut().zip(controllers.par_iter_mut()).for_each(|(run, controller)| {
+                if run.outcome.is_none() {
+                    run.run_to_end(controller.as_mut());
+                }
+            });
+        });
+        Ok(())
+    }
+
+    /// Observations of all scenarios into `out` (`n × obs_size`); finished
+    /// scenarios keep their last.
+    pub fn observations(&self, out: &mut [f32]) -> Result<()> {
+        let size = crate::task::observation_size(&self.config);
+        if out.len() != self.runs.len() * size {
+            return Err(CraneError::Shape {
+                what: "observations",
+                expected: format!("({}, {size})", self.runs.len()),
+                got: format!("{} elements", out.len()),
+            });
+        }
+        for (run, slot) in self.runs.iter().zip(out.chunks_mut(size)) {
+            slot.copy_from_slice(&run.observation);
+        }
+        Ok(())
+    }
+
+    /// Steps every unfinished scenario with its row of `actions` (`n ×
+    /// action_size`); rows of finished scenarios are ignored.
+    pub fn step(&mut self, actions: &[f32]) -> Result<()> {
+        let size = self.config.task.axes.count();
+        if actions.len() != self.runs.len() * size {
+            return Err(CraneError::Shape {
+                what: "actions",
+                expected: format!("({}, {size})", self.runs.len()),
+                got: format!("{} elements", actions.len()),
+            });
+        }
+        check_finite("actions", actions.iter().map(|a| f64::from(*a)))?;
+        let runs = &mut self.runs;
+        self.pool.install(|| {
+            runs.par_iter_mut().zip(actions.par_chunks(size)).for_each(|(run, action)| {
+                if run.outcome.is_none() {
+                    run.action.copy_from_slice(action);
+                    run.advance();
+                }
+            });
+        });
+        Ok(())
+    }
+
+    /// Which scenarios have ended.
+    pub fn done(&self) -> Vec<bool> {
+        self.runs.iter().map(|r| r.outcome.is_some()).collect()
+    }
+
+    /// Metrics of each scenario (`None` while it runs).
+    pub fn metrics(&self) -> Vec<Option<EpisodeMetrics>> {
+        self.runs.iter().map(|r| r.outcome).collect()
+    }
+
+    /// The trace of scenario `index`, if it was traced.
+    pub fn trace(&self, index: usize) -> Option<&[[f64; 11]]> {
+        self.runs.get(index).and_then(|r| r.trace.as_deref())
+    }
+}

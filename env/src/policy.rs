@@ -1,0 +1,135 @@
+//! Inference of exported policy MLPs (`agents/train.py` writes them), so
+//! that learned policies run inside Rust batches like the baselines.
+//!
+//! The JSON document (`"format": "cranegym-mlp-v1"`) holds the observation
+//! normalization of stable-baselines3's `VecNormalize` — `clip((o − mean) /
+//! √(var + ε), ±clip)` — and dense layers `y = act(W x + b)` with `W` of shape
+//! `(out, in)`; the last layer's output is the action, clipped to `[−1, 1]`.
+
+use serde::Deserialize;
+
+use crate::error::{CraneError, Result};
+
+/// Activation of a layer.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Activation {
+    /// `x`.
+    Identity,
+    /// `tanh x`.
+    Tanh,
+    /// `max(x, 0)`.
+    Relu,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct LayerDocument {
+    weight: Vec<Vec<f64>>,
+    bias: Vec<f64>,
+    activation: Activation,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct PolicyDocument {
+    format: String,
+    observation_mean: Vec<f64>,
+    observation_var: Vec<f64>,
+    epsilon: f64,
+    clip_observation: Option<f64>,
+    layers: Vec<LayerDocument>,
+}
+
+#[derive(Debug, Clone)]
+struct Layer {
+    weight: Vec<f64>,
+    bias: Vec<f64>,
+    inputs: usize,
+    activation: Activation,
+}
+
+/// A feed-forward policy with its observation normalization.
+#[derive(Debug, Clone)]
+pub struct Mlp {
+    mean: Vec<f64>,
+    inverse_std: Vec<f64>,
+    clip: f64,
+    layers: Vec<Layer>,
+}
+
+impl Mlp {
+    /// Parses and checks an exported policy.
+    pub fn from_json(text: &str) -> Result<Self> {
+        let doc: PolicyDocument = serde_json::from_str(text)
+            .map_err(|e| CraneError::Config { source_name: " in policy JSON".to_owned(), message: e.to_string() })?;
+        if doc.format != "cranegym-mlp-v1" {
+            return Err(CraneError::invalid("policy.format", &doc.format, "\"cranegym-mlp-v1\""));
+        }
+        let inputs = doc.observation_mean.len();
+        if doc.observation_var.len() != inputs {
+            return Err(CraneError::Shape {
+                what: "policy observation_var",
+                expected: format!("({inputs},)"),
+                got: format!("({},)", doc.observation_var.len()),
+            });
+        }
+        let mut width = inputs;
+        let mut layers = Vec::with_capacity(doc.layers.len());
+        for layer in doc.layers {
+            let outputs = layer.bias.len();
+            if layer.weight.len() != outputs || layer.weight.iter().any(|row| row.len() != width) {
+                return Err(CraneError::Shape {
+                    what: "policy layer weight",
+                    expected: format!("({outputs}, {width})"),
+                    got: format!("{} rows of lengths {:?}", layer.weight.len(), layer.weight.iter().map(Vec::len).collect::<Vec<_>>()),
+                });
+            }
+            layers.push(Layer { weight: layer.weight.concat(), bias: layer.bias, inputs: width, activation: layer.activation });
+            width = outputs;
+        }
+        if layers.is_empty() {
+            return Err(CraneError::invalid("policy.layers", "[]", "at least one layer"));
+        }
+        let inverse_std = doc.observation_var.iter().map(|v| 1.0 / (v + doc.epsilon).sqrt()).collect();
+        Ok(Self { mean: doc.observation_mean, inverse_std, clip: doc.clip_observation.unwrap_or(f64::INFINITY), layers })
+    }
+
+    /// Observation length the network takes.
+    pub fn input_size(&self) -> usize {
+        self.mean.len()
+    }
+
+    /// Action length the network gives.
+    pub fn output_size(&self) -> usize {
+        self.layers.last().map_or(0, |l| l.bias.len())
+    }
+
+    /// The action for `observation`, clipped to `[−1, 1]`.
+    pub fn act(&self, observation: &[f32], action: &mut [f32]) {
+        let mut x: Vec<f64> = observation
+            .iter()
+            .zip(self.mean.iter().zip(&self.inverse_std))
+            .map(|(o, (m, s))| ((f64::from(*o) - m) * s).clamp(-self.clip, self.clip))
+            .collect();
+        for layer in &self.layers {
+            x = layer
+                .bias
+                .iter()
+                .enumerate()
+                .map(|(j, b)| {
+                    let row = &layer.weight[j * layer.inputs..(j + 1) * layer.inputs];
+                    let z = b + row.iter().zip(&x).map(|(w, v)| w * v).sum::<f64>();
+                    match layer.activation {
+                        Activation::Identity => z,
+                        Activation::Tanh => z.tanh(),
+                        Activation::Relu => z.max(0.0),
+                    }
+                })
+                .collect();
+        }
+        for (slot, value) in action.iter_mut().zip(&x) {
+            *slot = value.clamp(-1.0, 1.0) as f32;
+        }
+    }
+}

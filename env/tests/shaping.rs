@@ -1,0 +1,226 @@
+//! Input shapers, operator profiles and metrics.
+
+use std::f64::consts::PI;
+
+use cranegym_env::config::EnvConfig;
+use cranegym_env::controller::{Controller, Operator};
+use cranegym_env::env::CraneEnv;
+use cranegym_env::evaluation::Evaluation;
+use cranegym_env::metrics::{Recorder, Sample};
+use cranegym_env::profile::Trapezoid;
+use cranegym_env::shaper::{DEFAULT_V_TOL, Shaper, ShaperFilter, ShaperKind};
+use cranegym_env::task::Cause;
+
+const OMEGA: f64 = 1.3;
+
+#[test]
+fn amplitudes_sum_to_one_and_match_the_published_formulas() {
+    let period = 2.0 * PI / OMEGA;
+    let v = DEFAULT_V_TOL;
+    let expected: [(ShaperKind, Vec<f64>, Vec<f64>); 4] = [
+        (ShaperKind::Zv, vec![0.5, 0.5], vec![0.0, period / 2.0]),
+        (ShaperKind::Zvd, vec![0.25, 0.5, 0.25], vec![0.0, period / 2.0, period]),
+        (ShaperKind::Zvdd, vec![0.125, 0.375, 0.375, 0.125], vec![0.0, period / 2.0, period, 1.5 * period]),
+        (ShaperKind::Ei, vec![(1.0 + v) / 4.0, (1.0 - v) / 2.0, (1.0 + v) / 4.0], vec![0.0, period / 2.0, period]),
+    ];
+    for (kind, amplitudes, times) in expected {
+        let s = Shaper::design(kind, OMEGA, 0.0, v).expect("design");
+        for (a, b) in s.amplitudes.iter().zip(&amplitudes) {
+            assert!((a - b).abs() < 1e-15, "{kind:?} amplitudes {:?}", s.amplitudes);
+        }
+        for (a, b) in s.times.iter().zip(&times) {
+            assert!((a - b).abs() < 1e-12, "{kind:?} times {:?}", s.times);
+        }
+        assert!((s.duration() - kind.periods() * period).abs() < 1e-12);
+    }
+    for kind in ShaperKind::ALL {
+        for zeta in [0.0, 0.05, 0.2] {
+            let s = Shaper::design(kind, OMEGA, zeta, v).expect("design");
+            assert!((s.amplitudes.iter().sum::<f64>() - 1.0).abs() < 1e-14);
+            assert!(s.amplitudes.iter().all(|a| *a > 0.0));
+        }
+    }
+    // Damped ZV: [1, K] / (1 + K) at the damped half period.
+    let zeta: f64 = 0.1;
+    let k = (-zeta * PI / (1.0 - zeta * zeta).sqrt()).exp();
+    let s = Shaper::design(ShaperKind::Zv, OMEGA, zeta, v).expect("design");
+    assert!((s.amplitudes[0] - 1.0 / (1.0 + k)).abs() < 1e-15);
+    assert!((s.times[1] - PI / (OMEGA * (1.0 - zeta * zeta).sqrt())).abs() < 1e-12);
+}
+
+#[test]
+fn residual_vibration_vanishes_at_the_design_frequency() {
+    for kind in [ShaperKind::Zv, ShaperKind::Zvd, ShaperKind::Zvdd] {
+        for zeta in [0.0, 0.1] {
+            let s = Shaper::design(kind, OMEGA, zeta, DEFAULT_V_TOL).expect("design");
+            assert!(s.residual_vibration(OMEGA, zeta) < 1e-12, "{kind:?} ζ = {zeta}");
+        }
+    }
+    let ei = Shaper::design(ShaperKind::Ei, OMEGA, 0.0, DEFAULT_V_TOL).expect("design");
+    assert!((ei.residual_vibration(OMEGA, 0.0) - DEFAULT_V_TOL).abs() < 1e-12);
+    // A single impulse leaves everything: V = 1.
+    let unshaped = Shaper { amplitudes: vec![1.0], times: vec![0.0] };
+    assert!((unshaped.residual_vibration(2.0, 0.0) - 1.0).abs() < 1e-15);
+}
+
+#[test]
+fn insensitivity_widths_at_five_percent_match_the_literature() {
+    // Singhose 2009: ZV ±3.2 %, ZVD ±14.4 %, EI ±20 %, two-hump EI ±36 %
+    // of the design frequency at V <= 5 %.
+    for (kind, width) in [(ShaperKind::Zv, 0.032), (ShaperKind::Zvd, 0.144), (ShaperKind::Ei, 0.20), (ShaperKind::Ei2, 0.36)] {
+        let s = Shaper::design(kind, OMEGA, 0.0, DEFAULT_V_TOL).expect("design");
+        let (low, high) = s.insensitivity_band(OMEGA, 0.05);
+        let half = 0.5 * (high - low);
+        println!("{kind:?}: band [{low:.4}, {high:.4}], half width {half:.4}");
+        assert!((half - width).abs() < 0.01, "{kind:?}: ±{half:.4} vs ±{width}");
+        assert!(low < 1.0 && high > 1.0);
+    }
+}
+
+#[test]
+fn fir_filter_delays_and_splits_impulses() {
+    let dt = 0.1;
+    // Impulse at 0.25 s: a quarter of a unit step's value lands 2 samples
+    // late, three quarters... the split is linear in the fraction.
+    let shaper = Shaper { amplitudes: vec![0.5, 0.5], times: vec![0.0, 0.25] };
+    let mut filter = ShaperFilter::new(dt);
+    let outputs: Vec<f64> = (0..6).map(|_| filter.apply(&shaper, 1.0)).collect();
+    let expected = [0.5, 0.5, 0.5 + 0.5 * 0.5, 1.0, 1.0, 1.0];
+    for (o, e) in outputs.iter().zip(expected) {
+        assert!((o - e).abs() < 1e-12, "{outputs:?}");
+    }
+}
+
+#[test]
+fn trapezoid_is_time_optimal_and_exact() {
+    let t = Trapezoid::plan(10.0, 1.0 / 6.0, 0.1);
+    assert!((t.duration() - (10.0 / (1.0 / 6.0) + (1.0 / 6.0) / 0.1)).abs() < 1e-12);
+    assert!((t.position(t.duration() + 1.0) - 10.0).abs() < 1e-12);
+    let tri = Trapezoid::plan(-0.1, 1.0, 0.1);
+    assert!((tri.duration() - 2.0).abs() < 1e-12 && (tri.peak_speed - 0.1).abs() < 1e-12);
+    let dt = 0.1;
+    let total: f64 = (0..40).map(|k| tri.mean_speed(k as f64 * dt, dt) * dt).sum();
+    assert!((total + 0.1).abs() < 1e-12);
+}
+
+fn move_config(extra: &str) -> EnvConfig {
+    // A 6 m trolley move on a 12 m rope, no slew: the unshaped trapezoid's
+    // 1.67 s acceleration phase leaves a large swing.
+    let text = format!(
+        "[task]\ntime_limit = 120.0\n[task.start]\nslew = 0.0\ntrolley = 6.0\nrope = 12.0\n\
+         [task.target]\nslew_offset = 0.0\ntrolley = 12.0\n{extra}"
+    );
+    EnvConfig::load("polar_crane_kinematic", Some(text.parse().expect("toml"))).expect("config")
+}
+
+fn residual(config: &EnvConfig, shaper: Option<ShaperKind>, design_error: f64) -> f64 {
+    let mut evaluation = Evaluation::new(config.clone(), 1, 0, Some(1), 0).expect("evaluation");
+    let mut controllers: Vec<Box<dyn Controller>> = vec![Box::new(Operator::new(config, shaper, design_error).expect("operator"))];
+    evaluation.run(&mut controllers).expect("run");
+    evaluation.metrics()[0].expect("done").residual_swing_deg
+}
+
+#[test]
+fn shaped_moves_cancel_the_residual_swing_at_the_design_length() {
+    let config = move_config("");
+    let unshaped = residual(&config, None, 0.0);
+    assert!(unshaped > 0.3, "the unshaped move must swing: {unshaped}°");
+    for kind in [ShaperKind::Zv, ShaperKind::Zvd, ShaperKind::Zvdd] {
+        let r = residual(&config, Some(kind), 0.0);
+        println!("{kind:?}: residual {r:.5}° vs unshaped {unshaped:.4}°");
+        assert!(r < 0.01 * unshaped, "{kind:?}: {r}° vs {unshaped}°");
+    }
+    // EI multiplies the vibration at its design frequency by V_tol: it
+    // leaves V_tol of the unshaped residual.
+    let ei = residual(&config, Some(ShaperKind::Ei), 0.0);
+    println!("EI: residual {ei:.4}° = {:.4} of the unshaped", ei / unshaped);
+    assert!((ei / unshaped - DEFAULT_V_TOL).abs() < 0.005, "EI: {} of the unshaped", ei / unshaped);
+    // A 20 % length error: ZV loses its cancellation, EI keeps most of it.
+    let zv_off = residual(&config, Some(ShaperKind::Zv), 0.2);
+    let ei_off = residual(&config, Some(ShaperKind::Ei), 0.2);
+    assert!(zv_off > 5.0 * ei_off.min(residual(&config, Some(ShaperKind::Zv), 0.0)));
+}
+
+#[test]
+fn the_shaped_move_is_longer_by_the_shaper_duration() {
+    let config = move_config("");
+    let dt = config.sim.dt;
+    let env = CraneEnv::new(std::sync::Arc::new(config.clone()), 0);
+    let last_nonzero = |shaper: Option<ShaperKind>| {
+        let mut operator = Operator::new(&config, shaper, 0.0).expect("operator");
+        operator.reset(&env);
+        let mut action = [0.0f32; 2];
+        let mut last = 0;
+        for k in 0..1000 {
+            operator.act(&env, &[], &mut action);
+            if action[1].abs() > 1e-9 {
+                last = k;
+            }
+        }
+        (last + 1) as f64 * dt
+    };
+    let unshaped = last_nonzero(None);
+    for kind in ShaperKind::ALL {
+        let shaper = Operator::new(&config, Some(kind), 0.0).expect("operator").design(12.0, config.crane.gravity).expect("shaper");
+        let extra = last_nonzero(Some(kind)) - unshaped;
+        assert!((extra - shaper.duration()).abs() <= dt, "{kind:?}: {extra} s vs {} s", shaper.duration());
+    }
+}
+
+fn sample(time: f64, position_error: f64, swing: f64, speed: f64, action: f64, in_tolerance: bool) -> Sample {
+    Sample {
+        time,
+        position_error,
+        swing_amplitude: swing,
+        swing_angle: swing,
+        rope: 10.0,
+        speeds: [0.0, speed, 0.0],
+        action: [0.0, action, 0.0],
+        in_tolerance,
+    }
+}
+
+#[test]
+fn metrics_of_a_synthetic_episode() {
+    // 1 s steps: moving at half speed for 3 steps, then stopped with a
+    // decaying swing; in tolerance from t = 5 s (start of step 5) on.
+    let dt = 1.0;
+    let mut recorder = Recorder::new(dt, [1.0, 2.0, 1.0]);
+    recorder.start(0.0);
+    let swings = [0.01, 0.02, 0.03, 0.02, 0.01, 0.004, 0.002, 0.002];
+    let speeds = [0.5, 0.5, 0.5, 0.0, 0.0, 0.0, 0.0, 0.0];
+    let actions = [0.5, 0.5, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0];
+    let errors = [3.0, 2.0, 1.0, 0.5, 0.3, 0.1, 0.1, 0.1];
+    for k in 0..8 {
+        recorder.record(&sample((k + 1) as f64, errors[k], swings[k], speeds[k], actions[k], k >= 5));
+    }
+    let m = recorder.finish(Cause::Success);
+    assert!(m.success && m.steps == 8);
+    assert_eq!(m.settle_time, 5.0);
+    assert_eq!(m.move_time, 3.0);
+    assert!((m.peak_swing_deg - 0.03_f64.to_degrees()).abs() < 1e-12);
+    assert!((m.residual_swing_deg - 0.002_f64.to_degrees()).abs() < 1e-12);
+    assert!((m.residual_swing_mm - 10.0 * 0.002_f64.sin() * 1000.0).abs() < 1e-9);
+    assert_eq!(m.final_pos_error_m, 0.1);
+    assert!((m.ise - errors.iter().map(|e| e * e).sum::<f64>()).abs() < 1e-12);
+    // Speed steps 0 → 0.5 and 0.5 → 0, each (0.5 · 2)² · 1 s.
+    assert!((m.effort - 2.0).abs() < 1e-12);
+    assert!((m.ctv - 1.0).abs() < 1e-12);
+    // Not settled at the end → NaN settle time.
+    let mut unsettled = Recorder::new(dt, [1.0; 3]);
+    unsettled.record(&sample(1.0, 1.0, 0.1, 0.0, 0.0, false));
+    assert!(unsettled.finish(Cause::TimeLimit).settle_time.is_nan());
+}
+
+#[test]
+fn every_controller_sees_identical_scenarios() {
+    let config = EnvConfig::default();
+    let evaluations: Vec<Evaluation> = (0..3).map(|_| Evaluation::new(config.clone(), 20, 77, Some(2), 0).expect("evaluation")).collect();
+    let initial: Vec<Vec<(Vec<f64>, f64)>> = evaluations
+        .iter()
+        .map(|e| e.envs().map(|env| (env.state().crane.to_array().to_vec(), env.episode().params.payload_mass)).collect())
+        .collect();
+    assert!(initial[0] == initial[1] && initial[1] == initial[2]);
+    let masses: Vec<f64> = initial[0].iter().map(|(_, m)| *m).collect();
+    assert!(masses.windows(2).any(|w| w[0] != w[1]), "scenarios differ from each other");
+}
