@@ -289,7 +289,8 @@ class NumpyCraneBatch:
         if self.axes == 2:
             hoist = self.drives[2]
             error = self.target[:, 2] - self.q[:, L]
-            command[:, 2] = np.sign(error) * np.minimum(hoist["max_speed"], np.sqrt(2 * hoist["max_accel"] * np.abs(error)))
+            speed = np.minimum(np.minimum(hoist["max_speed"], np.sqrt(2 * hoist["max_accel"] * np.abs(error))), np.abs(error) / (2 * hoist["time_constant"]))
+            command[:, 2] = np.sign(error) * speed
         h = self.dt / self.substeps
         y = np.concatenate([self.q, self.qd, self.w, self.z], axis=1)
         end_stop = np.zeros(self.n, dtype=bool)

@@ -141,10 +141,14 @@ fn commands(config: &EnvConfig, episode: &Episode, state: &EnvState, action: &[f
         ActionAxes::All => command[2] = action[2] * scale(&d.hoist),
         ActionAxes::SlewTrolley => {
             // The hoist runs on its own: the time-optimal approach speed
-            // sign(e) min(v_max, √(2 a_max |e|)) towards the target length.
+            // sign(e) min(v_max, √(2 a_max |e|)) towards the target length,
+            // ending on a proportional approach |e| / (2τ) that brings the
+            // lagging drive to rest without chatter (closed-loop damping
+            // ratio 1/√2 with the drive's lag τ).
             let error = episode.target.rope - state.crane.q[L];
             let hoist = &d.hoist;
-            command[2] = error.signum() * hoist.max_speed.min((2.0 * hoist.max_accel * error.abs()).sqrt());
+            let speed = hoist.max_speed.min((2.0 * hoist.max_accel * error.abs()).sqrt()).min(error.abs() / (2.0 * hoist.time_constant));
+            command[2] = error.signum() * speed;
             modes[2] = ActionMode::Speed;
         }
     }

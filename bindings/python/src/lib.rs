@@ -12,9 +12,14 @@ use cranegym_env::config::{self, EnvConfig};
 use cranegym_env::dynamics::{CraneState, Vec5};
 use cranegym_env::params::CraneParams;
 use cranegym_env::simulate::DEFAULT_SUBSTEPS;
-use cranegym_env::task::{Cause, observation_names};
+use cranegym_env::controller::{Controller, Operator, PolicyController};
+use cranegym_env::evaluation::{Evaluation as CoreEvaluation, TRACE_FIELDS};
+use cranegym_env::metrics::EpisodeMetrics;
+use cranegym_env::policy::Mlp;
+use cranegym_env::shaper::{DEFAULT_V_TOL, Shaper, ShaperKind};
+use cranegym_env::task::{Cause, observation_names, observation_size};
 use numpy::ndarray::Array2;
-use numpy::{IntoPyArray, PyArray2, PyReadonlyArray1, PyReadonlyArray2, PyReadwriteArray1, PyReadwriteArray2, PyUntypedArrayMethods};
+use numpy::{IntoPyArray, PyArray1, PyArray2, PyReadonlyArray1, PyReadonlyArray2, PyReadwriteArray1, PyReadwriteArray2, PyUntypedArrayMethods};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
@@ -308,6 +313,162 @@ impl Batch {
     }
 }
 
+/// A paired evaluation: scenarios seeded `seed + i`, run by Rust controllers
+/// or stepped with external actions, with the episode metrics of each.
+#[pyclass(module = "cranegym._native")]
+struct Evaluation {
+    inner: CoreEvaluation,
+}
+
+#[pymethods]
+impl Evaluation {
+    #[new]
+    #[pyo3(signature = (config = "polar_crane", episodes = 100, seed = 0, num_threads = None, traced = 1, overrides = None))]
+    fn new(
+        config: &str,
+        episodes: usize,
+        seed: u64,
+        num_threads: Option<usize>,
+        traced: usize,
+        overrides: Option<&Bound<'_, PyDict>>,
+    ) -> Result<Self> {
+        Ok(Self { inner: CoreEvaluation::new(load(config, overrides)?, episodes, seed, num_threads, traced)? })
+    }
+
+    /// Number of scenarios.
+    #[getter]
+    fn episodes(&self) -> usize {
+        self.inner.len()
+    }
+
+    /// Length of one action.
+    #[getter]
+    fn action_size(&self) -> usize {
+        self.inner.config().task.axes.count()
+    }
+
+    /// Runs every scenario to its end under the operator's trapezoid moves,
+    /// shaped by `shaper` (`None`, `"zv"`, `"zvd"`, `"zvdd"`, `"ei"`,
+    /// `"ei2"`) designed from the rope length times `1 + design_errors[i]`.
+    #[pyo3(signature = (shaper, design_errors = None))]
+    fn run_operator(&mut self, py: Python<'_>, shaper: Option<&str>, design_errors: Option<PyReadonlyArray1<'_, f64>>) -> Result<()> {
+        let kind = shaper.map(ShaperKind::parse).transpose()?;
+        let n = self.inner.len();
+        let errors = match &design_errors {
+            Some(e) => slice("design_errors", e)?.to_vec(),
+            None => vec![0.0; n],
+        };
+        if errors.len() != n {
+            return Err(ShapeError::new_err(format!("wrong shape for `design_errors`: expected ({n},), got ({},)", errors.len())).into());
+        }
+        let config = self.inner.config().clone();
+        let mut controllers: Vec<Box<dyn Controller>> = Vec::with_capacity(n);
+        for e in errors {
+            controllers.push(Box::new(Operator::new(&config, kind, e)?));
+        }
+        let inner = &mut self.inner;
+        py.detach(|| inner.run(&mut controllers))?;
+        Ok(())
+    }
+
+    /// Runs every scenario to its end under an exported policy MLP (the JSON
+    /// text `agents/train.py` writes).
+    fn run_policy(&mut self, py: Python<'_>, policy_json: &str) -> Result<()> {
+        let network = Mlp::from_json(policy_json)?;
+        let config = self.inner.config().clone();
+        let mut controllers: Vec<Box<dyn Controller>> = Vec::with_capacity(self.inner.len());
+        for _ in 0..self.inner.len() {
+            controllers.push(Box::new(PolicyController::new(&config, network.clone())?));
+        }
+        let inner = &mut self.inner;
+        py.detach(|| inner.run(&mut controllers))?;
+        Ok(())
+    }
+
+    /// Current observations, shape `(episodes, obs_size)`.
+    fn observations<'py>(&self, py: Python<'py>) -> Result<Bound<'py, PyArray2<f32>>> {
+        let size = observation_size(self.inner.config());
+        let mut out = vec![0.0f32; self.inner.len() * size];
+        self.inner.observations(&mut out)?;
+        let array = Array2::from_shape_vec((self.inner.len(), size), out)
+            .map_err(|e| pyo3::exceptions::PyRuntimeError::new_err(e.to_string()))?;
+        Ok(array.into_pyarray(py))
+    }
+
+    /// Steps every unfinished scenario with its row of `actions`.
+    fn step(&mut self, py: Python<'_>, actions: PyReadonlyArray2<'_, f32>) -> Result<()> {
+        let actions = slice("actions", &actions)?;
+        let inner = &mut self.inner;
+        py.detach(|| inner.step(actions))?;
+        Ok(())
+    }
+
+    /// Which scenarios have ended, shape `(episodes,)`.
+    fn done<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<bool>> {
+        self.inner.done().into_pyarray(py)
+    }
+
+    /// Metrics, shape `(episodes, len(METRIC_NAMES))` (NaN rows for
+    /// scenarios still running), and the causes of the episode ends.
+    fn metrics<'py>(&self, py: Python<'py>) -> Result<(Bound<'py, PyArray2<f64>>, Vec<&'static str>)> {
+        let rows = self.inner.metrics();
+        let flat: Vec<f64> = rows.iter().flat_map(|m| m.map_or([f64::NAN; 10], |m| m.values())).collect();
+        let causes = rows.iter().map(|m| m.map_or("running", |m| m.cause.name())).collect();
+        let array = Array2::from_shape_vec((rows.len(), EpisodeMetrics::NAMES.len()), flat)
+            .map_err(|e| pyo3::exceptions::PyRuntimeError::new_err(e.to_string()))?;
+        Ok((array.into_pyarray(py), causes))
+    }
+
+    /// The trace of scenario `index` (`TRACE_FIELDS` columns), or `None`.
+    fn trace<'py>(&self, py: Python<'py>, index: usize) -> Result<Option<Bound<'py, PyArray2<f64>>>> {
+        let Some(rows) = self.inner.trace(index) else { return Ok(None) };
+        let array = Array2::from_shape_vec((rows.len(), TRACE_FIELDS.len()), rows.iter().flatten().copied().collect())
+            .map_err(|e| pyo3::exceptions::PyRuntimeError::new_err(e.to_string()))?;
+        Ok(Some(array.into_pyarray(py)))
+    }
+
+    /// Initial mechanical states and sampled payload masses of the scenarios
+    /// (identical for every controller of the same config and seed).
+    fn scenarios<'py>(&self, py: Python<'py>) -> Result<Bound<'py, PyArray2<f64>>> {
+        let flat: Vec<f64> = self
+            .inner
+            .envs()
+            .flat_map(|env| {
+                let mut row = env.state().crane.to_array().to_vec();
+                row.push(env.episode().params.payload_mass);
+                row
+            })
+            .collect();
+        let array = Array2::from_shape_vec((self.inner.len(), 11), flat)
+            .map_err(|e| pyo3::exceptions::PyRuntimeError::new_err(e.to_string()))?;
+        Ok(array.into_pyarray(py))
+    }
+}
+
+/// The shaper's impulse amplitudes and times [s] for natural frequency
+/// `omega` [rad/s] and damping `zeta`.
+#[pyfunction]
+#[pyo3(signature = (kind, omega, zeta = 0.0, v_tol = DEFAULT_V_TOL))]
+fn design_shaper(kind: &str, omega: f64, zeta: f64, v_tol: f64) -> Result<(Vec<f64>, Vec<f64>)> {
+    let shaper = Shaper::design(ShaperKind::parse(kind)?, omega, zeta, v_tol)?;
+    Ok((shaper.amplitudes, shaper.times))
+}
+
+/// Residual vibration `V` of shaper `kind` designed for `omega_design`, at
+/// each frequency of `omegas`.
+#[pyfunction]
+#[pyo3(signature = (kind, omega_design, omegas, zeta = 0.0, v_tol = DEFAULT_V_TOL))]
+fn residual_vibration(kind: &str, omega_design: f64, omegas: Vec<f64>, zeta: f64, v_tol: f64) -> Result<Vec<f64>> {
+    let shaper = Shaper::design(ShaperKind::parse(kind)?, omega_design, zeta, v_tol)?;
+    Ok(omegas.iter().map(|w| shaper.residual_vibration(*w, zeta)).collect())
+}
+
+/// The evaluation suites as TOML text (`configs/suites.toml`).
+#[pyfunction]
+fn suites_text() -> &'static str {
+    config::SUITES
+}
+
 /// The names of the episode-end causes, indexed by their code in `infos`.
 #[pyfunction]
 fn cause_names() -> Vec<&'static str> {
@@ -317,13 +478,19 @@ fn cause_names() -> Vec<&'static str> {
 #[pymodule(name = "_native")]
 mod native {
     #[pymodule_export]
-    use super::{Batch, cause_names, load_config, parameter_names, preset_text, presets, simulate};
+    use super::{
+        Batch, Evaluation, cause_names, design_shaper, load_config, parameter_names, preset_text, presets, residual_vibration, simulate,
+        suites_text,
+    };
 
     #[pymodule_init]
     fn init(m: &Bound<'_, PyModule>) -> PyResult<()> {
         crate::errors::register(m)?;
         m.add("INFO_FIELDS", super::INFO_FIELDS.to_vec())?;
         m.add("DEFAULT_SUBSTEPS", super::DEFAULT_SUBSTEPS)?;
+        m.add("METRIC_NAMES", super::EpisodeMetrics::NAMES.to_vec())?;
+        m.add("TRACE_FIELDS", super::TRACE_FIELDS.to_vec())?;
+        m.add("SHAPERS", super::ShaperKind::ALL.map(super::ShaperKind::name).to_vec())?;
         m.add("__version__", env!("CARGO_PKG_VERSION"))?;
         Ok(())
     }

@@ -1,0 +1,86 @@
+"""The ``cranegym`` command line.
+
+- ``cranegym evaluate --suites nominal tower --controllers unshaped zv runs/ppo --episodes 1000 --seed 0 --out DIR``
+  writes ``DIR/results.csv``, ``DIR/results.md`` and the plots;
+- ``cranegym render --controller zv --out rollout.gif`` renders one episode;
+- ``cranegym presets`` lists the env presets and suites.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+
+def _evaluate(args: argparse.Namespace) -> int:
+    from cranegym import evaluation
+
+    start = time.perf_counter()
+    results = evaluation.evaluate(args.controllers, args.suites, args.episodes, args.seed, args.threads)
+    elapsed = time.perf_counter() - start
+    curves = None
+    if args.sensitivity:
+        curves = evaluation.sensitivity(args.controllers, episodes=min(args.episodes, 200), seed=args.seed)
+    paths = evaluation.write_report(results, Path(args.out), curves)
+    print(evaluation.markdown(results))
+    print(f"Evaluated {len(results.controllers)} controllers x {len(results.suites)} suites x {args.episodes} scenarios in {elapsed:.1f} s")
+    print("Wrote " + ", ".join(str(p) for p in paths))
+    return 0
+
+
+def _render(args: argparse.Namespace) -> int:
+    from cranegym.rollout import render_rollout
+
+    path = render_rollout(args.controller, Path(args.out), suite=args.suite, seed=args.seed, fps=args.fps, every=args.every)
+    print(f"Wrote {path}")
+    return 0
+
+
+def _presets(_: argparse.Namespace) -> int:
+    import cranegym
+    from cranegym import evaluation
+
+    print("env presets:", ", ".join(cranegym.presets()))
+    for name, suite in evaluation.suites().items():
+        print(f"suite {name}: {suite['description']}")
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="cranegym", description="Anti-sway control of a polar crane")
+    commands = parser.add_subparsers(dest="command", required=True)
+
+    evaluate = commands.add_parser("evaluate", help="paired evaluation of controllers on scenario suites")
+    evaluate.add_argument("--suites", nargs="+", default=["nominal"])
+    evaluate.add_argument("--controllers", nargs="+", default=["unshaped", "zv", "zvd", "zvdd", "ei", "ei2"],
+                          help="shaper names, policy.json files or training run folders")
+    evaluate.add_argument("--episodes", type=int, default=100)
+    evaluate.add_argument("--seed", type=int, default=0)
+    evaluate.add_argument("--threads", type=int, default=None)
+    evaluate.add_argument("--out", default="results/evaluation")
+    evaluate.add_argument("--sensitivity", action="store_true", help="also plot residual swing vs rope-length error")
+    evaluate.set_defaults(run=_evaluate)
+
+    render = commands.add_parser("render", help="render one episode to a GIF or MP4")
+    render.add_argument("--controller", default="zv")
+    render.add_argument("--suite", default="nominal")
+    render.add_argument("--seed", type=int, default=0)
+    render.add_argument("--fps", type=int, default=20)
+    render.add_argument("--every", type=int, default=5, help="render every n-th control step")
+    render.add_argument("--out", default="results/rollout.gif")
+    render.set_defaults(run=_render)
+
+    presets = commands.add_parser("presets", help="list env presets and evaluation suites")
+    presets.set_defaults(run=_presets)
+
+    args = parser.parse_args(argv)
+    np.set_printoptions(precision=4)
+    return args.run(args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,316 @@
+"""Paired evaluation of controllers on seeded scenario suites, with reports.
+
+Every controller of a suite runs on the *same* scenarios: scenario ``i`` is
+the first episode of an env seeded ``seed + i`` (see
+:class:`cranegym.CraneVectorEnv`). Rust controllers — the operator's
+time-optimal moves, unshaped or input-shaped, and exported policy MLPs —
+run whole episodes in parallel in Rust; Python policies (a stable-baselines3
+model, any callable) step all scenarios of a suite together.
+
+Controllers, by spec:
+
+- ``"unshaped"``, ``"zv"``, ``"zvd"``, ``"zvdd"``, ``"ei"``, ``"ei2"``: the
+  operator's trapezoid, unshaped or shaped (designed from the rope length the
+  hoist reports; in the ``length_error`` suite from a mis-estimated length);
+- a path to a ``policy.json`` written by ``agents/train.py``: its MLP, in Rust;
+- a path to a training run folder (``model.zip`` + ``vecnormalize.pkl``): the
+  stable-baselines3 model, in Python;
+- a callable ``f(observations) -> actions`` on ``(n, obs_size)`` float32
+  arrays.
+
+Metrics per episode (``METRIC_NAMES``): ``success_rate``, ``settle_time``,
+``move_time``, ``peak_swing_deg``, ``residual_swing_deg``,
+``residual_swing_mm``, ``final_pos_error_m``, ``ise``, ``effort``, ``ctv`` —
+defined in ``env/src/metrics.rs``. Reports give means with percentile
+bootstrap confidence intervals.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+import tomllib
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from cranegym import _native
+from cranegym._config import as_actions
+
+METRIC_NAMES: list[str] = list(_native.METRIC_NAMES)
+TRACE_FIELDS: list[str] = list(_native.TRACE_FIELDS)
+SHAPERS: list[str] = list(_native.SHAPERS)
+RUST_OPERATORS = ["unshaped", *SHAPERS]
+Policy = Callable[[np.ndarray], np.ndarray]
+
+
+def suites() -> dict[str, dict[str, Any]]:
+    """The scenario suites (``configs/suites.toml``): name → config, overrides, description."""
+    return tomllib.loads(_native.suites_text())
+
+
+@dataclass
+class Outcome:
+    """One controller on one suite."""
+
+    suite: str
+    controller: str
+    metrics: np.ndarray
+    causes: list[str]
+    trace: np.ndarray | None
+    scenarios: np.ndarray
+
+    def column(self, name: str) -> np.ndarray:
+        """One metric over the episodes."""
+        return self.metrics[:, METRIC_NAMES.index(name)]
+
+
+@dataclass
+class Results:
+    """Outcomes of an evaluation, by suite and controller."""
+
+    outcomes: list[Outcome] = field(default_factory=list)
+    episodes: int = 0
+    seed: int = 0
+    seconds: dict[str, float] = field(default_factory=dict)
+
+    def get(self, suite: str, controller: str) -> Outcome:
+        for outcome in self.outcomes:
+            if outcome.suite == suite and outcome.controller == controller:
+                return outcome
+        raise KeyError(f"no outcome for suite {suite!r} and controller {controller!r}")
+
+    @property
+    def suites(self) -> list[str]:
+        return list(dict.fromkeys(o.suite for o in self.outcomes))
+
+    @property
+    def controllers(self) -> list[str]:
+        return list(dict.fromkeys(o.controller for o in self.outcomes))
+
+
+def _sb3_policy(run: Path) -> Policy:
+    """A stable-baselines3 run folder as a deterministic policy on raw observations."""
+    from stable_baselines3 import PPO, SAC, TD3
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    from cranegym.sb3 import CraneVecEnv
+
+    model = None
+    for algorithm in (PPO, SAC, TD3):
+        try:
+            model = algorithm.load(run / "model.zip", device="cpu")
+            break
+        except (KeyError, ValueError, TypeError):
+            continue
+    if model is None:
+        raise ValueError(f"{run / 'model.zip'}: not a PPO, SAC or TD3 model")
+    normalization = VecNormalize.load(str(run / "vecnormalize.pkl"), CraneVecEnv(1))
+    normalization.training = False
+
+    def policy(observations: np.ndarray) -> np.ndarray:
+        actions, _ = model.predict(normalization.normalize_obs(observations), deterministic=True)
+        return actions
+
+    return policy
+
+
+def _resolve(spec: Any) -> tuple[str, Any]:
+    """(kind, payload) of a controller spec: ("operator", shaper), ("mlp", json), ("python", callable)."""
+    if callable(spec):
+        return "python", spec
+    if isinstance(spec, str) and spec in RUST_OPERATORS:
+        return "operator", None if spec == "unshaped" else spec
+    path = Path(spec)
+    if path.is_file() and path.suffix == ".json":
+        return "mlp", path.read_text()
+    if path.is_dir() and (path / "policy.json").is_file():
+        return "mlp", (path / "policy.json").read_text()
+    if path.is_dir() and (path / "model.zip").is_file():
+        return "python", _sb3_policy(path)
+    raise ValueError(
+        f"unknown controller {spec!r}: expected one of {RUST_OPERATORS}, a policy.json, a training run folder, or a callable"
+    )
+
+
+def _name(spec: Any) -> str:
+    if isinstance(spec, str) and spec in RUST_OPERATORS:
+        return spec
+    if callable(spec):
+        return getattr(spec, "__name__", "policy")
+    path = Path(spec)
+    return path.parent.name if path.name == "policy.json" else path.stem if path.suffix else path.name
+
+
+def run_controller(
+    suite: str,
+    spec: Any,
+    episodes: int,
+    seed: int,
+    num_threads: int | None = None,
+    traced: int = 1,
+    design_errors: np.ndarray | None = None,
+) -> tuple[np.ndarray, list[str], np.ndarray | None, np.ndarray]:
+    """Runs one controller on ``episodes`` scenarios of ``suite``; returns metrics, causes, trace 0, scenarios."""
+    definition = suites()[suite]
+    evaluation = _native.Evaluation(definition["config"], episodes, seed, num_threads, traced, definition.get("overrides"))
+    kind, payload = _resolve(spec)
+    if kind == "operator":
+        evaluation.run_operator(payload, design_errors)
+    elif kind == "mlp":
+        evaluation.run_policy(payload)
+    else:
+        while not evaluation.done().all():
+            actions = as_actions(payload(evaluation.observations()), episodes, evaluation.action_size)
+            evaluation.step(actions)
+    metrics, causes = evaluation.metrics()
+    return metrics, causes, evaluation.trace(0), evaluation.scenarios()
+
+
+def design_errors_for(suite: str, episodes: int, seed: int) -> np.ndarray | None:
+    """Per-scenario relative rope-length errors of a suite's shaper designs (``None``: exact)."""
+    bounds = suites()[suite].get("design_error")
+    if bounds is None:
+        return None
+    return np.random.default_rng(seed).uniform(bounds[0], bounds[1], episodes)
+
+
+def evaluate(
+    controllers: Sequence[Any] | Mapping[str, Any] = tuple(RUST_OPERATORS),
+    suites_: Sequence[str] = ("nominal",),
+    episodes: int = 100,
+    seed: int = 0,
+    num_threads: int | None = None,
+) -> Results:
+    """Runs every controller on the same seeded scenarios of every suite."""
+    import time
+
+    known = suites()
+    unknown = [s for s in suites_ if s not in known]
+    if unknown:
+        raise _native.ConfigError(f"unknown suite(s) {unknown}; expected some of {list(known)}")
+    named = dict(controllers) if isinstance(controllers, Mapping) else {_name(spec): spec for spec in controllers}
+    results = Results(episodes=episodes, seed=seed)
+    for suite in suites_:
+        errors = design_errors_for(suite, episodes, seed)
+        for name, spec in named.items():
+            start = time.perf_counter()
+            metrics, causes, trace, scenarios = run_controller(suite, spec, episodes, seed, num_threads, 1, errors)
+            results.seconds[f"{suite}/{name}"] = time.perf_counter() - start
+            results.outcomes.append(Outcome(suite, name, metrics, causes, trace, scenarios))
+    return results
+
+
+def bootstrap(values: np.ndarray, resamples: int = 1000, confidence: float = 0.95, seed: int = 0) -> tuple[float, float, float]:
+    """Mean and percentile-bootstrap confidence interval of the finite values."""
+    finite = values[np.isfinite(values)]
+    if finite.size == 0:
+        return math.nan, math.nan, math.nan
+    rng = np.random.default_rng(seed)
+    means = rng.choice(finite, size=(resamples, finite.size), replace=True).mean(axis=1)
+    tail = (1.0 - confidence) / 2.0
+    return float(finite.mean()), float(np.quantile(means, tail)), float(np.quantile(means, 1.0 - tail))
+
+
+def summary(results: Results) -> list[dict[str, Any]]:
+    """One row per suite and controller: every metric's mean and CI bounds."""
+    rows = []
+    for outcome in results.outcomes:
+        row: dict[str, Any] = {"suite": outcome.suite, "controller": outcome.controller, "episodes": len(outcome.causes)}
+        for name in METRIC_NAMES:
+            mean, low, high = bootstrap(outcome.column(name))
+            row[name], row[f"{name}_ci_low"], row[f"{name}_ci_high"] = mean, low, high
+        rows.append(row)
+    return rows
+
+
+UNITS = {
+    "success_rate": "",
+    "settle_time": "s",
+    "move_time": "s",
+    "peak_swing_deg": "°",
+    "residual_swing_deg": "°",
+    "residual_swing_mm": "mm",
+    "final_pos_error_m": "m",
+    "ise": "m²·s",
+    "effort": "s",
+    "ctv": "",
+}
+
+
+def markdown(results: Results) -> str:
+    """Markdown tables, one per suite: mean [95 % CI] of every metric per controller."""
+    rows = summary(results)
+    definitions = suites()
+    lines = [f"Paired evaluation: {results.episodes} scenarios per suite, seed {results.seed}. Mean [95 % bootstrap CI].", ""]
+    for suite in results.suites:
+        lines += [f"### {suite}", "", definitions[suite]["description"], ""]
+        header = ["controller", *[f"{n} [{UNITS[n]}]" if UNITS[n] else n for n in METRIC_NAMES]]
+        lines += ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+        for row in (r for r in rows if r["suite"] == suite):
+            cells = [row["controller"]]
+            for name in METRIC_NAMES:
+                mean, low, high = row[name], row[f"{name}_ci_low"], row[f"{name}_ci_high"]
+                cells.append("—" if math.isnan(mean) else f"{_fmt(mean)} [{_fmt(low)}, {_fmt(high)}]")
+            lines.append("| " + " | ".join(cells) + " |")
+        lines.append("")
+    return "\n".join(lines)
+
+
+def _fmt(value: float) -> str:
+    if value == 0 or 0.01 <= abs(value) < 1000:
+        return f"{value:.3g}" if abs(value) < 10 else f"{value:.1f}"
+    return f"{value:.2e}"
+
+
+def write_csv(results: Results, path: Path) -> None:
+    """``results.csv``: one row per suite and controller, one column per metric mean (and CI bounds)."""
+    rows = summary(results)
+    columns = ["suite", "controller", "episodes", *METRIC_NAMES, *[f"{n}_ci_{b}" for n in METRIC_NAMES for b in ("low", "high")]]
+    with path.open("w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=columns)
+        writer.writeheader()
+        writer.writerows(rows)
+
+
+def sensitivity(
+    controllers: Sequence[Any] | Mapping[str, Any],
+    errors: Sequence[float] = tuple(np.linspace(-0.3, 0.3, 13)),
+    episodes: int = 100,
+    seed: int = 0,
+    suite: str = "nominal",
+) -> dict[str, np.ndarray]:
+    """Mean residual swing [°] against the relative rope-length error of the shaper design.
+
+    Shapers are rerun for each error; other controllers do not use the
+    estimate and are run once (a flat line).
+    """
+    named = dict(controllers) if isinstance(controllers, Mapping) else {_name(spec): spec for spec in controllers}
+    out: dict[str, np.ndarray] = {"error": np.asarray(errors, dtype=float)}
+    index = METRIC_NAMES.index("residual_swing_deg")
+    for name, spec in named.items():
+        if isinstance(spec, str) and spec in SHAPERS:
+            values = [
+                np.nanmean(run_controller(suite, spec, episodes, seed, traced=0, design_errors=np.full(episodes, e))[0][:, index])
+                for e in errors
+            ]
+        else:
+            value = np.nanmean(run_controller(suite, spec, episodes, seed, traced=0)[0][:, index])
+            values = [value] * len(errors)
+        out[name] = np.asarray(values)
+    return out
+
+
+def write_report(results: Results, out: Path, sensitivity_curves: dict[str, np.ndarray] | None = None) -> list[Path]:
+    """Writes ``results.csv``, ``results.md`` and the plots into ``out``; returns the paths."""
+    from cranegym import plots
+
+    out.mkdir(parents=True, exist_ok=True)
+    write_csv(results, out / "results.csv")
+    (out / "results.md").write_text(markdown(results))
+    paths = [out / "results.csv", out / "results.md"]
+    paths += plots.write_all(results, out, sensitivity_curves)
+    return paths

@@ -1,0 +1,83 @@
+"""Plots of evaluation results (matplotlib, written as PNG)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+if TYPE_CHECKING:
+    from cranegym.evaluation import Results
+
+COLUMN = {name: i for i, name in enumerate(["time", "slew", "trolley", "rope", "swing_radial", "swing_tangential", "position_error", "swing_amplitude"])}
+
+
+def _pyplot():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def swing_vs_time(results: Results, suite: str, path: Path) -> Path:
+    """Swing amplitude and position error vs time of the suite's first scenario, one line per controller."""
+    plt = _pyplot()
+    fig, (top, bottom) = plt.subplots(2, 1, figsize=(10, 6.5), sharex=True)
+    for outcome in (o for o in results.outcomes if o.suite == suite and o.trace is not None):
+        trace = outcome.trace[1:]
+        t = trace[:, COLUMN["time"]]
+        top.plot(t, np.degrees(trace[:, COLUMN["swing_amplitude"]]), lw=1.0, label=outcome.controller)
+        bottom.plot(t, trace[:, COLUMN["position_error"]], lw=1.0, label=outcome.controller)
+    top.set(ylabel="swing amplitude θ_eq [°]", title=f"{suite}: scenario 0")
+    bottom.set(xlabel="time [s]", ylabel="payload distance to target [m]", yscale="log")
+    top.legend(ncol=4, fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def settle_times(results: Results, suite: str, path: Path) -> Path:
+    """Distribution of settle times per controller, with the success rate."""
+    plt = _pyplot()
+    outcomes = [o for o in results.outcomes if o.suite == suite]
+    fig, ax = plt.subplots(figsize=(10, 4.5))
+    data = [o.column("settle_time")[np.isfinite(o.column("settle_time"))] for o in outcomes]
+    ax.boxplot([d if d.size else [np.nan] for d in data], showfliers=True)
+    ax.set_xticks(range(1, len(outcomes) + 1), [f"{o.controller}\n{np.mean(o.column('success_rate')):.0%} settled" for o in outcomes])
+    ax.set(ylabel="settle time [s]", title=f"{suite}: settle-time distribution ({results.episodes} scenarios)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def sensitivity(curves: dict[str, np.ndarray], path: Path) -> Path:
+    """Residual swing against the rope-length error of the shaper design."""
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(8, 4.5))
+    errors = 100.0 * curves["error"]
+    for name, values in curves.items():
+        if name != "error":
+            ax.plot(errors, values, marker="o", ms=3, label=name)
+    ax.set(xlabel="rope-length estimate error [%]", ylabel="mean residual swing [°]", yscale="log",
+           title="Sensitivity to the rope-length estimate")
+    ax.legend(ncol=3, fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def write_all(results: Results, out: Path, curves: dict[str, np.ndarray] | None = None) -> list[Path]:
+    """Every plot of a report into ``out``."""
+    paths = []
+    for suite in results.suites:
+        paths.append(swing_vs_time(results, suite, out / f"swing_{suite}.png"))
+        paths.append(settle_times(results, suite, out / f"settle_times_{suite}.png"))
+    if curves is not None:
+        paths.append(sensitivity(curves, out / "sensitivity.png"))
+    return paths

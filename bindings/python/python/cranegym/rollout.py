@@ -1,0 +1,32 @@
+"""Rendering an evaluated episode to an animated GIF."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import tomllib
+
+from cranegym import _native
+
+
+def render_rollout(controller: Any, out: Path, suite: str = "nominal", seed: int = 0, fps: int = 20, every: int = 5) -> Path:
+    """Runs ``controller`` on scenario 0 of ``suite`` (seed ``seed``) and writes every ``every``-th frame to ``out`` (GIF)."""
+    from PIL import Image
+
+    from cranegym.evaluation import run_controller, suites
+    from cranegym.render import render_frame
+
+    if out.suffix.lower() != ".gif":
+        raise ValueError(f"render_rollout writes GIF files, got {out.name!r}; for MP4 use gymnasium's RecordVideo on CraneEnv")
+    definition = suites()[suite]
+    _, _, trace, _ = run_controller(suite, controller, 1, seed, num_threads=1, traced=1)
+    batch = _native.Batch(definition["config"], 1, seed, 1, "disabled", definition.get("overrides"))
+    config = tomllib.loads(batch.config_toml)
+    target = batch.targets()[0]
+    states = trace[:, 1:6]
+    frames = [Image.fromarray(render_frame(config, states[k], target, states[: k + 1])) for k in range(0, len(states), every)]
+    out.parent.mkdir(parents=True, exist_ok=True)
+    frames[0].save(out, save_all=True, append_images=frames[1:], duration=int(1000 / fps), loop=0)
+    return out
+
