@@ -322,7 +322,7 @@ class NumpyCraneBatch:
         reward = -(weights[0] * e_p + weights[1] * e_v + weights[2] * e_s + weights[3] * e_a) / sum(weights)
         swing = np.maximum(np.abs(self.q[:, ALPHA]), np.abs(self.q[:, BETA]))
         max_speed = np.array([d["max_speed"] for d in self.drives])
-        at_rest = (np.abs(self.qd[:, :3]) <= 0.01 * max_speed).all(axis=1)
+        at_rest = (np.abs(self.qd[:, :3]) <= 0.05 * max_speed).all(axis=1)
         in_tolerance = (distance <= t["position_tolerance"]) & (amplitude <= t["swing_tolerance"]) & at_rest
         self.hold = np.where(in_tolerance, self.hold + self.dt, 0.0)
         success = ~invalid & ~end_stop & (swing <= t["swing_limit"]) & (self.hold >= t["hold_time"] - 0.5 * self.dt)

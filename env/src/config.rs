@@ -97,7 +97,7 @@ pub enum ActionMode {
 pub struct StartConfig {
     /// Bridge slew angle φ0 [rad]. Default `U(−π, π)`.
     pub slew: Dist,
-    /// Trolley radius r0 [m]. Default `U(6, 16)`.
+    /// Trolley radius r0 [m]. Default `U(8, 14)`.
     pub trolley: Dist,
     /// Rope length l0 [m]. Default `U(5, 30)`.
     pub rope: Dist,
@@ -111,7 +111,7 @@ impl Default for StartConfig {
     fn default() -> Self {
         Self {
             slew: Dist::Uniform { low: -std::f64::consts::PI, high: std::f64::consts::PI },
-            trolley: Dist::Uniform { low: 6.0, high: 16.0 },
+            trolley: Dist::Uniform { low: 8.0, high: 14.0 },
             rope: Dist::Uniform { low: 5.0, high: 30.0 },
             swing_radial: Dist::Fixed(0.0),
             swing_tangential: Dist::Fixed(0.0),
@@ -124,9 +124,10 @@ impl Default for StartConfig {
 #[serde(default, deny_unknown_fields)]
 pub struct TargetConfig {
     /// Target slew angle relative to the start, φ* − φ0 [rad]. Default
-    /// `U(−0.4, 0.4)` (±23°, up to 25 s of slewing at full speed).
+    /// `U(−0.3, 0.3)` (±17°, up to 19 s of slewing at full speed).
     pub slew_offset: Dist,
-    /// Target trolley radius r* [m]. Default `U(6, 16)`.
+    /// Target trolley radius r* [m]. Default `U(8, 14)` (moves of up to 6 m,
+    /// 36 s at full speed).
     pub trolley: Dist,
     /// Target rope length relative to the start, l* − l0 [m]. Default `0`
     /// (no hoisting).
@@ -136,8 +137,8 @@ pub struct TargetConfig {
 impl Default for TargetConfig {
     fn default() -> Self {
         Self {
-            slew_offset: Dist::Uniform { low: -0.4, high: 0.4 },
-            trolley: Dist::Uniform { low: 6.0, high: 16.0 },
+            slew_offset: Dist::Uniform { low: -0.3, high: 0.3 },
+            trolley: Dist::Uniform { low: 8.0, high: 14.0 },
             rope_offset: Dist::Fixed(0.0),
         }
     }
@@ -184,9 +185,9 @@ impl Default for RewardConfig {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct TaskConfig {
-    /// Episode time limit [s]; reaching it truncates. Default `90.0`: the
-    /// longest default move (10 m of trolley travel at 10 m/min) plus the
-    /// hold time and margin for settling.
+    /// Episode time limit [s]; reaching it truncates. Default `60.0` (600
+    /// control steps): the longest default move (6 m of trolley travel at
+    /// 10 m/min, 36 s) plus margin for settling and the hold time.
     pub time_limit: f64,
     /// Commanded axes. Default `slew_trolley`.
     pub axes: ActionAxes,
@@ -223,7 +224,7 @@ pub struct TaskConfig {
 impl Default for TaskConfig {
     fn default() -> Self {
         Self {
-            time_limit: 90.0,
+            time_limit: 60.0,
             axes: ActionAxes::SlewTrolley,
             action_mode: ActionMode::Speed,
             action_delay: 0,

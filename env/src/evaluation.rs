@@ -36,6 +36,8 @@ pub const TRACE_FIELDS: [&str; 11] = [
 /// One scenario being run.
 struct Run {
     env: CraneEnv,
+    /// The scenario as drawn: initial `(q, q̇)` and payload mass.
+    initial: [f64; 11],
     recorder: Recorder,
     observation: Vec<f32>,
     action: Vec<f32>,
@@ -53,8 +55,12 @@ impl Run {
         recorder.start(q[ALPHA].abs().max(q[BETA].abs()));
         let mut observation = vec![0.0; crate::task::observation_size(config)];
         env.observe(&mut observation);
+        let mut initial = [0.0; 11];
+        initial[..10].copy_from_slice(&env.state().crane.to_array());
+        initial[10] = env.episode().params.payload_mass;
         let mut run = Self {
             env,
+            initial,
             recorder,
             observation,
             action: vec![0.0; config.task.axes.count()],
@@ -154,10 +160,10 @@ impl Evaluation {
         &self.config
     }
 
-    /// The scenarios' environments (for inspection: identical initial states
-    /// across controllers).
-    pub fn envs(&self) -> impl Iterator<Item = &CraneEnv> {
-        self.runs.iter().map(|r| &r.env)
+    /// The scenarios as drawn, `(φ, r, l, α, β, φ̇, ṙ, l̇, α̇, β̇, m2)` each:
+    /// identical for every evaluation of the same config and seed.
+    pub fn scenarios(&self) -> Vec<[f64; 11]> {
+        self.runs.iter().map(|r| r.initial).collect()
     }
 
     /// Runs every unfinished scenario to its end under its own controller

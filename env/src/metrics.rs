@@ -4,7 +4,7 @@
 //! |---|---|
 //! | `success` | the episode ended in [`Cause::Success`] |
 //! | `settle_time` | start of the final stretch in which the payload stays within the position tolerance with the swing below its threshold, to the episode's end [s]; NaN if the episode does not end settled |
-//! | `move_time` | end of the last step in which a driven axis moved faster than 1 % of its `max_speed` [s] |
+//! | `move_time` | end of the last step in which a driven axis moved faster than 5 % of its `max_speed` ([`AT_REST`]) [s] |
 //! | `peak_swing_deg` | largest swing angle `max(|α|, |β|)` [°] |
 //! | `residual_swing_deg` | equivalent swing amplitude at the end of the episode [°]: after a success the drives have been at rest for the hold time, and the amplitude of a free swing is constant, so this is the swing the move left behind |
 //! | `residual_swing_mm` | the same as a horizontal amplitude at the payload, `l sin θ` [mm] |

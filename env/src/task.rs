@@ -54,7 +54,7 @@
 //!
 //! # Episode end
 //! - **terminated / success**: payload within `position_tolerance` of the
-//!   target, `θ_eq < swing_tolerance` and every drive at rest (below 1 % of
+//!   target, `θ_eq < swing_tolerance` and every drive at rest (below 5 % of
 //!   its `max_speed`), held for `hold_time`;
 //! - **terminated / end_stop**: the trolley reached an end stop;
 //! - **terminated / swing_limit**: `max(|α|, |β|) > swing_limit`;
@@ -332,8 +332,10 @@ pub fn assess(
     }
 }
 
-/// Speed below which a drive counts as at rest, relative to its `max_speed`.
-pub const AT_REST: f64 = 0.01;
+/// Speed below which a drive counts as at rest, relative to its `max_speed`:
+/// 5 %, the creep a crane drive's zero-speed detection ignores (0.5 m/min on
+/// the polar crane's trolley).
+pub const AT_REST: f64 = 0.05;
 
 /// Whether every axis moves slower than [`AT_REST`] of its `max_speed`.
 #[inline]

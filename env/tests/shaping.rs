@@ -216,11 +216,12 @@ fn metrics_of_a_synthetic_episode() {
 fn every_controller_sees_identical_scenarios() {
     let config = EnvConfig::default();
     let evaluations: Vec<Evaluation> = (0..3).map(|_| Evaluation::new(config.clone(), 20, 77, Some(2), 0).expect("evaluation")).collect();
-    let initial: Vec<Vec<(Vec<f64>, f64)>> = evaluations
-        .iter()
-        .map(|e| e.envs().map(|env| (env.state().crane.to_array().to_vec(), env.episode().params.payload_mass)).collect())
-        .collect();
-    assert!(initial[0] == initial[1] && initial[1] == initial[2]);
-    let masses: Vec<f64> = initial[0].iter().map(|(_, m)| *m).collect();
+    let mut evaluations = evaluations;
+    let mut operator: Vec<Box<dyn Controller>> =
+        (0..20).map(|_| Box::new(Operator::new(&config, Some(ShaperKind::Zv), 0.0).expect("operator")) as Box<dyn Controller>).collect();
+    evaluations[1].run(&mut operator).expect("run");
+    let initial: Vec<Vec<[f64; 11]>> = evaluations.iter().map(Evaluation::scenarios).collect();
+    assert!(initial[0] == initial[1] && initial[1] == initial[2], "running a controller must not change the scenarios");
+    let masses: Vec<f64> = initial[0].iter().map(|s| s[10]).collect();
     assert!(masses.windows(2).any(|w| w[0] != w[1]), "scenarios differ from each other");
 }

@@ -430,15 +430,7 @@ impl Evaluation {
     /// Initial mechanical states and sampled payload masses of the scenarios
     /// (identical for every controller of the same config and seed).
     fn scenarios<'py>(&self, py: Python<'py>) -> Result<Bound<'py, PyArray2<f64>>> {
-        let flat: Vec<f64> = self
-            .inner
-            .envs()
-            .flat_map(|env| {
-                let mut row = env.state().crane.to_array().to_vec();
-                row.push(env.episode().params.payload_mass);
-                row
-            })
-            .collect();
+        let flat: Vec<f64> = self.inner.scenarios().into_iter().flatten().collect();
         let array = Array2::from_shape_vec((self.inner.len(), 11), flat)
             .map_err(|e| pyo3::exceptions::PyRuntimeError::new_err(e.to_string()))?;
         Ok(array.into_pyarray(py))

@@ -102,23 +102,23 @@ class CraneEnv(gym.Env[np.ndarray, np.ndarray]):
     ## Starting State
 
     Payload at rest and plumb (initial swing configurable) at slew angle
-    ``U(-π, π)``, trolley radius ``U(6, 16) m``, rope length ``U(5, 30) m``;
-    payload mass ``U(20, 217) t``. Target: slew offset ``U(-0.4, 0.4) rad``,
-    trolley radius ``U(6, 16) m``, the same rope length.
+    ``U(-π, π)``, trolley radius ``U(8, 14) m``, rope length ``U(5, 30) m``;
+    payload mass ``U(20, 217) t``. Target: slew offset ``U(-0.3, 0.3) rad``,
+    trolley radius ``U(8, 14) m``, the same rope length.
 
     ## Episode End
 
     - Terminated, success: payload within 0.2 m of the target, ``θ_eq <
-      0.01 rad`` and the drives at rest, held for 3 s (``info["cause"] ==
+      0.01 rad`` and the drives at rest (below 5 % of their top speed), held for 3 s (``info["cause"] ==
       "success"``).
     - Terminated, fault: the trolley hits an end stop (``"end_stop"``), a
       swing angle exceeds 0.1 rad (``"swing_limit"``), or the state leaves
       the model's domain (``"invalid_state"``).
-    - Truncated: the 90 s time limit (``"time_limit"``).
+    - Truncated: the 60 s time limit (``"time_limit"``).
 
     The control period is 0.1 s (10 Hz, 20 to 60 samples per swing period of
-    the 5-30 m ropes) and an episode lasts at most 900 steps: the longest
-    default move, 10 m of trolley travel at 10 m/min, takes a minute.
+    the 5-30 m ropes) and an episode lasts at most 600 steps: the longest
+    default move, 6 m of trolley travel at 10 m/min, takes 36 s.
 
     The ending step's ``info`` holds ``cause``, ``is_success``,
     ``episode_return``, ``episode_length``, ``final_position_error`` [m],
