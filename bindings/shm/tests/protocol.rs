@@ -1,0 +1,210 @@
+//! The server against raw protocol requests: sessions, malformed and
+//! mismatched requests, concurrent clients. The server runs in a thread of
+//! the test process; iceoryx2 connects nodes within a process as across
+//! processes.
+
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::thread::JoinHandle;
+use std::time::Duration;
+
+use cranegym_env::batch::{AutoReset, Batch, INFO_FIELDS, StepOutput};
+use cranegym_env::config::EnvConfig;
+use cranegym_shm::protocol::{PROTOCOL_VERSION, RequestHeader, Status, command, flag, join_f64, pack_text, step_response_len, unpack_text};
+use cranegym_shm::{Client, Server, ServerConfig, ShmError};
+
+const TIMEOUT: Duration = Duration::from_secs(5);
+
+struct Running {
+    stop: Arc<AtomicBool>,
+    thread: Option<JoinHandle<()>>,
+}
+
+impl Drop for Running {
+    fn drop(&mut self) {
+        self.stop.store(true, Ordering::Relaxed);
+        if let Some(t) = self.thread.take() {
+            let _ = t.join();
+        }
+    }
+}
+
+fn serve(service: &str) -> Running {
+    let stop = Arc::new(AtomicBool::new(false));
+    let flag = stop.clone();
+    let config = ServerConfig { service: service.to_owned(), threads: 1, housekeeping_ms: 20, max_envs: 1000, ..ServerConfig::default() };
+    let (ready_tx, ready_rx) = std::sync::mpsc::channel();
+    let thread = std::thread::spawn(move || {
+        let mut server = Server::new(config).expect("server");
+        ready_tx.send(()).expect("ready");
+        server.run(move || flag.load(Ordering::Relaxed)).expect("run");
+    });
+    ready_rx.recv_timeout(TIMEOUT).expect("server started");
+    Running { stop, thread: Some(thread) }
+}
+
+fn unique(name: &str) -> String {
+    format!("cranegym-test/{name}/{}", std::process::id())
+}
+
+fn config_text() -> String {
+    EnvConfig::load("polar_crane", Some("[task]\ntime_limit = 3.0".parse().expect("toml"))).expect("config").to_toml_string()
+}
+
+fn open(client: &mut Client, num_envs: u32, seed: u64) -> (u64, usize, usize) {
+    let text = config_text();
+    let header = RequestHeader {
+        command: command::OPEN,
+        num_envs,
+        seed,
+        text_bytes: text.len() as u32,
+        flags: 1 << flag::AUTORESET_SHIFT,
+        ..RequestHeader::default()
+    };
+    let reply = client.call(header, &pack_text(&text), TIMEOUT).expect("open");
+    let h = *reply.user_header();
+    assert_eq!(h.status, Status::Ok as u32, "{:?}", unpack_text(reply.payload(), h.text_bytes as usize));
+    (h.session, h.observation_size as usize, h.action_size as usize)
+}
+
+fn error_of(client: &mut Client, header: RequestHeader, payload: &[f32]) -> (Status, String) {
+    let reply = client.call(header, payload, TIMEOUT).expect("reply");
+    let h = *reply.user_header();
+    let status = Status::from_code(h.status).expect("status");
+    (status, unpack_text(reply.payload(), h.text_bytes as usize).expect("text"))
+}
+
+#[test]
+fn remote_steps_equal_in_process_steps() {
+    let service = unique("equal");
+    let _server = serve(&service);
+    let mut client = Client::connect(&service, TIMEOUT).expect("connect");
+    let n = 8;
+    let (session, d, k) = open(&mut client, n, 42);
+    let reset = RequestHeader { command: command::RESET, session, num_envs: n, flags: flag::HAS_SEED, seed: 42, ..RequestHeader::default() };
+    let remote_obs = client.call(reset, &[], TIMEOUT).expect("reset").payload().to_vec();
+
+    let config = EnvConfig::from_toml_str(&config_text()).expect("config");
+    let mut local = Batch::new(config, n as usize, 42, Some(1), AutoReset::SameStep).expect("batch");
+    let mut obs = vec![0.0; n as usize * d];
+    local.reset(Some(42), None, &mut obs).expect("reset");
+    assert_eq!(remote_obs, obs);
+
+    let (mut rewards, mut term, mut trunc) = (vec![0.0; n as usize], vec![0u8; n as usize], vec![0u8; n as usize]);
+    let mut final_obs = vec![0.0; n as usize * d];
+    let mut infos = vec![0.0; n as usize * INFO_FIELDS.len()];
+    for step in 0..40 {
+        let actions: Vec<f32> = (0..n as usize * k).map(|i| ((i * 31 + step * 7) % 11) as f32 / 5.0 - 1.0).collect();
+        let header = RequestHeader { command: command::STEP, session, num_envs: n, ..RequestHeader::default() };
+        let reply = client.call(header, &actions, TIMEOUT).expect("step");
+        let payload = reply.payload();
+        assert_eq!(payload.len(), step_response_len(n as usize, d));
+        local
+            .step(
+                &actions,
+                StepOutput {
+                    observations: &mut obs,
+                    rewards: &mut rewards,
+                    terminated: &mut term,
+                    truncated: &mut trunc,
+                    final_observations: &mut final_obs,
+                    infos: &mut infos,
+                },
+            )
+            .expect("local step");
+        let nd = n as usize * d;
+        let n = n as usize;
+        assert_eq!(&payload[..nd], &obs[..]);
+        assert_eq!(&payload[nd..nd + n], &rewards[..]);
+        let truncated: Vec<f32> = trunc.iter().map(|t| f32::from(*t)).collect();
+        assert_eq!(&payload[nd + 2 * n..nd + 3 * n], &truncated[..]);
+        if trunc.iter().any(|t| *t == 1) {
+            assert_eq!(&payload[nd + 3 * n..2 * nd + 3 * n], &final_obs[..]);
+            let remote_infos: Vec<f64> = payload[2 * nd + 3 * n..].chunks_exact(2).map(|w| join_f64([w[0], w[1]])).collect();
+            assert_eq!(remote_infos, infos);
+        }
+    }
+}
+
+#[test]
+fn malformed_and_mismatched_requests_get_an_error_status() {
+    let service = unique("malformed");
+    let _server = serve(&service);
+    let mut client = Client::connect(&service, TIMEOUT).expect("connect");
+    let (session, _, k) = open(&mut client, 4, 0);
+
+    let cases: Vec<(RequestHeader, Vec<f32>, Status, &str)> = vec![
+        (RequestHeader { version: PROTOCOL_VERSION + 1, command: command::STATUS, ..RequestHeader::default() }, vec![], Status::VersionMismatch, "protocol version mismatch"),
+        (RequestHeader { command: 77, ..RequestHeader::default() }, vec![], Status::BadRequest, "unknown command 77"),
+        (RequestHeader { command: command::STEP, session: 999, ..RequestHeader::default() }, vec![0.0; 8], Status::UnknownSession, "no session 999"),
+        (RequestHeader { command: command::STEP, session, ..RequestHeader::default() }, vec![0.0; 4 * k + 1], Status::BadRequest, "expected 4 x 2 actions"),
+        (RequestHeader { command: command::STEP, session, ..RequestHeader::default() }, vec![f32::NAN; 4 * k], Status::Rejected, "non-finite"),
+        (RequestHeader { command: command::RESET, session, flags: flag::HAS_MASK, ..RequestHeader::default() }, vec![1.0; 3], Status::BadRequest, "expected 4 words"),
+        (RequestHeader { command: command::OPEN, num_envs: 100_000, text_bytes: 0, ..RequestHeader::default() }, vec![], Status::BadRequest, "num_envs: expected 1 to 1000"),
+        (RequestHeader { command: command::OPEN, num_envs: 2, text_bytes: 40, ..RequestHeader::default() }, vec![0.0; 2], Status::BadRequest, "not UTF-8 text"),
+        (
+            RequestHeader { command: command::OPEN, num_envs: 2, text_bytes: 13, ..RequestHeader::default() },
+            pack_text("[crane]\nm = 1"),
+            Status::Rejected,
+            "unknown field `m`",
+        ),
+    ];
+    for (header, payload, status, message) in cases {
+        let (got, text) = error_of(&mut client, header, &payload);
+        assert_eq!(got, status, "{text}");
+        assert!(text.contains(message), "{text:?} should contain {message:?}");
+    }
+    // The session survived all of it.
+    let step = RequestHeader { command: command::STEP, session, ..RequestHeader::default() };
+    let reply = client.call(step, &vec![0.0; 4 * k], TIMEOUT).expect("step");
+    assert_eq!(reply.user_header().status, Status::Ok as u32);
+}
+
+#[test]
+fn sessions_are_isolated_per_client_and_freed_on_close() {
+    let service = unique("isolated");
+    let _server = serve(&service);
+    let mut a = Client::connect(&service, TIMEOUT).expect("connect");
+    let mut b = Client::connect(&service, TIMEOUT).expect("connect");
+    let (session_a, _, k) = open(&mut a, 2, 0);
+    let (session_b, _, _) = open(&mut b, 2, 0);
+    assert_ne!(session_a, session_b);
+    // B cannot drive A's session.
+    let (status, text) = error_of(&mut b, RequestHeader { command: command::STEP, session: session_a, ..RequestHeader::default() }, &vec![0.0; 2 * k]);
+    assert_eq!(status, Status::UnknownSession, "{text}");
+    let status_reply = a.call(RequestHeader { command: command::STATUS, ..RequestHeader::default() }, &[], TIMEOUT).expect("status");
+    assert_eq!((status_reply.user_header().sessions, status_reply.user_header().clients), (2, 2));
+    drop(status_reply);
+    a.call(RequestHeader { command: command::CLOSE, session: session_a, ..RequestHeader::default() }, &[], TIMEOUT).expect("close");
+    let status_reply = b.call(RequestHeader { command: command::STATUS, ..RequestHeader::default() }, &[], TIMEOUT).expect("status");
+    assert_eq!(status_reply.user_header().sessions, 1);
+    drop(status_reply);
+    // A client that goes away loses its session at the next housekeeping.
+    drop(a);
+    drop(b);
+    let mut c = Client::connect(&service, TIMEOUT).expect("connect");
+    let mut sessions = u32::MAX;
+    for _ in 0..100 {
+        std::thread::sleep(Duration::from_millis(20));
+        sessions = c.call(RequestHeader { command: command::STATUS, ..RequestHeader::default() }, &[], TIMEOUT).expect("status").user_header().sessions;
+        if sessions == 0 {
+            break;
+        }
+    }
+    assert_eq!(sessions, 0);
+}
+
+#[test]
+fn connecting_without_a_server_fails_clearly() {
+    let err = Client::connect(&unique("nobody"), Duration::from_millis(200)).expect_err("no server");
+    assert!(matches!(err, ShmError::NoServer(_)), "{err}");
+    assert!(err.to_string().contains("cranegym serve"), "{err}");
+}
+
+#[test]
+fn the_server_preset_file_equals_the_defaults() {
+    let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../../configs/server.toml")).expect("configs/server.toml");
+    assert_eq!(ServerConfig::from_toml_str(&text).expect("parse"), ServerConfig::default());
+    let err = ServerConfig::from_toml_str("threads = 2\nspinning = true").expect_err("unknown key");
+    assert!(err.to_string().contains("unknown field `spinning`"), "{err}");
+}
