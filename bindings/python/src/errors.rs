@@ -6,12 +6,16 @@
 //! - `NonFiniteError(ValueError)`: NaN or infinite inputs;
 //! - `SimulationError(RuntimeError)`: the state left the model's domain;
 //! - `StateError(RuntimeError)`: an operation not allowed now (closed env,
-//!   stepping an ended episode);
+//!   stepping an ended episode, an unknown remote session);
+//! - `RemoteError(ConnectionError)`: no server, a dead server, a protocol
+//!   mismatch; `TimeoutError` when a server does not answer in time;
 //! - file errors are `OSError` (`FileNotFoundError` for a missing file).
 
 use cranegym_env::CraneError;
+use cranegym_shm::ShmError;
+use cranegym_shm::protocol::Status;
 use pyo3::create_exception;
-use pyo3::exceptions::{PyFileNotFoundError, PyOSError, PyRuntimeError, PyValueError};
+use pyo3::exceptions::{PyConnectionError, PyFileNotFoundError, PyOSError, PyRuntimeError, PyTimeoutError, PyValueError};
 use pyo3::prelude::*;
 
 create_exception!(cranegym, ConfigError, PyValueError, "An invalid configuration value, name or document.");
@@ -19,6 +23,7 @@ create_exception!(cranegym, ShapeError, PyValueError, "An array with the wrong s
 create_exception!(cranegym, NonFiniteError, PyValueError, "A NaN or infinite value where a finite one is required.");
 create_exception!(cranegym, SimulationError, PyRuntimeError, "The simulated state left the model's domain of validity.");
 create_exception!(cranegym, StateError, PyRuntimeError, "An operation that is not allowed in the current state.");
+create_exception!(cranegym, RemoteError, PyConnectionError, "The environment server is missing, died, or speaks another protocol.");
 
 
 /// A core error or a Python error, so that bindings can use `?` on both.
@@ -26,8 +31,16 @@ create_exception!(cranegym, StateError, PyRuntimeError, "An operation that is no
 pub enum Error {
     /// From the core crate.
     Core(CraneError),
+    /// From the shared-memory transport.
+    Shm(ShmError),
     /// Raised by Python or by a conversion.
     Py(PyErr),
+}
+
+impl From<ShmError> for Error {
+    fn from(e: ShmError) -> Self {
+        Error::Shm(e)
+    }
 }
 
 impl From<CraneError> for Error {
@@ -46,6 +59,16 @@ impl From<Error> for PyErr {
     fn from(e: Error) -> PyErr {
         match e {
             Error::Py(e) => e,
+            Error::Shm(e) => {
+                let message = e.to_string();
+                match e {
+                    ShmError::Timeout(..) => PyTimeoutError::new_err(message),
+                    ShmError::Rejected { status: Status::UnknownSession, .. } => StateError::new_err(message),
+                    ShmError::Rejected { status: Status::Rejected, message: ref m } if m.starts_with("non-finite") => NonFiniteError::new_err(message),
+                    ShmError::Rejected { status: Status::Rejected | Status::BadRequest, .. } => ConfigError::new_err(message),
+                    _ => RemoteError::new_err(message),
+                }
+            }
             Error::Core(e) => {
                 let message = e.to_string();
                 match e {
@@ -77,5 +100,6 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("NonFiniteError", py.get_type::<NonFiniteError>())?;
     m.add("SimulationError", py.get_type::<SimulationError>())?;
     m.add("StateError", py.get_type::<StateError>())?;
+    m.add("RemoteError", py.get_type::<RemoteError>())?;
     Ok(())
 }

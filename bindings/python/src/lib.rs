@@ -6,6 +6,7 @@
 
 mod convert;
 mod errors;
+mod remote;
 
 use cranegym_env::batch::{AutoReset, Batch as CoreBatch, INFO_FIELDS, StepOutput};
 use cranegym_env::config::{self, EnvConfig};
@@ -469,6 +470,8 @@ fn cause_names() -> Vec<&'static str> {
 
 #[pymodule(name = "_native")]
 mod native {
+    #[pymodule_export]
+    use super::remote::{RemoteBatch, serve};
     #[pymodule_export]
     use super::{
         Batch, Evaluation, cause_names, design_shaper, load_config, parameter_names, preset_text, presets, residual_vibration, simulate,

@@ -9,7 +9,9 @@ stable-baselines3 interfaces:
   ``cranegym/TowerCrane-v0``);
 - :class:`CraneVectorEnv`: a ``gymnasium.vector.VectorEnv``;
 - :class:`CraneVecEnv`: a stable-baselines3 ``VecEnv`` (needs
-  ``stable-baselines3``).
+  ``stable-baselines3``);
+- :class:`RemoteVecEnv`, :class:`RemoteVectorEnv`: the same, served by a
+  shared-memory server (``cranegym serve``); :func:`server` starts one.
 """
 
 from __future__ import annotations
@@ -21,6 +23,7 @@ import gymnasium
 from cranegym._native import (
     ConfigError,
     NonFiniteError,
+    RemoteError,
     ShapeError,
     SimulationError,
     StateError,
@@ -40,6 +43,9 @@ __all__ = [
     "CraneVecEnv",
     "CraneVectorEnv",
     "NonFiniteError",
+    "RemoteError",
+    "RemoteVecEnv",
+    "RemoteVectorEnv",
     "ShapeError",
     "SimulationError",
     "StateError",
@@ -48,6 +54,7 @@ __all__ = [
     "parameter_names",
     "preset_text",
     "presets",
+    "server",
     "simulate",
 ]
 
@@ -75,4 +82,8 @@ def __getattr__(name: str) -> Any:
         from cranegym.sb3 import CraneVecEnv
 
         return CraneVecEnv
+    if name in ("RemoteVecEnv", "RemoteVectorEnv", "server"):
+        from cranegym import remote
+
+        return getattr(remote, name)
     raise AttributeError(f"module 'cranegym' has no attribute {name!r}")

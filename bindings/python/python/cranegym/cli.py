@@ -3,6 +3,7 @@
 - ``cranegym evaluate --suites nominal tower --controllers unshaped zv runs/ppo --episodes 1000 --seed 0 --out DIR``
   writes ``DIR/results.csv``, ``DIR/results.md`` and the plots;
 - ``cranegym render --controller zv --out rollout.gif`` renders one episode;
+- ``cranegym serve --service NAME --threads N`` serves environments over shared memory;
 - ``cranegym presets`` lists the env presets and suites.
 """
 
@@ -40,6 +41,20 @@ def _render(args: argparse.Namespace) -> int:
     return 0
 
 
+def _serve(args: argparse.Namespace) -> int:
+    import signal
+
+    from cranegym import _native
+
+    # SIGTERM stops the server like Ctrl-C, so that it frees its resources.
+    signal.signal(signal.SIGTERM, signal.default_int_handler)
+    try:
+        _native.serve(args.service, args.threads, args.max_sessions, args.max_envs, args.spin_us)
+    except KeyboardInterrupt:
+        pass
+    return 0
+
+
 def _presets(_: argparse.Namespace) -> int:
     import cranegym
     from cranegym import evaluation
@@ -73,6 +88,14 @@ def main(argv: list[str] | None = None) -> int:
     render.add_argument("--every", type=int, default=5, help="render every n-th control step")
     render.add_argument("--out", default="results/rollout.gif")
     render.set_defaults(run=_render)
+
+    serve = commands.add_parser("serve", help="serve environments over shared memory (until Ctrl-C)")
+    serve.add_argument("--service", default="cranegym")
+    serve.add_argument("--threads", type=int, default=0, help="threads per session (0: all cores)")
+    serve.add_argument("--max-sessions", type=int, default=64)
+    serve.add_argument("--max-envs", type=int, default=65536)
+    serve.add_argument("--spin-us", type=int, default=0, help="busy-poll before blocking [µs]")
+    serve.set_defaults(run=_serve)
 
     presets = commands.add_parser("presets", help="list env presets and evaluation suites")
     presets.set_defaults(run=_presets)

@@ -50,12 +50,16 @@ class CraneVecEnv(VecEnv):
         **overrides: Any,
     ) -> None:
         self.config: dict[str, Any] = resolve(config, overrides)
-        self._batch = _native.Batch(config, num_envs, seed, num_threads, "same_step", overrides or None)
+        self._batch = self._open_batch(config, num_envs, seed, num_threads, overrides)
         self.render_mode = render_mode
         super().__init__(num_envs, observation_space(self._batch), action_space(self._batch))
         self._seed = seed
         self._reset_once = False
         self._actions: np.ndarray | None = None
+
+    @staticmethod
+    def _open_batch(config: str, num_envs: int, seed: int, num_threads: int | None, overrides: dict[str, Any]) -> Any:
+        return _native.Batch(config, num_envs, seed, num_threads, "same_step", overrides or None)
 
     def reset(self) -> np.ndarray:
         seeds: list[int | None] = list(self._seeds)

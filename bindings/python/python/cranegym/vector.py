@@ -54,7 +54,7 @@ class CraneVectorEnv(VectorEnv):
     ) -> None:
         mode = AutoresetMode(autoreset_mode)
         self.config: dict[str, Any] = resolve(config, overrides)
-        self._batch = _native.Batch(config, num_envs, seed, num_threads, _NATIVE_MODES[mode], overrides or None)
+        self._batch = self._open_batch(config, num_envs, seed, num_threads, _NATIVE_MODES[mode], overrides)
         self.num_envs = num_envs
         self.single_observation_space = observation_space(self._batch)
         self.single_action_space = action_space(self._batch)
@@ -65,6 +65,10 @@ class CraneVectorEnv(VectorEnv):
         self._seed = seed
         self._reset_once = False
         self._observations = np.zeros((num_envs, self._batch.observation_size), dtype=np.float32)
+
+    @staticmethod
+    def _open_batch(config: str, num_envs: int, seed: int, num_threads: int | None, autoreset: str, overrides: dict[str, Any]) -> Any:
+        return _native.Batch(config, num_envs, seed, num_threads, autoreset, overrides or None)
 
     @property
     def autoreset_mode(self) -> AutoresetMode:

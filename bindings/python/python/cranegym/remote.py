@@ -1,0 +1,124 @@
+"""Environments served by a shared-memory server in another process.
+
+:class:`RemoteVecEnv` and :class:`RemoteVectorEnv` have the contracts — and,
+for the same seed, the trajectories — of :class:`cranegym.CraneVecEnv` and
+:class:`cranegym.CraneVectorEnv`; their envs live in a ``cranegym serve``
+process (or the ``cranegym-server`` binary) and are stepped through iceoryx2
+shared memory. A dead server raises :class:`cranegym.RemoteError` within
+about 50 ms of the next call's wait; Ctrl-C interrupts a waiting call.
+Per-env state (``episode``, ``crane_state``, rendering) stays in the server
+and is not exposed.
+
+:func:`server` starts a private server for a script::
+
+    with cranegym.server() as service:
+        venv = cranegym.RemoteVecEnv(1024, service=service)
+"""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import uuid
+from collections.abc import Iterator
+from contextlib import contextmanager
+from typing import Any
+
+from cranegym import _native
+from cranegym.sb3 import CraneVecEnv
+from cranegym.vector import CraneVectorEnv
+
+
+class RemoteVecEnv(CraneVecEnv):
+    """A stable-baselines3 ``VecEnv`` whose envs run in a ``cranegym serve`` process.
+
+    Args:
+        num_envs, config, seed, **overrides: as for :class:`cranegym.CraneVecEnv`.
+        service: the server's service name.
+        timeout: seconds to wait for the server at connection and for each response.
+        spin_us: busy-poll this long for a response before blocking (lower latency for small batches).
+    """
+
+    def __init__(
+        self,
+        num_envs: int = 1,
+        config: str = "polar_crane",
+        seed: int = 0,
+        service: str = "cranegym",
+        timeout: float = 5.0,
+        spin_us: int = 50,
+        **overrides: Any,
+    ) -> None:
+        self._remote = (service, timeout, spin_us)
+        super().__init__(num_envs, config=config, seed=seed, **overrides)
+
+    def _open_batch(self, config: str, num_envs: int, seed: int, num_threads: int | None, overrides: dict[str, Any]) -> Any:
+        service, timeout, spin_us = self._remote
+        return _native.RemoteBatch(service, config, num_envs, seed, "same_step", overrides or None, timeout, spin_us)
+
+    def get_attr(self, attr_name: str, indices: Any = None) -> list[Any]:
+        if attr_name in ("episode", "crane_state", "target"):
+            raise AttributeError(f"RemoteVecEnv keeps per-env state ({attr_name!r}) in the server process")
+        return super().get_attr(attr_name, indices)
+
+    def get_images(self) -> list[None]:
+        return [None for _ in range(self.num_envs)]
+
+
+class RemoteVectorEnv(CraneVectorEnv):
+    """A gymnasium ``VectorEnv`` whose envs run in a ``cranegym serve`` process."""
+
+    def __init__(
+        self,
+        num_envs: int = 1,
+        config: str = "polar_crane",
+        seed: int = 0,
+        service: str = "cranegym",
+        timeout: float = 5.0,
+        spin_us: int = 50,
+        autoreset_mode: Any = "NextStep",
+        **overrides: Any,
+    ) -> None:
+        self._remote = (service, timeout, spin_us)
+        super().__init__(num_envs, config=config, seed=seed, autoreset_mode=autoreset_mode, **overrides)
+
+    def _open_batch(self, config: str, num_envs: int, seed: int, num_threads: int | None, autoreset: str, overrides: dict[str, Any]) -> Any:
+        service, timeout, spin_us = self._remote
+        return _native.RemoteBatch(service, config, num_envs, seed, autoreset, overrides or None, timeout, spin_us)
+
+    def render(self) -> None:
+        return None
+
+
+@contextmanager
+def server(service: str | None = None, threads: int = 0, timeout: float = 30.0) -> Iterator[str]:
+    """Starts a private ``cranegym serve`` process; yields its service name; stops it on exit."""
+    name = service or f"cranegym-{os.getpid()}-{uuid.uuid4().hex[:8]}"
+    process = subprocess.Popen(
+        [sys.executable, "-m", "cranegym", "serve", "--service", name, "--threads", str(threads)],
+        stdout=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        line = _read_line(process, timeout)
+        if line.strip() != "ready":
+            raise _native.RemoteError(f"the server for {name!r} did not start (exit code {process.poll()}, said {line!r})")
+        yield name
+    finally:
+        process.terminate()
+        try:
+            process.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            process.kill()
+            process.wait()
+
+
+def _read_line(process: subprocess.Popen, timeout: float) -> str:
+    import selectors
+
+    selector = selectors.DefaultSelector()
+    selector.register(process.stdout, selectors.EVENT_READ)
+    if not selector.select(timeout):
+        raise _native.RemoteError(f"the server did not report ready within {timeout} s")
+    return process.stdout.readline()
