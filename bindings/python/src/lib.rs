@@ -471,7 +471,7 @@ fn cause_names() -> Vec<&'static str> {
 #[pymodule(name = "_native")]
 mod native {
     #[pymodule_export]
-    use super::remote::{RemoteBatch, serve};
+    use super::remote::{RemoteBatch, serve, server_status};
     #[pymodule_export]
     use super::{
         Batch, Evaluation, cause_names, design_shaper, load_config, parameter_names, preset_text, presets, residual_vibration, simulate,

@@ -282,6 +282,20 @@ fn expect(what: &'static str, got: usize, expected: usize) -> Result<()> {
     }
 }
 
+/// `(sessions, clients)` of the server on `service`.
+#[pyfunction]
+#[pyo3(signature = (service = "cranegym", timeout = 5.0))]
+pub fn server_status(py: Python<'_>, service: &str, timeout: f64) -> Result<(u32, u32)> {
+    let timeout = Duration::from_secs_f64(timeout);
+    let status = py.detach(|| -> std::result::Result<(u32, u32), ShmError> {
+        let mut client = Client::connect(service, timeout)?;
+        let reply = client.call(RequestHeader { command: command::STATUS, ..RequestHeader::default() }, &[], timeout)?;
+        let h = reply.user_header();
+        Ok((h.sessions, h.clients))
+    })?;
+    Ok(status)
+}
+
 /// Runs a server in this process until Ctrl-C (checked every 100 ms);
 /// prints `ready` on stdout once clients can connect.
 #[pyfunction]

@@ -5,7 +5,7 @@ use std::time::{Duration, Instant};
 
 use iceoryx2::pending_response::PendingResponse;
 use iceoryx2::port::client::Client as ClientPort;
-use iceoryx2::port::listener::Listener;
+use iceoryx2::port::listener::{Listener, ListenerWaitError};
 use iceoryx2::port::notifier::Notifier;
 use iceoryx2::prelude::*;
 use iceoryx2::response::Response;
@@ -110,7 +110,13 @@ impl Client {
             if left.is_zero() {
                 return Ok(None);
             }
-            let woken = self.responses.timed_wait(|_| {}, left.min(WAIT_SLICE)).map_err(|e| ShmError::Ipc(format!("wait: {e:?}")))?;
+            let woken = match self.responses.timed_wait(|_| {}, left.min(WAIT_SLICE)) {
+                Ok(woken) => woken,
+                // A signal (Ctrl-C) cut the wait short: return, so that the
+                // caller can handle it, and wait again if it wants to.
+                Err(ListenerWaitError::InterruptSignal) => return Ok(None),
+                Err(e) => return Err(ShmError::Ipc(format!("wait: {e:?}"))),
+            };
             if woken == 0 && pending.receive().map_err(|e| ShmError::Ipc(format!("receive: {e:?}")))?.is_none() && self.server_dead() {
                 return Err(ShmError::ServerDied(self.service.clone()));
             }

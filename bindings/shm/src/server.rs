@@ -91,6 +91,8 @@ struct Sessions {
 pub struct Server {
     ports: Ports,
     sessions: Sessions,
+    /// When the next housekeeping is due (kept across calls of `run`).
+    next_housekeeping: Instant,
 }
 
 impl std::fmt::Debug for Server {
@@ -133,7 +135,11 @@ impl Server {
             .notifier_builder()
             .create()
             .map_err(|e| ShmError::Setup(format!("cannot create the response notifier: {e:?}")))?;
-        Ok(Self { ports: Ports { rpc, port, requests, responses, _node: node }, sessions: Sessions { config, open: HashMap::new(), next: 1 } })
+        Ok(Self {
+            ports: Ports { rpc, port, requests, responses, _node: node },
+            sessions: Sessions { config, open: HashMap::new(), next: 1 },
+            next_housekeeping: Instant::now(),
+        })
     }
 
     /// Open sessions.
@@ -143,14 +149,13 @@ impl Server {
 
     /// Serves until `stop()` returns true (checked at least every 100 ms).
     pub fn run(&mut self, mut stop: impl FnMut() -> bool) -> Result<(), ShmError> {
-        let Self { ports, sessions } = self;
+        let Self { ports, sessions, next_housekeeping } = self;
         let waitset = WaitSetBuilder::new()
             .signal_handling_mode(SignalHandlingMode::Disabled)
             .create::<Ipc>()
             .map_err(|e| ShmError::Setup(format!("cannot create a WaitSet: {e:?}")))?;
         let request_guard = waitset.attach_notification(&ports.requests).map_err(|e| ShmError::Setup(format!("{e:?}")))?;
         let tick = Duration::from_millis(sessions.config.housekeeping_ms.max(1));
-        let mut next_housekeeping = Instant::now() + tick;
         let spin = Duration::from_micros(sessions.config.spin_us);
         while !stop() {
             if sessions.serve_pending(ports)? == 0 && !spin.is_zero() {
@@ -173,9 +178,9 @@ impl Server {
                 // Consume every notification, or the WaitSet fires at once again.
                 ports.requests.try_wait(|_| {}).map_err(|e| ShmError::Ipc(format!("listener: {e:?}")))?;
             }
-            if Instant::now() >= next_housekeeping {
+            if Instant::now() >= *next_housekeeping {
                 sessions.housekeeping(ports);
-                next_housekeeping = Instant::now() + tick;
+                *next_housekeeping = Instant::now() + tick;
             }
         }
         Ok(())
