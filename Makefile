@@ -10,7 +10,7 @@ export PYO3_PYTHON := $(abspath $(PY))
 export VIRTUAL_ENV := $(abspath $(VENV))
 export PATH := $(abspath $(BIN)):$(PATH)
 
-.PHONY: all install demo test test-rust test-python bench reproduce clean
+.PHONY: all install demo test test-rust test-python bench bench-remote reproduce clean
 
 all: demo
 
@@ -40,6 +40,9 @@ test: test-rust test-python
 
 bench: install
 	$(PY) -m agents.bench
+
+bench-remote: install
+	$(PY) -m agents.bench.remote
 
 clean:
 	rm -rf $(VENV) target

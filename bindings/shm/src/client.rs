@@ -117,8 +117,15 @@ impl Client {
                 Err(ListenerWaitError::InterruptSignal) => return Ok(None),
                 Err(e) => return Err(ShmError::Ipc(format!("wait: {e:?}"))),
             };
-            if woken == 0 && pending.receive().map_err(|e| ShmError::Ipc(format!("receive: {e:?}")))?.is_none() && self.server_dead() {
-                return Err(ShmError::ServerDied(self.service.clone()));
+            if woken == 0 {
+                // A quiet slice: the response may still have slipped in
+                // unannounced; if not, is the server alive?
+                if let Some(reply) = receive()? {
+                    return self.consumed(reply);
+                }
+                if self.server_dead() {
+                    return Err(ShmError::ServerDied(self.service.clone()));
+                }
             }
         }
     }

@@ -158,9 +158,14 @@ impl Server {
         let tick = Duration::from_millis(sessions.config.housekeeping_ms.max(1));
         let spin = Duration::from_micros(sessions.config.spin_us);
         while !stop() {
-            if sessions.serve_pending(ports)? == 0 && !spin.is_zero() {
-                let until = Instant::now() + spin;
-                while Instant::now() < until && sessions.serve_pending(ports)? == 0 {
+            sessions.serve_pending(ports)?;
+            // Busy-poll for `spin` after the last request before blocking:
+            // a client stepping in a loop sends its next request soon.
+            let mut until = Instant::now() + spin;
+            while Instant::now() < until {
+                if sessions.serve_pending(ports)? > 0 {
+                    until = Instant::now() + spin;
+                } else {
                     std::hint::spin_loop();
                 }
             }

@@ -92,11 +92,15 @@ class RemoteVectorEnv(CraneVectorEnv):
 
 
 @contextmanager
-def server(service: str | None = None, threads: int = 0, timeout: float = 30.0) -> Iterator[str]:
-    """Starts a private ``cranegym serve`` process; yields its service name; stops it on exit."""
+def server(service: str | None = None, threads: int = 0, spin_us: int = 0, timeout: float = 30.0) -> Iterator[str]:
+    """Starts a private ``cranegym serve`` process; yields its service name; stops it on exit.
+
+    ``spin_us``: the server busy-polls this long for the next request before
+    blocking (lower latency, at the cost of a core while it spins).
+    """
     name = service or f"cranegym-{os.getpid()}-{uuid.uuid4().hex[:8]}"
     process = subprocess.Popen(
-        [sys.executable, "-m", "cranegym", "serve", "--service", name, "--threads", str(threads)],
+        [sys.executable, "-m", "cranegym", "serve", "--service", name, "--threads", str(threads), "--spin-us", str(spin_us)],
         stdout=subprocess.PIPE,
         text=True,
     )
