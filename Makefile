@@ -23,9 +23,10 @@ $(BIN)/activate:
 install: $(BIN)/activate
 	cd bindings/python && $(abspath $(BIN))/maturin develop --release --quiet --extras train,plot
 
-# The main job on the embedded default preset.
+# The main job on the embedded default preset: reproduce the study, train
+# the default agent, evaluate it against input shaping, print, plot.
 demo: install
-	$(PY) -m agents.reproduce_paper --out results/paper
+	$(PY) -m agents.demo
 
 reproduce: install
 	$(PY) -m agents.reproduce_paper --out results/paper

@@ -60,11 +60,9 @@ def summary(acceleration: float, duration: float) -> dict[str, float]:
     }
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--out", type=Path, default=Path("results/paper"), help="output folder")
-    args = parser.parse_args()
-    args.out.mkdir(parents=True, exist_ok=True)
+def run_and_report(out: Path) -> None:
+    """Runs the scenarios, prints the comparison and writes the CSV and the plot into ``out``."""
+    out.mkdir(parents=True, exist_ok=True)
 
     period = 2.0 * math.pi * math.sqrt(ROPE / GRAVITY)
     rows = [summary(a, 10.0) for a in (0.2, 0.4, 0.6)]
@@ -103,7 +101,7 @@ def main() -> None:
         "residual of a 10 s phase at about 0.107 m/s²."
     )
 
-    csv_path = args.out / "paper_reproduction.csv"
+    csv_path = out / "paper_reproduction.csv"
     with csv_path.open("w", newline="") as f:
         writer = csv.DictWriter(f, fieldnames=list(rows[0]))
         writer.writeheader()
@@ -127,9 +125,16 @@ def main() -> None:
     ax2.set(xlabel="time [s]", ylabel="radial swing α [°]", title=f"Phase length at a = {optimized_a} m/s²")
     ax2.legend()
     fig.tight_layout()
-    plot_path = args.out / "swing_vs_time.png"
+    plot_path = out / "swing_vs_time.png"
     fig.savefig(plot_path, dpi=120)
+    plt.close(fig)
     print(f"\nWrote {csv_path} and {plot_path}")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--out", type=Path, default=Path("results/paper"), help="output folder")
+    run_and_report(parser.parse_args().out)
 
 
 if __name__ == "__main__":

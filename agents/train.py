@@ -155,7 +155,7 @@ def train(preset: dict[str, Any], out: Path, timesteps: int | None = None, progr
     model = algorithm("MlpPolicy", venv, seed=seed, device="cpu", policy_kwargs=policy_kwargs, tensorboard_log=str(out / "tb"), verbose=0, **hyper)
 
     every = preset["evaluation"]["every"]
-    curve = LearningCurve(every=max(every // 4, 1))
+    curve = LearningCurve(every=every)
     evaluation = EvalCallback(
         eval_env,
         n_eval_episodes=preset["evaluation"]["episodes"],
