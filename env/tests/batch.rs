@@ -70,7 +70,7 @@ fn results_do_not_depend_on_the_thread_count() {
     let three = rollout(short_episodes(), 256, 3, 120, AutoReset::SameStep);
     assert!(one == two && two == three);
     // 120 steps of 5 s episodes: every env went through two autoresets.
-    assert!(one.iter().filter(|(_, _, trunc)| trunc.iter().any(|t| *t == 1)).count() >= 2);
+    assert!(one.iter().filter(|(_, _, trunc)| trunc.contains(&1)).count() >= 2);
 }
 
 #[test]

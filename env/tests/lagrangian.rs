@@ -65,6 +65,7 @@ fn shifted(q: [f64; 5], k: usize) -> [C; 5] {
 }
 
 /// `M` and `h = Ṁ q̇ − ∂T/∂q + ∂V/∂q` (Lagrange's equations with `q̈ = 0`).
+#[allow(clippy::needless_range_loop)] // index loops read as the formulas
 fn reference(p: &CraneParams, q: [f64; 5], qd: [f64; 5]) -> ([[f64; 5]; 5], [f64; 5]) {
     let mut mass = [[0.0; 5]; 5];
     let mut bias = [0.0; 5];

@@ -1,7 +1,8 @@
 //! Conversions between Python values and core types.
 
+use cranegym_env::batch::StepOutput;
 use cranegym_env::params::{CraneParams, DriveKind};
-use numpy::{Element, PyReadonlyArray, PyReadwriteArray, PyUntypedArrayMethods};
+use numpy::{Element, PyReadonlyArray, PyReadwriteArray, PyReadwriteArray1, PyReadwriteArray2, PyUntypedArrayMethods};
 use numpy::ndarray::Dimension;
 use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
@@ -117,4 +118,23 @@ pub fn slice_mut<'a, T: Element, D: Dimension>(name: &str, a: &'a mut PyReadwrit
         return Err(PyValueError::new_err(format!("{name}: expected a C-contiguous array")));
     }
     a.as_slice_mut().map_err(|e| PyValueError::new_err(format!("{name}: {e}")))
+}
+
+/// The output arrays of a batch step as the core's [`StepOutput`].
+pub fn step_output<'a>(
+    observations: &'a mut PyReadwriteArray2<'_, f32>,
+    rewards: &'a mut PyReadwriteArray1<'_, f32>,
+    terminated: &'a mut PyReadwriteArray1<'_, u8>,
+    truncated: &'a mut PyReadwriteArray1<'_, u8>,
+    final_observations: &'a mut PyReadwriteArray2<'_, f32>,
+    infos: &'a mut PyReadwriteArray2<'_, f64>,
+) -> PyResult<StepOutput<'a>> {
+    Ok(StepOutput {
+        observations: slice_mut("observations", observations)?,
+        rewards: slice_mut("rewards", rewards)?,
+        terminated: slice_mut("terminated", terminated)?,
+        truncated: slice_mut("truncated", truncated)?,
+        final_observations: slice_mut("final_observations", final_observations)?,
+        infos: slice_mut("infos", infos)?,
+    })
 }

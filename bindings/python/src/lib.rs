@@ -8,7 +8,7 @@ mod convert;
 mod errors;
 mod remote;
 
-use cranegym_env::batch::{AutoReset, Batch as CoreBatch, INFO_FIELDS, StepOutput};
+use cranegym_env::batch::{AutoReset, Batch as CoreBatch, INFO_FIELDS};
 use cranegym_env::config::{self, EnvConfig};
 use cranegym_env::dynamics::{CraneState, Vec5};
 use cranegym_env::params::CraneParams;
@@ -24,7 +24,7 @@ use numpy::{IntoPyArray, PyArray1, PyArray2, PyReadonlyArray1, PyReadonlyArray2,
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
-use crate::convert::{crane_params, dict_to_toml, drive_kinds, slice, slice_mut};
+use crate::convert::{crane_params, dict_to_toml, drive_kinds, slice, slice_mut, step_output};
 use crate::errors::{Result, ShapeError, StateError};
 
 fn load(config: &str, overrides: Option<&Bound<'_, PyDict>>) -> Result<EnvConfig> {
@@ -237,14 +237,7 @@ impl Batch {
     ) -> Result<()> {
         let batch = self.get_mut()?;
         let actions = slice("actions", &actions)?;
-        let out = StepOutput {
-            observations: slice_mut("observations", &mut observations)?,
-            rewards: slice_mut("rewards", &mut rewards)?,
-            terminated: slice_mut("terminated", &mut terminated)?,
-            truncated: slice_mut("truncated", &mut truncated)?,
-            final_observations: slice_mut("final_observations", &mut final_observations)?,
-            infos: slice_mut("infos", &mut infos)?,
-        };
+        let out = step_output(&mut observations, &mut rewards, &mut terminated, &mut truncated, &mut final_observations, &mut infos)?;
         py.detach(|| batch.step(actions, out))?;
         Ok(())
     }

@@ -3,7 +3,7 @@
 
 use std::time::Duration;
 
-use cranegym_env::batch::INFO_FIELDS;
+use cranegym_env::batch::{INFO_FIELDS, StepOutput};
 use cranegym_shm::client::{Pending, Reply, WAIT_SLICE};
 use cranegym_shm::protocol::{RequestHeader, ResponseHeader, Status, command, flag, join_f64, pack_text, step_response_len, unpack_text};
 use cranegym_shm::{Client, Server, ServerConfig, ShmError};
@@ -11,7 +11,7 @@ use numpy::{PyReadonlyArray1, PyReadonlyArray2, PyReadwriteArray1, PyReadwriteAr
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
-use crate::convert::{slice, slice_mut};
+use crate::convert::{slice, slice_mut, step_output};
 use crate::errors::{Result, ShapeError, StateError};
 
 /// A session on a server: a batch of envs served from another process.
@@ -223,13 +223,16 @@ impl RemoteBatch {
         if let Some(index) = actions.iter().position(|a| !a.is_finite()) {
             return Err(cranegym_env::CraneError::NonFinite { what: "actions", index, value: f64::from(actions[index]) }.into());
         }
-        let obs = slice_mut("observations", &mut observations)?;
-        let rewards = slice_mut("rewards", &mut rewards)?;
-        let terminated = slice_mut("terminated", &mut terminated)?;
-        let truncated = slice_mut("truncated", &mut truncated)?;
-        let final_obs = slice_mut("final_observations", &mut final_observations)?;
-        let infos = slice_mut("infos", &mut infos)?;
-        for (what, len, want) in [("observations", obs.len(), n * d), ("final_observations", final_obs.len(), n * d), ("rewards", rewards.len(), n), ("infos", infos.len(), n * INFO_FIELDS.len())] {
+        let out = step_output(&mut observations, &mut rewards, &mut terminated, &mut truncated, &mut final_observations, &mut infos)?;
+        let StepOutput { observations: obs, rewards, terminated, truncated, final_observations: final_obs, infos } = out;
+        for (what, len, want) in [
+            ("observations", obs.len(), n * d),
+            ("final_observations", final_obs.len(), n * d),
+            ("rewards", rewards.len(), n),
+            ("terminated", terminated.len(), n),
+            ("truncated", truncated.len(), n),
+            ("infos", infos.len(), n * INFO_FIELDS.len()),
+        ] {
             expect(what, len, want)?;
         }
         let header = RequestHeader { command: command::STEP, session: self.session, num_envs: n as u32, ..RequestHeader::default() };

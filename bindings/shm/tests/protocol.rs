@@ -118,7 +118,7 @@ fn remote_steps_equal_in_process_steps() {
         assert_eq!(&payload[nd..nd + n], &rewards[..]);
         let truncated: Vec<f32> = trunc.iter().map(|t| f32::from(*t)).collect();
         assert_eq!(&payload[nd + 2 * n..nd + 3 * n], &truncated[..]);
-        if trunc.iter().any(|t| *t == 1) {
+        if trunc.contains(&1) {
             assert_eq!(&payload[nd + 3 * n..2 * nd + 3 * n], &final_obs[..]);
             let remote_infos: Vec<f64> = payload[2 * nd + 3 * n..].chunks_exact(2).map(|w| join_f64([w[0], w[1]])).collect();
             assert_eq!(remote_infos, infos);
