@@ -232,7 +232,8 @@ pub fn step(config: &EnvConfig, episode: &Episode, state: &mut EnvState, action:
         applied = state.delayed.remove(0);
     }
     let (command, modes) = commands(config, episode, state, &applied);
-    let previous_distance = state.payload_error.0.hypot(state.payload_error.1);
+    let (ex, ey) = state.payload_error;
+    let previous_distance = (ex * ex + ey * ey).sqrt();
     let params = &episode.params;
     let kinds = config.drives.kinds();
     let drives = config.drives.axes();
