@@ -206,7 +206,11 @@ impl Sessions {
     fn serve_pending(&mut self, ports: &Ports) -> Result<usize, ShmError> {
         let mut served = 0;
         while let Some(request) = ports.port.receive().map_err(|e| ShmError::Ipc(format!("receive: {e:?}")))? {
-            self.answer(ports, &request)?;
+            // A failed answer (its client died in between, or its response
+            // could not be loaned) costs that request only, never the server.
+            if let Err(e) = self.answer(ports, &request) {
+                eprintln!("cranegym-server: request {} of session {}: {e}", request.user_header().sequence, request.user_header().session);
+            }
             served += 1;
         }
         if served > 0 {
