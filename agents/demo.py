@@ -25,18 +25,20 @@ ROOT = Path(__file__).resolve().parents[1]
 SUITES = ["nominal", "initial_sway", "hoisting", "heavy_payload", "length_error", "tower"]
 
 
+def score(results: evaluation.Results, suite: str, name: str) -> tuple[float, float]:
+    """Success rate and mean settle time (of the settled episodes) of a controller on a suite."""
+    outcome = results.get(suite, name)
+    settle = outcome.column("settle_time")
+    return float(np.mean(outcome.column("success_rate"))), float(np.nanmean(settle)) if np.isfinite(settle).any() else float("inf")
+
+
 def verdict(results: evaluation.Results, agent: str) -> list[str]:
     """Per suite: the agent against the best shaper by success rate, then settle time."""
     lines = []
+    shapers = [name for name in results.controllers if name in evaluation.SHAPERS]
     for suite in results.suites:
-        def score(name: str) -> tuple[float, float]:
-            outcome = results.get(suite, name)
-            settle = outcome.column("settle_time")
-            return float(np.mean(outcome.column("success_rate"))), float(np.nanmean(settle)) if np.isfinite(settle).any() else float("inf")
-
-        shapers = [name for name in results.controllers if name in evaluation.SHAPERS]
-        best = max(shapers, key=lambda name: (score(name)[0], -score(name)[1]))
-        (agent_success, agent_settle), (best_success, best_settle) = score(agent), score(best)
+        best = max(shapers, key=lambda name: (score(results, suite, name)[0], -score(results, suite, name)[1]))
+        (agent_success, agent_settle), (best_success, best_settle) = score(results, suite, agent), score(results, suite, best)
         better = (agent_success, -agent_settle) > (best_success, -best_settle)
         lines.append(
             f"- {suite}: {agent} {agent_success:.0%} settled, mean settle time {agent_settle:.1f} s; best shaper {best} "

@@ -239,7 +239,7 @@ class NumpyCraneBatch:
 
     # --- task -----------------------------------------------------------
     def _payload_error(self, q, target):
-        sa, ca, sb, cb = np.sin(q[:, ALPHA]), np.cos(q[:, ALPHA]), np.sin(q[:, BETA]), np.cos(q[:, BETA])
+        sa, sb, cb = np.sin(q[:, ALPHA]), np.sin(q[:, BETA]), np.cos(q[:, BETA])
         delta = target[:, 0] - q[:, PHI]
         x = q[:, R] + q[:, L] * sa * cb
         y = q[:, L] * sb
