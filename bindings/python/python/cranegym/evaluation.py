@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import csv
 import math
+import time
 import tomllib
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
@@ -186,8 +187,6 @@ def evaluate(
     num_threads: int | None = None,
 ) -> Results:
     """Runs every controller on the same seeded scenarios of every suite."""
-    import time
-
     known = suites()
     unknown = [s for s in suites_ if s not in known]
     if unknown:
