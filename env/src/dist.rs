@@ -89,12 +89,6 @@ impl Dist {
     }
 }
 
-impl From<f64> for Dist {
-    fn from(value: f64) -> Self {
-        Dist::Fixed(value)
-    }
-}
-
 impl Serialize for Dist {
     fn serialize<S: Serializer>(&self, serializer: S) -> std::result::Result<S::Ok, S::Error> {
         match self {

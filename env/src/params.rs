@@ -369,11 +369,6 @@ impl DriveSet {
         [&self.slew, &self.trolley, &self.hoist]
     }
 
-    /// Mutable drives in axis order.
-    pub fn axes_mut(&mut self) -> [&mut DriveParams; 3] {
-        [&mut self.slew, &mut self.trolley, &mut self.hoist]
-    }
-
     /// The drive kinds in axis order.
     pub fn kinds(&self) -> [DriveKind; 3] {
         [self.slew.kind, self.trolley.kind, self.hoist.kind]

@@ -142,11 +142,6 @@ impl Server {
         })
     }
 
-    /// Open sessions.
-    pub fn sessions(&self) -> usize {
-        self.sessions.open.len()
-    }
-
     /// Serves until `stop()` returns true (checked at least every 100 ms).
     pub fn run(&mut self, mut stop: impl FnMut() -> bool) -> Result<(), ShmError> {
         let Self { ports, sessions, next_housekeeping } = self;
@@ -191,18 +186,10 @@ impl Server {
         Ok(())
     }
 
-    /// Answers every pending request; returns how many.
-    pub fn serve_pending(&mut self) -> Result<usize, ShmError> {
-        self.sessions.serve_pending(&self.ports)
-    }
-
-    /// Removes dead nodes' stale resources and frees their sessions.
-    pub fn housekeeping(&mut self) {
-        self.sessions.housekeeping(&self.ports);
-    }
 }
 
 impl Sessions {
+    /// Answers every pending request; returns how many.
     fn serve_pending(&mut self, ports: &Ports) -> Result<usize, ShmError> {
         let mut served = 0;
         while let Some(request) = ports.port.receive().map_err(|e| ShmError::Ipc(format!("receive: {e:?}")))? {
@@ -219,6 +206,7 @@ impl Sessions {
         Ok(served)
     }
 
+    /// Removes dead nodes' stale resources and frees their sessions.
     fn housekeeping(&mut self, ports: &Ports) {
         let _ = ports.rpc.nodes(|state| {
             if let NodeState::Dead(view) = state {
