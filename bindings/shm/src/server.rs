@@ -70,6 +70,17 @@ struct Session {
     infos: Vec<f64>,
 }
 
+impl Session {
+    /// Writes the batch's sizes into a response header; returns `(n, d)`.
+    fn describe(&self, header: &mut ResponseHeader) -> (usize, usize) {
+        let (n, d) = (self.batch.len(), self.batch.observation_size());
+        header.num_envs = n as u32;
+        header.observation_size = d as u32;
+        header.action_size = self.batch.action_size() as u32;
+        (n, d)
+    }
+}
+
 /// The iceoryx2 side of a server.
 struct Ports {
     rpc: Rpc,
@@ -267,10 +278,7 @@ impl Sessions {
             }
             Reply::Observations { session } => {
                 let s = self.open.get_mut(&session).ok_or_else(|| ShmError::Ipc("session vanished".into()))?;
-                let (n, d) = (s.batch.len(), s.batch.observation_size());
-                response_header.num_envs = n as u32;
-                response_header.observation_size = d as u32;
-                response_header.action_size = s.batch.action_size() as u32;
+                let (n, d) = s.describe(&mut response_header);
                 let mut response = request.loan_slice(n * d).map_err(respond_error)?;
                 *response.user_header_mut() = response_header;
                 let mask = mask_of(&header, request.payload(), n);
@@ -280,10 +288,7 @@ impl Sessions {
             }
             Reply::Step { session } => {
                 let s = self.open.get_mut(&session).ok_or_else(|| ShmError::Ipc("session vanished".into()))?;
-                let (n, d) = (s.batch.len(), s.batch.observation_size());
-                response_header.num_envs = n as u32;
-                response_header.observation_size = d as u32;
-                response_header.action_size = s.batch.action_size() as u32;
+                let (n, d) = s.describe(&mut response_header);
                 let mut response = request.loan_slice(step_response_len(n, d)).map_err(respond_error)?;
                 *response.user_header_mut() = response_header;
                 let payload = response.payload_mut();

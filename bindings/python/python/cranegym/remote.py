@@ -30,6 +30,12 @@ from cranegym.sb3 import CraneVecEnv
 from cranegym.vector import CraneVectorEnv
 
 
+def _open_session(remote: tuple[str, float, int], config: str, num_envs: int, seed: int, autoreset: str, overrides: dict[str, Any]) -> Any:
+    """A session on the server ``remote = (service, timeout, spin_us)``; the server's threads step it."""
+    service, timeout, spin_us = remote
+    return _native.RemoteBatch(service, config, num_envs, seed, autoreset, overrides or None, timeout, spin_us)
+
+
 class RemoteVecEnv(CraneVecEnv):
     """A stable-baselines3 ``VecEnv`` whose envs run in a ``cranegym serve`` process.
 
@@ -54,8 +60,7 @@ class RemoteVecEnv(CraneVecEnv):
         super().__init__(num_envs, config=config, seed=seed, **overrides)
 
     def _open_batch(self, config: str, num_envs: int, seed: int, num_threads: int | None, overrides: dict[str, Any]) -> Any:
-        service, timeout, spin_us = self._remote
-        return _native.RemoteBatch(service, config, num_envs, seed, "same_step", overrides or None, timeout, spin_us)
+        return _open_session(self._remote, config, num_envs, seed, "same_step", overrides)
 
     def get_attr(self, attr_name: str, indices: Any = None) -> list[Any]:
         if attr_name in ("episode", "crane_state", "target"):
@@ -84,8 +89,7 @@ class RemoteVectorEnv(CraneVectorEnv):
         super().__init__(num_envs, config=config, seed=seed, autoreset_mode=autoreset_mode, **overrides)
 
     def _open_batch(self, config: str, num_envs: int, seed: int, num_threads: int | None, autoreset: str, overrides: dict[str, Any]) -> Any:
-        service, timeout, spin_us = self._remote
-        return _native.RemoteBatch(service, config, num_envs, seed, autoreset, overrides or None, timeout, spin_us)
+        return _open_session(self._remote, config, num_envs, seed, autoreset, overrides)
 
     def render(self) -> None:
         return None
