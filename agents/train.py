@@ -7,10 +7,17 @@ Presets live in ``configs/train/`` (``ppo`` is the default; ``sac``,
   normalization statistics (load both to evaluate);
 - ``policy.json``: the policy MLP with its normalization, for Rust-side
   rollouts (``cranegym.evaluate``);
-- ``learning_curve.csv``: timesteps, mean episode return and success rate of
-  the training episodes, and of the periodic deterministic evaluations;
-- ``checkpoints/``: periodic model and normalization snapshots;
+- ``learning_curve.csv``: timesteps, wall time, mean episode return and
+  success rate of the training episodes;
+- ``selection.csv``: the periodic selection — the native paired evaluation
+  of the current policy on held-out scenarios of the preset's selection
+  suites (success rate and mean settle time per suite); the kept policy is
+  the best one by success rate, then settle time, not the last iterate;
+- ``last/``: the last iterate's model, normalization and ``policy.json``;
 - ``tb/``: TensorBoard logs.
+
+The run folder itself holds the *selected* policy, so ``cranegym evaluate
+--controllers runs/<name>`` evaluates the kept one.
 
 Run: ``python -m agents.train [--preset ppo] [--timesteps N] [--out DIR]``.
 """
@@ -28,18 +35,37 @@ from typing import Any
 import numpy as np
 import torch
 from stable_baselines3 import PPO, SAC, TD3
-from stable_baselines3.common.callbacks import BaseCallback, CallbackList, CheckpointCallback, EvalCallback
+from stable_baselines3.common.callbacks import BaseCallback, CallbackList
 from stable_baselines3.common.noise import NormalActionNoise
+from stable_baselines3.common.utils import LinearSchedule
 from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
 
-from cranegym import CraneVecEnv
+from cranegym import CraneVecEnv, _native, evaluation
 
 ROOT = Path(__file__).resolve().parents[1]
 PRESETS = ROOT / "configs" / "train"
 ALGORITHMS = {"ppo": PPO, "sac": SAC, "td3": TD3}
 ACTIVATIONS = {"tanh": torch.nn.Tanh, "relu": torch.nn.ReLU}
-SECTIONS = {"name", "algorithm", "env", "num_envs", "total_timesteps", "seed", "env_overrides", "normalize", "policy", "hyperparameters", "evaluation"}
-EVAL_SEED = 1_000_000
+SECTIONS = {
+    "name",
+    "algorithm",
+    "env",
+    "num_envs",
+    "total_timesteps",
+    "seed",
+    "env_overrides",
+    "controller",
+    "normalize",
+    "policy",
+    "hyperparameters",
+    "schedules",
+    "selection",
+}
+# Seeds: training env i of a run seeded s starts its stream at
+# TRAIN_SEED + 1000 s + i, the selection's scenarios are SELECTION_SEED + i,
+# and the reports evaluate on seeds below 1000 — no scenario is shared.
+TRAIN_SEED = 10_000
+SELECTION_SEED = 1_000_000
 
 
 def load_preset(name_or_path: str) -> dict[str, Any]:
@@ -56,6 +82,9 @@ def load_preset(name_or_path: str) -> dict[str, Any]:
         raise ValueError(f"{path}: unknown keys {sorted(unknown)}; expected {sorted(SECTIONS)}")
     if preset["algorithm"] not in ALGORITHMS:
         raise ValueError(f"{path}: algorithm {preset['algorithm']!r}, expected one of {sorted(ALGORITHMS)}")
+    for key, kind in preset.get("schedules", {}).items():
+        if kind not in ("constant", "linear"):
+            raise ValueError(f"{path}: schedules.{key} = {kind!r}, expected 'constant' or 'linear'")
     return preset
 
 
@@ -67,6 +96,7 @@ class LearningCurve(BaseCallback):
         self.every = every
         self.rows: list[dict[str, float]] = []
         self._next = 0
+        self._start = time.perf_counter()
 
     def _on_step(self) -> bool:
         if self.num_timesteps >= self._next and len(self.model.ep_info_buffer) > 0:
@@ -76,6 +106,7 @@ class LearningCurve(BaseCallback):
             self.rows.append(
                 {
                     "timesteps": self.num_timesteps,
+                    "seconds": time.perf_counter() - self._start,
                     "episodes": len(returns),
                     "mean_return": float(np.mean(returns)),
                     "success_rate": float(np.mean(success)) if success else float("nan"),
@@ -84,8 +115,73 @@ class LearningCurve(BaseCallback):
         return True
 
 
+def selection_score(results: list[dict[str, float]]) -> tuple[float, float]:
+    """Mean success rate over the suites, then the negated mean settle time: larger is better."""
+    success = float(np.mean([r["success_rate"] for r in results]))
+    settle = float(np.mean([r["settle_time"] for r in results]))
+    return success, -settle if np.isfinite(settle) else -np.inf
+
+
+class Selection(BaseCallback):
+    """Every ``every`` steps, evaluates the current policy natively on held-out scenarios; keeps the best.
+
+    The policy is exported (``policy.json``) and run by the Rust evaluation
+    on ``episodes`` scenarios of each selection suite, seeded
+    ``SELECTION_SEED``; the best by :func:`selection_score` is saved into the
+    run folder (model, normalization, policy).
+    """
+
+    def __init__(self, preset: dict[str, Any], out: Path, venv: VecNormalize) -> None:
+        super().__init__()
+        selection = preset["selection"]
+        self.every, self.suites, self.episodes = selection["every"], list(selection["suites"]), selection["episodes"]
+        self.preset, self.out, self.venv = preset, out, venv
+        self.rows: list[dict[str, Any]] = []
+        self.best: tuple[float, float] = (-np.inf, -np.inf)
+        self._next = self.every
+        self._start = time.perf_counter()
+
+    def _on_step(self) -> bool:
+        if self.num_timesteps >= self._next:
+            self._next = self.num_timesteps + self.every
+            self.select()
+        return True
+
+    def select(self) -> None:
+        candidate = self.out / "candidate.json"
+        export_policy(self.model, self.venv, candidate, self.preset.get("controller"))
+        results = []
+        for suite in self.suites:
+            metrics, _, _, _ = evaluation.run_controller(suite, candidate, self.episodes, SELECTION_SEED, traced=0)
+            settle = metrics[:, evaluation.METRIC_NAMES.index("settle_time")]
+            results.append(
+                {
+                    "success_rate": float(np.mean(metrics[:, evaluation.METRIC_NAMES.index("success_rate")])),
+                    "settle_time": float(np.nanmean(settle)) if np.isfinite(settle).any() else float("nan"),
+                }
+            )
+        score = selection_score(results)
+        row: dict[str, Any] = {"timesteps": self.num_timesteps, "seconds": time.perf_counter() - self._start}
+        for suite, result in zip(self.suites, results):
+            row[f"{suite}_success_rate"], row[f"{suite}_settle_time"] = result["success_rate"], result["settle_time"]
+        row["kept"] = score > self.best
+        self.rows.append(row)
+        if score > self.best:
+            self.best = score
+            candidate.replace(self.out / "policy.json")
+            self.model.save(self.out / "model")
+            self.venv.save(str(self.out / "vecnormalize.pkl"))
+        else:
+            candidate.unlink()
+
+
+def env_overrides(preset: dict[str, Any]) -> dict[str, Any]:
+    """The training env's overrides: the preset's scenario settings and its controller settings."""
+    return tomllib.loads(_native.merge_overrides(preset.get("env_overrides", {}), preset.get("controller", {})))
+
+
 def make_env(preset: dict[str, Any], num_envs: int, seed: int, training: bool) -> VecNormalize:
-    venv = VecMonitor(CraneVecEnv(num_envs, config=preset["env"], seed=seed, **preset.get("env_overrides", {})))
+    venv = VecMonitor(CraneVecEnv(num_envs, config=preset["env"], seed=seed, **env_overrides(preset)))
     norm = preset["normalize"]
     return VecNormalize(
         venv,
@@ -97,13 +193,15 @@ def make_env(preset: dict[str, Any], num_envs: int, seed: int, training: bool) -
     )
 
 
-def export_policy(model: Any, venv: VecNormalize, path: Path) -> None:
+def export_policy(model: Any, venv: VecNormalize, path: Path, controller: dict[str, Any] | None = None) -> None:
     """Writes the deterministic policy MLP and its observation normalization as JSON.
 
     Layers are ``{"weight": [[...]], "bias": [...], "activation": ...}``,
     applied to ``clip((obs - mean) / sqrt(var + eps), ±clip)``; the output is
     the action before clipping to ``[-1, 1]`` (PPO's Gaussian mean; SAC's and
-    TD3's actors end in ``tanh``).
+    TD3's actors end in ``tanh``). ``controller`` (the preset's controller
+    settings, e.g. a residual agent's ``task.action_mode``) is stored as
+    ``env_overrides`` for the evaluation.
     """
     policy = model.policy
     if isinstance(model, PPO):
@@ -132,76 +230,77 @@ def export_policy(model: Any, venv: VecNormalize, path: Path) -> None:
         "epsilon": venv.epsilon,
         "clip_observation": venv.clip_obs if venv.norm_obs else None,
         "layers": layers,
+        "env_overrides": controller or {},
     }
     path.write_text(json.dumps(document))
 
 
-def train(preset: dict[str, Any], out: Path, timesteps: int | None = None, progress: bool = True) -> dict[str, Any]:
-    """Trains from a preset; returns the learning curve and the paths written."""
-    out.mkdir(parents=True, exist_ok=True)
-    algorithm = ALGORITHMS[preset["algorithm"]]
-    seed = preset["seed"]
-    total = timesteps or preset["total_timesteps"]
-    torch.set_num_threads(1)
-    venv = make_env(preset, preset["num_envs"], seed, training=True)
-    eval_env = make_env(preset, min(preset["evaluation"]["episodes"], 16), EVAL_SEED, training=False)
+def hyperparameters(preset: dict[str, Any], n_actions: int) -> dict[str, Any]:
+    """The algorithm's keyword arguments: the preset's, with its schedules and action noise."""
     hyper = dict(preset["hyperparameters"])
+    for key, kind in preset.get("schedules", {}).items():
+        if kind == "linear":
+            hyper[key] = LinearSchedule(hyper[key], 0.0, 1.0)
     sigma = hyper.pop("action_noise_sigma", None)
     if sigma is not None:
-        n_actions = venv.action_space.shape[0]
         hyper["action_noise"] = NormalActionNoise(np.zeros(n_actions), sigma * np.ones(n_actions))
+    return hyper
+
+
+def write_csv(path: Path, rows: list[dict[str, Any]]) -> None:
+    with path.open("w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=list(rows[0]) if rows else ["timesteps"])
+        writer.writeheader()
+        writer.writerows(rows)
+
+
+def train(preset: dict[str, Any], out: Path, timesteps: int | None = None, progress: bool = True, seed: int | None = None) -> dict[str, Any]:
+    """Trains from a preset; returns the learning curve, the selection rows and the paths written."""
+    out.mkdir(parents=True, exist_ok=True)
+    algorithm = ALGORITHMS[preset["algorithm"]]
+    seed = preset["seed"] if seed is None else seed
+    total = timesteps or preset["total_timesteps"]
+    torch.set_num_threads(1)
+    venv = make_env(preset, preset["num_envs"], TRAIN_SEED + 1000 * seed, training=True)
     policy = dict(preset["policy"])
     policy_kwargs = {"net_arch": list(policy.pop("net_arch")), "activation_fn": ACTIVATIONS[policy.pop("activation")], **policy}
-    model = algorithm("MlpPolicy", venv, seed=seed, device="cpu", policy_kwargs=policy_kwargs, tensorboard_log=str(out / "tb"), verbose=0, **hyper)
-
-    every = preset["evaluation"]["every"]
-    curve = LearningCurve(every=every)
-    evaluation = EvalCallback(
-        eval_env,
-        n_eval_episodes=preset["evaluation"]["episodes"],
-        eval_freq=max(every // preset["num_envs"], 1),
-        deterministic=True,
-        best_model_save_path=str(out / "best"),
-        log_path=str(out / "eval"),
+    model = algorithm(
+        "MlpPolicy",
+        venv,
+        seed=seed,
+        device="cpu",
+        policy_kwargs=policy_kwargs,
+        tensorboard_log=str(out / "tb"),
         verbose=0,
+        **hyperparameters(preset, venv.action_space.shape[0]),
     )
-    checkpoints = CheckpointCallback(max(every // preset["num_envs"], 1) * 5, str(out / "checkpoints"), save_vecnormalize=True)
+    curve = LearningCurve(every=preset["selection"]["every"] // 4)
+    selection = Selection(preset, out, venv)
     start = time.perf_counter()
-    model.learn(total_timesteps=total, callback=CallbackList([curve, evaluation, checkpoints]), progress_bar=progress)
+    model.learn(total_timesteps=total, callback=CallbackList([curve, selection]), progress_bar=progress)
+    selection.select()
     elapsed = time.perf_counter() - start
 
-    model.save(out / "model")
-    venv.save(str(out / "vecnormalize.pkl"))
-    export_policy(model, venv, out / "policy.json")
-    evaluations = [
-        {"timesteps": int(t), "eval_mean_return": float(np.mean(r)), "eval_success_rate": float(np.mean(s)) if len(s) else float("nan")}
-        for t, r, s in zip(evaluation.evaluations_timesteps, evaluation.evaluations_results, evaluation.evaluations_successes or [[]] * len(evaluation.evaluations_timesteps))
-    ]
-    with (out / "learning_curve.csv").open("w", newline="") as f:
-        writer = csv.DictWriter(f, fieldnames=["timesteps", "episodes", "mean_return", "success_rate"])
-        writer.writeheader()
-        writer.writerows(curve.rows)
-    with (out / "evaluations.csv").open("w", newline="") as f:
-        writer = csv.DictWriter(f, fieldnames=["timesteps", "eval_mean_return", "eval_success_rate"])
-        writer.writeheader()
-        writer.writerows(evaluations)
+    (out / "last").mkdir(exist_ok=True)
+    model.save(out / "last" / "model")
+    venv.save(str(out / "last" / "vecnormalize.pkl"))
+    export_policy(model, venv, out / "last" / "policy.json", preset.get("controller"))
+    write_csv(out / "learning_curve.csv", curve.rows)
+    write_csv(out / "selection.csv", selection.rows)
     venv.close()
-    eval_env.close()
-    return {"curve": curve.rows, "evaluations": evaluations, "seconds": elapsed, "timesteps": model.num_timesteps, "out": out}
+    return {"curve": curve.rows, "selection": selection.rows, "seconds": elapsed, "timesteps": model.num_timesteps, "out": out}
 
 
 def print_curve(result: dict[str, Any]) -> None:
     print(f"\nTrained {result['timesteps']} steps in {result['seconds']:.0f} s ({result['timesteps'] / result['seconds']:.0f} steps/s)")
-    print("\n| timesteps | training episodes | mean return (last 100) | success rate (last 100) |")
-    print("|---:|---:|---:|---:|")
-    for row in result["curve"]:
-        print(f"| {row['timesteps']} | {row['episodes']} | {row['mean_return']:.1f} | {row['success_rate']:.2f} |")
-    if result["evaluations"]:
-        print("\n| timesteps | evaluation mean return | evaluation success rate |")
-        print("|---:|---:|---:|")
-        for row in result["evaluations"]:
-            print(f"| {row['timesteps']} | {row['eval_mean_return']:.1f} | {row['eval_success_rate']:.2f} |")
-    print(f"\nWrote {result['out']}/model.zip, vecnormalize.pkl, policy.json, learning_curve.csv, evaluations.csv")
+    rows = result["selection"]
+    suites = [k.removesuffix("_success_rate") for k in rows[0] if k.endswith("_success_rate")] if rows else []
+    print("\n| timesteps | wall time [s] | " + " | ".join(f"{s} success / settle [s]" for s in suites) + " | kept |")
+    print("|---:|---:|" + "---:|" * len(suites) + "---|")
+    for row in rows:
+        cells = [f"{row[f'{s}_success_rate']:.3f} / {row[f'{s}_settle_time']:.1f}" for s in suites]
+        print(f"| {row['timesteps']} | {row['seconds']:.0f} | " + " | ".join(cells) + f" | {'✓' if row['kept'] else ''} |")
+    print(f"\nWrote {result['out']}/model.zip, vecnormalize.pkl, policy.json (selected), last/, learning_curve.csv, selection.csv")
 
 
 def main() -> None:
@@ -209,10 +308,11 @@ def main() -> None:
     parser.add_argument("--preset", default="ppo", help="training preset name or .toml path")
     parser.add_argument("--timesteps", type=int, default=None, help="override total_timesteps")
     parser.add_argument("--out", type=Path, default=None, help="output folder (default runs/<preset name>)")
+    parser.add_argument("--seed", type=int, default=None, help="override the preset's seed")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     args = parser.parse_args()
     preset = load_preset(args.preset)
-    result = train(preset, args.out or ROOT / "runs" / preset["name"], args.timesteps, progress=not args.no_progress)
+    result = train(preset, args.out or ROOT / "runs" / preset["name"], args.timesteps, progress=not args.no_progress, seed=args.seed)
     print_curve(result)
 
 

@@ -17,6 +17,7 @@ use crate::dist::Dist;
 use crate::dynamics::BETA_LIMIT;
 use crate::error::{CraneError, Result};
 use crate::params::{Axis, CraneParams, DriveSet};
+use crate::shaper::ShaperKind;
 use crate::simulate::{DEFAULT_SUBSTEPS, validate_step};
 
 /// The presets compiled into the library, by name.
@@ -89,6 +90,44 @@ pub enum ActionMode {
     /// Acceleration reference as a fraction of the drive's `max_accel`; the
     /// drive still keeps the speed within `max_speed`.
     Acceleration,
+    /// Speed reference added to the command of the shaped operator of
+    /// `[task.residual]`: the action, times `residual.scale`, corrects the
+    /// operator's trapezoid move after its input shaper, and the sum is
+    /// clipped to `[−1, 1]`. A zero action reproduces the shaped operator
+    /// exactly (see `docs/task.md`, "Residual actions").
+    Residual,
+}
+
+/// The shaped operator under a residual agent (`action_mode = "residual"`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ResidualConfig {
+    /// Input shaper of the operator's trapezoid: `"zv"`, `"zvd"`, `"zvdd"`,
+    /// `"ei"`, `"ei2"` or `"unshaped"`. Default `"zv"`.
+    pub shaper: String,
+    /// Largest correction as a fraction of each drive's `max_speed`: action
+    /// `a` adds `scale · a`. Default `1.0` (the agent can command any
+    /// speed).
+    pub scale: f64,
+}
+
+impl Default for ResidualConfig {
+    fn default() -> Self {
+        Self { shaper: "zv".to_owned(), scale: 1.0 }
+    }
+}
+
+impl ResidualConfig {
+    /// The shaper kind (`None`: unshaped); the name is checked by
+    /// [`EnvConfig::validate`].
+    pub fn shaper_kind(&self) -> Result<Option<ShaperKind>> {
+        if self.shaper == "unshaped" {
+            return Ok(None);
+        }
+        ShaperKind::parse(&self.shaper)
+            .map(Some)
+            .map_err(|_| CraneError::invalid("task.residual.shaper", &self.shaper, "one of zv, zvd, zvdd, ei, ei2, unshaped"))
+    }
 }
 
 /// Start of an episode: where the payload hangs and how it swings.
@@ -213,6 +252,18 @@ pub struct TaskConfig {
     /// Append the payload-to-total mass ratio `m2 / (m1 + m2)` to the
     /// observation. Default `false`.
     pub privileged: bool,
+    /// Scale of the fine position-error observations [m]: the errors near
+    /// the target also enter the observation as `tanh(e / fine_scale)`,
+    /// so that the last decimetres before the 0.2 m tolerance are not lost
+    /// in a scale of the whole travel. Default `0.5`.
+    pub fine_scale: f64,
+    /// Relative error of the rope length every controller is told, drawn
+    /// per episode: the observation, the operator's shaper design and the
+    /// LQR schedule use `l (1 + e)`, the physics the true `l`. Default `0`.
+    pub rope_estimate_error: Dist,
+    /// The operator under a residual agent. Default
+    /// [`ResidualConfig::default`].
+    pub residual: ResidualConfig,
     /// Episode start. Default [`StartConfig::default`].
     pub start: StartConfig,
     /// Episode target. Default [`TargetConfig::default`].
@@ -234,6 +285,9 @@ impl Default for TaskConfig {
             swing_limit: 0.1,
             observation_noise: 0.0,
             privileged: false,
+            fine_scale: 0.5,
+            rope_estimate_error: Dist::Fixed(0.0),
+            residual: ResidualConfig::default(),
             start: StartConfig::default(),
             target: TargetConfig::default(),
             reward: RewardConfig::default(),
@@ -379,6 +433,8 @@ impl EnvConfig {
             ("task.position_tolerance", t.position_tolerance),
             ("task.swing_tolerance", t.swing_tolerance),
             ("task.reward.position_scale", t.reward.position_scale),
+            ("task.fine_scale", t.fine_scale),
+            ("task.residual.scale", t.residual.scale),
             ("task.reward.swing_scale", t.reward.swing_scale),
         ] {
             if !(value > 0.0 && value.is_finite()) {
@@ -424,6 +480,12 @@ impl EnvConfig {
         ];
         for (field, dist) in dists {
             dist.validate(field)?;
+        }
+        t.residual.shaper_kind()?;
+        t.rope_estimate_error.validate("task.rope_estimate_error")?;
+        let (low, _) = t.rope_estimate_error.support();
+        if low <= -1.0 {
+            return Err(CraneError::invalid("task.rope_estimate_error", low, "relative errors > -1 (a positive estimated length)"));
         }
         let (trolley_min, _) = self.support("trolley_min");
         let (_, trolley_max) = self.support("trolley_max");
@@ -547,6 +609,17 @@ pub fn merge(into: &mut toml::Table, from: toml::Table) {
 
 fn is_distribution(table: &toml::Table) -> bool {
     !table.is_empty() && table.keys().all(|k| matches!(k.as_str(), "uniform" | "loguniform" | "choice"))
+}
+
+/// Merges override tables in order (later ones win), each with its dotted
+/// keys expanded: the one rule by which suites, controllers and callers
+/// layer their overrides.
+pub fn merge_overrides(layers: impl IntoIterator<Item = toml::Table>) -> toml::Table {
+    let mut merged = toml::Table::new();
+    for layer in layers {
+        merge(&mut merged, expand_dotted(layer));
+    }
+    merged
 }
 
 /// Turns `{"task.time_limit": 60}` into `{"task": {"time_limit": 60}}`,

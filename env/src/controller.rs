@@ -1,10 +1,11 @@
 //! Controllers that run inside Rust batches: the operator's time-optimal
-//! moves, unshaped or input-shaped, and exported policy MLPs.
+//! moves, unshaped or input-shaped, a gain-scheduled LQR, and exported
+//! policy MLPs.
 
 use crate::config::{ActionMode, EnvConfig};
-use crate::dynamics::{L, PHI, R};
-use crate::env::CraneEnv;
-use crate::error::{CraneError, Result};
+use crate::dynamics::{ALPHA, BETA, CraneState, L, PHI, R};
+use crate::env::{CraneEnv, Episode};
+use crate::error::{CraneError, Result, check_finite};
 use crate::policy::Mlp;
 use crate::profile::Trapezoid;
 use crate::shaper::{DEFAULT_V_TOL, Shaper, ShaperFilter, ShaperKind};
@@ -23,62 +24,174 @@ pub trait Controller: Send {
 /// from the start to the target (DESIGN §6), optionally input-shaped.
 ///
 /// The shaper is designed every step for the undamped pendulum frequency
-/// `√(g / l_design)` of the rope length the hoist reports, scaled by
-/// `1 + design_error` to study a mis-estimated length (`l_design = l (1 +
-/// design_error)`); impulse times thus follow the rope while hoisting.
+/// `√(g / l̂)` of the rope length the controllers are told, `l̂ = l (1 + e)`
+/// with the episode's `rope_estimate_error` `e` (0 unless a suite studies a
+/// mis-estimated length); impulse times thus follow the rope while hoisting.
 /// Shaping delays the move by the shaper's duration and leaves the distance
 /// unchanged (the amplitudes sum to one).
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct Operator {
     shaper: Option<ShaperKind>,
-    design_error: f64,
     plans: [Option<Trapezoid>; 3],
     filters: [ShaperFilter; 3],
     steps: u32,
 }
 
 impl Operator {
-    /// An operator for `config`, shaped by `shaper` (`None`: unshaped).
-    pub fn new(config: &EnvConfig, shaper: Option<ShaperKind>, design_error: f64) -> Result<Self> {
+    /// An operator controller for `config`, shaped by `shaper` (`None`:
+    /// unshaped); its actions are speed references, so the config's
+    /// `action_mode` must be `speed`.
+    pub fn new(config: &EnvConfig, shaper: Option<ShaperKind>) -> Result<Self> {
         if config.task.action_mode != ActionMode::Speed {
             return Err(CraneError::invalid(
                 "task.action_mode",
-                "acceleration",
+                format!("{:?}", config.task.action_mode).to_lowercase(),
                 "speed references for the operator profiles (\"speed\")",
             ));
         }
-        if !(design_error > -1.0 && design_error.is_finite()) {
-            return Err(CraneError::invalid("design_error", design_error, "a relative rope-length error > -1"));
-        }
-        let dt = config.sim.dt;
-        Ok(Self {
-            shaper,
-            design_error,
-            plans: [None; 3],
-            filters: [ShaperFilter::new(dt), ShaperFilter::new(dt), ShaperFilter::new(dt)],
-            steps: 0,
-        })
+        Ok(Self::embedded(config, shaper))
     }
 
-    /// The shaper for rope length `rope` and gravity `g`, as designed now.
-    pub fn design(&self, rope: f64, gravity: f64) -> Option<Shaper> {
+    /// The operator inside a residual env (no check of the action mode).
+    pub(crate) fn embedded(config: &EnvConfig, shaper: Option<ShaperKind>) -> Self {
+        let dt = config.sim.dt;
+        Self { shaper, plans: [None; 3], filters: std::array::from_fn(|_| ShaperFilter::new(dt)), steps: 0 }
+    }
+
+    /// The shaper for the estimated rope length `rope_estimate` and gravity
+    /// `g`, as designed now.
+    pub fn design(&self, rope_estimate: f64, gravity: f64) -> Option<Shaper> {
         let kind = self.shaper?;
-        let omega = (gravity / (rope * (1.0 + self.design_error))).sqrt();
-        Shaper::design(kind, omega, 0.0, DEFAULT_V_TOL).ok()
+        Shaper::design(kind, (gravity / rope_estimate).sqrt(), 0.0, DEFAULT_V_TOL).ok()
+    }
+
+    /// Plans the moves of an episode starting in `crane`.
+    pub fn start(&mut self, config: &EnvConfig, episode: &Episode, crane: &CraneState) {
+        self.plans = plans(config, episode, crane);
+        self.filters = std::array::from_fn(|_| ShaperFilter::new(config.sim.dt));
+        self.steps = 0;
+    }
+
+    /// Writes the speed references of the next step (fractions of
+    /// `max_speed`, one per commanded axis) into `action`.
+    pub fn command(&mut self, config: &EnvConfig, episode: &Episode, crane: &CraneState, action: &mut [f32]) {
+        let dt = config.sim.dt;
+        let t = f64::from(self.steps) * dt;
+        self.steps += 1;
+        let shaper = self.design(estimated_rope(episode, crane), episode.params.gravity);
+        let max_speed = max_speeds(config);
+        for (axis, slot) in action.iter_mut().enumerate() {
+            let reference = self.plans[axis].map_or(0.0, |p| p.mean_speed(t, dt) / max_speed[axis]);
+            let shaped = match &shaper {
+                Some(s) => self.filters[axis].apply(s, reference),
+                None => reference,
+            };
+            *slot = shaped as f32;
+        }
     }
 }
 
 impl Controller for Operator {
     fn reset(&mut self, env: &CraneEnv) {
-        let config = env.config();
-        let q = &env.state().crane.q;
-        let target = &env.episode().target;
-        let d = &config.drives;
-        let distances = [wrap_angle(target.slew - q[PHI]), target.trolley - q[R], target.rope - q[L]];
-        let drives = [&d.slew, &d.trolley, &d.hoist];
-        let axes = config.task.axes.count();
-        self.plans = std::array::from_fn(|i| (i < axes).then(|| Trapezoid::plan(distances[i], drives[i].max_speed, drives[i].max_accel)));
-        self.filters = std::array::from_fn(|_| ShaperFilter::new(config.sim.dt));
+        self.start(env.config(), env.episode(), &env.state().crane);
+    }
+
+    fn act(&mut self, env: &CraneEnv, _observation: &[f32], action: &mut [f32]) {
+        self.command(env.config(), env.episode(), &env.state().crane, action);
+    }
+}
+
+/// The rope length the controllers are told, `l (1 + e)` [m].
+#[inline]
+pub fn estimated_rope(episode: &Episode, crane: &CraneState) -> f64 {
+    crane.q[L] * (1.0 + episode.rope_estimate_error)
+}
+
+fn max_speeds(config: &EnvConfig) -> [f64; 3] {
+    let d = &config.drives;
+    [d.slew.max_speed, d.trolley.max_speed, d.hoist.max_speed]
+}
+
+/// The time-optimal moves of the commanded axes from `crane` to the target.
+fn plans(config: &EnvConfig, episode: &Episode, crane: &CraneState) -> [Option<Trapezoid>; 3] {
+    let q = &crane.q;
+    let target = &episode.target;
+    let d = &config.drives;
+    let distances = [wrap_angle(target.slew - q[PHI]), target.trolley - q[R], target.rope - q[L]];
+    let drives = [&d.slew, &d.trolley, &d.hoist];
+    let axes = config.task.axes.count();
+    std::array::from_fn(|i| (i < axes).then(|| Trapezoid::plan(distances[i], drives[i].max_speed, drives[i].max_accel)))
+}
+
+/// LQR gains of the two horizontal axes at one rope length: the speed
+/// reference is `v_ff − K · (x − x_ref, v − v_ff, θ, θ̇)`, in metres along
+/// the axis (the slew's arc at the trolley radius); `axis 0` is the slew
+/// with the tangential swing `β`, `axis 1` the trolley with the radial
+/// swing `α` (see `docs/baselines.md`, "LQR").
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LqrGains {
+    /// Rope length the gains are designed for [m].
+    pub rope: f64,
+    /// `K` per axis: position [1/s], speed [1], swing angle [m/s/rad], swing
+    /// rate [m/rad].
+    pub gains: [[f64; 4]; 2],
+}
+
+/// A gain-scheduled LQR tracking the operator's unshaped trapezoid: the
+/// trapezoid gives the feedforward speed and the reference position, the
+/// gains (interpolated linearly in the estimated rope length) feed back the
+/// deviation from it and the swing.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Lqr {
+    schedule: Vec<LqrGains>,
+    plans: [Option<Trapezoid>; 3],
+    start: [f64; 3],
+    steps: u32,
+}
+
+impl Lqr {
+    /// An LQR controller with `schedule` (at least one entry, rope lengths
+    /// increasing, finite gains) for a speed-mode `config`.
+    pub fn new(config: &EnvConfig, schedule: Vec<LqrGains>) -> Result<Self> {
+        if config.task.action_mode != ActionMode::Speed {
+            return Err(CraneError::invalid(
+                "task.action_mode",
+                format!("{:?}", config.task.action_mode).to_lowercase(),
+                "speed references for the LQR (\"speed\")",
+            ));
+        }
+        if schedule.is_empty() {
+            return Err(CraneError::invalid("lqr schedule", "[]", "at least one rope length"));
+        }
+        if schedule.windows(2).any(|w| !(w[1].rope > w[0].rope)) {
+            return Err(CraneError::invalid("lqr schedule", "unsorted rope lengths", "strictly increasing rope lengths"));
+        }
+        check_finite("lqr schedule", schedule.iter().flat_map(|g| std::iter::once(g.rope).chain(g.gains.iter().flatten().copied())))?;
+        Ok(Self { schedule, plans: [None; 3], start: [0.0; 3], steps: 0 })
+    }
+
+    /// The gains at rope length `rope`, interpolated linearly (held beyond
+    /// the ends of the schedule).
+    pub fn gains(&self, rope: f64) -> [[f64; 4]; 2] {
+        let s = &self.schedule;
+        let upper = s.partition_point(|g| g.rope < rope);
+        if upper == 0 {
+            return s[0].gains;
+        }
+        if upper == s.len() {
+            return s[s.len() - 1].gains;
+        }
+        let (a, b) = (&s[upper - 1], &s[upper]);
+        let w = (rope - a.rope) / (b.rope - a.rope);
+        std::array::from_fn(|axis| std::array::from_fn(|k| a.gains[axis][k] + w * (b.gains[axis][k] - a.gains[axis][k])))
+    }
+}
+
+impl Controller for Lqr {
+    fn reset(&mut self, env: &CraneEnv) {
+        let crane = &env.state().crane;
+        self.plans = plans(env.config(), env.episode(), crane);
+        self.start = [crane.q[PHI], crane.q[R], crane.q[L]];
         self.steps = 0;
     }
 
@@ -87,16 +200,27 @@ impl Controller for Operator {
         let dt = config.sim.dt;
         let t = f64::from(self.steps) * dt;
         self.steps += 1;
-        let shaper = self.design(env.state().crane.q[L], env.episode().params.gravity);
-        let d = &config.drives;
-        let max_speed = [d.slew.max_speed, d.trolley.max_speed, d.hoist.max_speed];
-        for (axis, slot) in action.iter_mut().enumerate() {
-            let reference = self.plans[axis].map_or(0.0, |p| p.mean_speed(t, dt) / max_speed[axis]);
-            let shaped = match &shaper {
-                Some(s) => self.filters[axis].apply(s, reference),
-                None => reference,
-            };
-            *slot = shaped as f32;
+        let crane = &env.state().crane;
+        let (q, qd) = (&crane.q, &crane.qd);
+        let gains = self.gains(estimated_rope(env.episode(), crane));
+        let max_speed = max_speeds(config);
+        // The slew works in arc length at the trolley radius, so that both
+        // axes share one pendulum model; the radius is kept away from the
+        // axis, where an arc says nothing of the angle.
+        let radius = q[R].abs().max(1.0);
+        let plan = |axis: usize| self.plans[axis].map_or((0.0, 0.0), |p| (p.position(t), p.mean_speed(t, dt)));
+        let (slew_position, slew_speed) = plan(PHI);
+        let (trolley_position, trolley_speed) = plan(R);
+        let states = [
+            (radius * wrap_angle(q[PHI] - self.start[PHI] - slew_position), radius * (qd[PHI] - slew_speed), q[BETA], qd[BETA], radius * slew_speed),
+            (q[R] - self.start[R] - trolley_position, qd[R] - trolley_speed, q[ALPHA], qd[ALPHA], trolley_speed),
+        ];
+        for (axis, slot) in action.iter_mut().take(2).enumerate() {
+            let (e, v, theta, rate, feedforward) = states[axis];
+            let k = gains[axis];
+            let speed = feedforward - (k[0] * e + k[1] * v + k[2] * theta + k[3] * rate);
+            let scale = if axis == PHI { radius * max_speed[PHI] } else { max_speed[R] };
+            *slot = (speed / scale).clamp(-1.0, 1.0) as f32;
         }
     }
 }

@@ -80,7 +80,7 @@ pub fn shaped_rate(drive: &DriveParams, mode: ActionMode, command: f64, x: f64) 
     // RK4 stages, instead of a division per evaluation.
     let rate = drive.time_constant.recip();
     match mode {
-        ActionMode::Speed => ((command - x) * rate).clamp(-drive.max_accel, drive.max_accel),
+        ActionMode::Speed | ActionMode::Residual => ((command - x) * rate).clamp(-drive.max_accel, drive.max_accel),
         ActionMode::Acceleration => command.clamp((-drive.max_speed - x) * rate, (drive.max_speed - x) * rate),
     }
 }

@@ -15,6 +15,7 @@ use rand_distr::{Distribution, StandardNormal};
 use rand_pcg::Pcg64;
 
 use crate::config::{ActionAxes, ActionMode, EnvConfig};
+use crate::controller::Operator;
 use crate::drive::{DriveGains, DriveState, axis_output, shaped_rate};
 use crate::dynamics::{self, CraneState, Fault, L, Vec5};
 use crate::integrator::{StopEvents, apply_stops, check_domain, rk4};
@@ -32,6 +33,9 @@ pub struct Episode {
     pub gains: DriveGains,
     /// The target.
     pub target: Target,
+    /// Relative error `e` of the rope length the controllers are told,
+    /// `l̂ = l (1 + e)` (`task.rope_estimate_error`).
+    pub rope_estimate_error: f64,
 }
 
 /// Everything a step advances.
@@ -59,6 +63,9 @@ pub struct EnvState {
     /// Target minus payload in bridge components `(e_r, e_t)` [m], as of the
     /// last step (computed once for reward and observation).
     pub payload_error: (f64, f64),
+    /// The shaped operator whose command a residual action corrects
+    /// (`action_mode = "residual"`; `None` otherwise).
+    pub operator: Option<Operator>,
 }
 
 /// Outcome of one step.
@@ -108,7 +115,9 @@ pub fn sample_episode(config: &EnvConfig, rng: &mut Pcg64) -> (Episode, EnvState
         trolley: target_config.trolley.sample(rng),
         rope: rope + target_config.rope_offset.sample(rng),
     };
-    let episode = Episode { params, gains: DriveGains::design(&config.drives, &params, radius), target };
+    // Drawn last, so that the scenarios of a config do not depend on it.
+    let rope_estimate_error = config.task.rope_estimate_error.sample(rng);
+    let episode = Episode { params, gains: DriveGains::design(&config.drives, &params, radius), target, rope_estimate_error };
     let crane = CraneState { q: Vec5::new(slew, radius, rope, alpha, beta), qd: Vec5::zeros() };
     let state = EnvState {
         crane,
@@ -120,20 +129,49 @@ pub fn sample_episode(config: &EnvConfig, rng: &mut Pcg64) -> (Episode, EnvState
         hold: 0.0,
         episode_return: 0.0,
         peak_swing: alpha.abs().max(beta.abs()),
-        payload_error: (0.0, 0.0),
+        payload_error: task::payload_error(&crane, &episode.target, &crane.swing_trig()),
+        operator: residual_operator(config, &episode, &crane),
     };
-    let payload_error = task::payload_error(&state.crane, &episode.target, &state.crane.swing_trig());
-    (episode, EnvState { payload_error, ..state })
+    (episode, state)
+}
+
+/// The shaped operator of a residual config, planned for the episode.
+fn residual_operator(config: &EnvConfig, episode: &Episode, crane: &CraneState) -> Option<Operator> {
+    if config.task.action_mode != ActionMode::Residual {
+        return None;
+    }
+    // The shaper name was checked by `EnvConfig::validate`.
+    let mut operator = Operator::embedded(config, config.task.residual.shaper_kind().unwrap_or(None));
+    operator.start(config, episode, crane);
+    Some(operator)
+}
+
+/// The speed references of a residual step: the operator's command plus
+/// `scale` times the (clipped) correction, clipped to `[−1, 1]`. The
+/// operator's command passes through `f32` as a controller's action does,
+/// so that a zero correction reproduces the operator bit for bit.
+fn add_residual(config: &EnvConfig, episode: &Episode, state: &mut EnvState, correction: &mut [f64; 3]) {
+    let Some(operator) = state.operator.as_mut() else { return };
+    let axes = config.task.axes.count();
+    let mut command = [0.0f32; 3];
+    operator.command(config, episode, &state.crane, &mut command[..axes]);
+    let scale = config.task.residual.scale;
+    for (slot, base) in correction.iter_mut().zip(command).take(axes) {
+        *slot = (f64::from(base) + scale * *slot).clamp(-1.0, 1.0);
+    }
 }
 
 /// Per-axis commands (speed or acceleration references in SI units) and
 /// their modes for an action already clipped to `[−1, 1]`.
 fn commands(config: &EnvConfig, episode: &Episode, state: &EnvState, action: &[f64; 3]) -> ([f64; 3], [ActionMode; 3]) {
     let d = &config.drives;
-    let mode = config.task.action_mode;
+    let mode = match config.task.action_mode {
+        ActionMode::Acceleration => ActionMode::Acceleration,
+        ActionMode::Speed | ActionMode::Residual => ActionMode::Speed,
+    };
     let scale = |drive: &crate::params::DriveParams| match mode {
-        ActionMode::Speed => drive.max_speed,
         ActionMode::Acceleration => drive.max_accel,
+        ActionMode::Speed | ActionMode::Residual => drive.max_speed,
     };
     let mut command = [action[0] * scale(&d.slew), action[1] * scale(&d.trolley), 0.0];
     let mut modes = [mode; 3];
@@ -227,6 +265,7 @@ pub fn step(config: &EnvConfig, episode: &Episode, state: &mut EnvState, action:
     for (slot, a) in applied.iter_mut().zip(action) {
         *slot = f64::from(*a).clamp(-1.0, 1.0);
     }
+    add_residual(config, episode, state, &mut applied);
     if !state.delayed.is_empty() {
         state.delayed.push(applied);
         applied = state.delayed.remove(0);

@@ -5,6 +5,8 @@
 //! normalization of stable-baselines3's `VecNormalize` — `clip((o − mean) /
 //! √(var + ε), ±clip)` — and dense layers `y = act(W x + b)` with `W` of shape
 //! `(out, in)`; the last layer's output is the action, clipped to `[−1, 1]`.
+//! An optional `env_overrides` object carries the controller-side settings
+//! the policy was trained with (read by the Python evaluation).
 
 use serde::Deserialize;
 
@@ -39,6 +41,11 @@ struct PolicyDocument {
     epsilon: f64,
     clip_observation: Option<f64>,
     layers: Vec<LayerDocument>,
+    /// Controller-side settings the policy was trained with (a residual
+    /// agent's `task.action_mode` and `task.residual`), which the Python
+    /// evaluation merges into a suite's config; not part of the network.
+    #[serde(default, rename = "env_overrides")]
+    _env_overrides: Option<serde_json::Value>,
 }
 
 #[derive(Debug, Clone)]

@@ -178,7 +178,7 @@ impl Shaper {
 }
 
 /// A shaper applied as a FIR filter to a reference sampled every `dt`.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct ShaperFilter {
     dt: f64,
     /// Past inputs, newest last, as long as the longest delay needs.

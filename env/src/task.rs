@@ -9,24 +9,33 @@
 //! | 1 | `trolley_error` | `(r* − r) / (trolley_max − trolley_min)` |
 //! | 2 | `slew_error` | `wrap(φ* − φ) / π` |
 //! | 3 | `slew_error_arc` | `r* wrap(φ* − φ) / (trolley_max − trolley_min)` |
-//! | 4 | `rope_length` | `l / rope_max` |
+//! | 4 | `rope_length` | `l̂ / rope_max` |
 //! | 5 | `rope_error` | `(l* − l) / (rope_max − rope_min)` |
 //! | 6 | `slew_speed` | `Ω / slew.max_speed` |
 //! | 7 | `trolley_speed` | `ṙ / trolley.max_speed` |
 //! | 8 | `hoist_speed` | `l̇ / hoist.max_speed` |
 //! | 9 | `swing_radial` | `α / swing_limit` |
 //! | 10 | `swing_tangential` | `β / swing_limit` |
-//! | 11 | `swing_radial_rate` | `α̇ / (swing_limit √(g/l))` |
-//! | 12 | `swing_tangential_rate` | `β̇ / (swing_limit √(g/l))` |
+//! | 11 | `swing_radial_rate` | `α̇ / (swing_limit √(g/l̂))` |
+//! | 12 | `swing_tangential_rate` | `β̇ / (swing_limit √(g/l̂))` |
 //! | 13 | `payload_error_radial` | target minus payload along `e_r`, `/ (trolley_max − trolley_min)` |
 //! | 14 | `payload_error_tangential` | the same along `e_t` |
-//! | 15.. | `previous_action_*` | the last action applied (2 or 3 entries) |
+//! | 15 | `fine_trolley_error` | `tanh((r* − r) / fine_scale)` |
+//! | 16 | `fine_slew_error_arc` | `tanh(r* wrap(φ* − φ) / fine_scale)` |
+//! | 17 | `fine_payload_error_radial` | `tanh(e_r / fine_scale)` of entry 13 |
+//! | 18 | `fine_payload_error_tangential` | `tanh(e_t / fine_scale)` of entry 14 |
+//! | 19.. | `previous_action_*` | the speed references applied at the last step, as fractions of `max_speed` (2 or 3 entries; in residual mode the operator's command plus the correction) |
 //! | next | `time_left` | `1 − steps / episode_steps` (`episode_steps = time_limit / dt`) |
 //! | last, if `privileged` | `mass_ratio` | `m2 / (m1 + m2)` |
 //!
 //! Swing angles and rates are those of the bridge frame; the rates are scaled
 //! by the pendulum frequency so that a swing of amplitude `swing_limit` maps
-//! to a unit circle in `(angle, rate)`.
+//! to a unit circle in `(angle, rate)`. `l̂ = l (1 + e)` is the rope length
+//! the controllers are told (`task.rope_estimate_error`, 0 by default); the
+//! payload errors 13, 14, 17 and 18 are computed from it too, as a sensor
+//! measuring the rope angle would. Entries 15–18 resolve the last
+//! decimetres before the position tolerance, which the travel-wide scale of
+//! entries 1, 3, 13 and 14 compresses to a few thousandths.
 //!
 //! # Reward
 //!
@@ -122,7 +131,11 @@ pub struct Target {
 }
 
 /// Number of fixed observation entries before the previous action.
-const FIXED_OBS: usize = 15;
+const FIXED_OBS: usize = 19;
+
+/// Observation entries on the travel-wide scales (the rest of the fixed
+/// entries are the fine errors).
+const COARSE_OBS: usize = 15;
 
 /// Names of the observation entries for a config, in order.
 pub fn observation_names(config: &EnvConfig) -> Vec<String> {
@@ -142,6 +155,10 @@ pub fn observation_names(config: &EnvConfig) -> Vec<String> {
         "swing_tangential_rate",
         "payload_error_radial",
         "payload_error_tangential",
+        "fine_trolley_error",
+        "fine_slew_error_arc",
+        "fine_payload_error_radial",
+        "fine_payload_error_tangential",
     ]
     .iter()
     .map(|s| s.to_string())
@@ -192,19 +209,29 @@ pub fn equivalent_amplitude(params: &CraneParams, state: &CraneState, trig: &Swi
 /// `(e_r, e_t)` [m].
 #[inline]
 pub fn payload_error(state: &CraneState, target: &Target, trig: &SwingTrig) -> (f64, f64) {
-    let delta = target.slew - state.q[PHI];
-    let (s, c) = delta.sin_cos();
-    let p = state.payload_position_with(trig);
-    (target.trolley * c - p.x, target.trolley * s - p.y)
+    payload_error_for_rope(state, target, trig, state.q[L])
+}
+
+/// [`payload_error`] with the payload placed on a rope of length `rope`
+/// under the trolley (the estimate a controller computes from the swing
+/// angles and the rope length it is told).
+#[inline]
+pub fn payload_error_for_rope(state: &CraneState, target: &Target, trig: &SwingTrig, rope: f64) -> (f64, f64) {
+    let (s, c) = (target.slew - state.q[PHI]).sin_cos();
+    let x = state.q[R] + rope * trig.sa * trig.cb;
+    let y = rope * trig.sb;
+    (target.trolley * c - x, target.trolley * s - y)
 }
 
 /// Reciprocals of a config's observation scales, computed once per batch so
 /// that an observation costs products, not divisions.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ObservationScales {
-    /// `1 / scale` of the 15 fixed entries; for the swing rates, of
+    /// `1 / scale` of the 15 coarse entries; for the swing rates, of
     /// `swing_limit` (the `√(g/l)` factor varies and is applied per step).
-    inverse: [f64; FIXED_OBS],
+    inverse: [f64; COARSE_OBS],
+    /// `1 / fine_scale`.
+    inverse_fine: f64,
     /// `1 / episode_steps`.
     inverse_episode_steps: f64,
 }
@@ -233,7 +260,11 @@ impl ObservationScales {
             position,
             position,
         ];
-        Self { inverse: scales.map(f64::recip), inverse_episode_steps: episode_steps(config).recip() }
+        Self {
+            inverse: scales.map(f64::recip),
+            inverse_fine: t.fine_scale.recip(),
+            inverse_episode_steps: episode_steps(config).recip(),
+        }
     }
 }
 
@@ -244,15 +275,20 @@ pub fn observe(config: &EnvConfig, scales: &ObservationScales, episode: &Episode
     let (params, target) = (&episode.params, &episode.target);
     let (q, qd) = (&state.crane.q, &state.crane.qd);
     let slew_error = wrap_angle(target.slew - q[PHI]);
-    let (error_r, error_t) = state.payload_error;
-    // Rates in units of the pendulum frequency √(g/l).
-    let period_scale = (q[L] / params.gravity).sqrt();
+    let rope = q[L] * (1.0 + episode.rope_estimate_error);
+    let (error_r, error_t) = if episode.rope_estimate_error == 0.0 {
+        state.payload_error
+    } else {
+        payload_error_for_rope(&state.crane, target, &state.crane.swing_trig(), rope)
+    };
+    // Rates in units of the pendulum frequency √(g/l̂).
+    let period_scale = (rope / params.gravity).sqrt();
     let values = [
         q[R],
         target.trolley - q[R],
         slew_error,
         target.trolley * slew_error,
-        q[L],
+        rope,
         target.rope - q[L],
         qd[PHI],
         qd[R],
@@ -266,8 +302,13 @@ pub fn observe(config: &EnvConfig, scales: &ObservationScales, episode: &Episode
     ];
     let axes = t.axes.count();
     let (fixed, rest) = out.split_at_mut(FIXED_OBS);
-    for ((slot, value), inverse) in fixed.iter_mut().zip(values).zip(scales.inverse) {
+    let (coarse, fine) = fixed.split_at_mut(COARSE_OBS);
+    for ((slot, value), inverse) in coarse.iter_mut().zip(values).zip(scales.inverse) {
         *slot = bounded(value * inverse);
+    }
+    let fine_errors = [values[1], values[3], error_r, error_t];
+    for (slot, value) in fine.iter_mut().zip(fine_errors) {
+        *slot = bounded((value * scales.inverse_fine).tanh());
     }
     for (slot, value) in rest.iter_mut().zip(state.previous_action.iter().take(axes)) {
         *slot = *value as f32;

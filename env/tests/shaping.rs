@@ -2,6 +2,7 @@
 
 use std::f64::consts::PI;
 
+use cranegym_env::Dist;
 use cranegym_env::config::EnvConfig;
 use cranegym_env::controller::{Controller, Operator};
 use cranegym_env::env::CraneEnv;
@@ -114,8 +115,10 @@ fn move_config(extra: &str) -> EnvConfig {
 }
 
 fn residual(config: &EnvConfig, shaper: Option<ShaperKind>, design_error: f64) -> f64 {
+    let mut config = config.clone();
+    config.task.rope_estimate_error = Dist::Fixed(design_error);
     let mut evaluation = Evaluation::new(config.clone(), 1, 0, Some(1), 0).expect("evaluation");
-    let mut controllers: Vec<Box<dyn Controller>> = vec![Box::new(Operator::new(config, shaper, design_error).expect("operator"))];
+    let mut controllers: Vec<Box<dyn Controller>> = vec![Box::new(Operator::new(&config, shaper).expect("operator"))];
     evaluation.run(&mut controllers).expect("run");
     evaluation.metrics()[0].expect("done").residual_swing_deg
 }
@@ -147,7 +150,7 @@ fn the_shaped_move_is_longer_by_the_shaper_duration() {
     let dt = config.sim.dt;
     let env = CraneEnv::new(std::sync::Arc::new(config.clone()), 0);
     let last_nonzero = |shaper: Option<ShaperKind>| {
-        let mut operator = Operator::new(&config, shaper, 0.0).expect("operator");
+        let mut operator = Operator::new(&config, shaper).expect("operator");
         operator.reset(&env);
         let mut action = [0.0f32; 2];
         let mut last = 0;
@@ -161,7 +164,7 @@ fn the_shaped_move_is_longer_by_the_shaper_duration() {
     };
     let unshaped = last_nonzero(None);
     for kind in ShaperKind::ALL {
-        let shaper = Operator::new(&config, Some(kind), 0.0).expect("operator").design(12.0, config.crane.gravity).expect("shaper");
+        let shaper = Operator::new(&config, Some(kind)).expect("operator").design(12.0, config.crane.gravity).expect("shaper");
         let extra = last_nonzero(Some(kind)) - unshaped;
         assert!((extra - shaper.duration()).abs() <= dt, "{kind:?}: {extra} s vs {} s", shaper.duration());
     }
@@ -218,7 +221,7 @@ fn every_controller_sees_identical_scenarios() {
     let evaluations: Vec<Evaluation> = (0..3).map(|_| Evaluation::new(config.clone(), 20, 77, Some(2), 0).expect("evaluation")).collect();
     let mut evaluations = evaluations;
     let mut operator: Vec<Box<dyn Controller>> =
-        (0..20).map(|_| Box::new(Operator::new(&config, Some(ShaperKind::Zv), 0.0).expect("operator")) as Box<dyn Controller>).collect();
+        (0..20).map(|_| Box::new(Operator::new(&config, Some(ShaperKind::Zv)).expect("operator")) as Box<dyn Controller>).collect();
     evaluations[1].run(&mut operator).expect("run");
     let initial: Vec<Vec<[f64; 11]>> = evaluations.iter().map(Evaluation::scenarios).collect();
     assert!(initial[0] == initial[1] && initial[1] == initial[2], "running a controller must not change the scenarios");

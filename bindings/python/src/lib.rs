@@ -13,14 +13,14 @@ use cranegym_env::config::{self, EnvConfig};
 use cranegym_env::dynamics::{CraneState, Vec5};
 use cranegym_env::params::CraneParams;
 use cranegym_env::simulate::DEFAULT_SUBSTEPS;
-use cranegym_env::controller::{Controller, Operator, PolicyController};
+use cranegym_env::controller::{Controller, Lqr, LqrGains, Operator, PolicyController};
 use cranegym_env::evaluation::{Evaluation as CoreEvaluation, TRACE_FIELDS};
 use cranegym_env::metrics::EpisodeMetrics;
 use cranegym_env::policy::Mlp;
 use cranegym_env::shaper::{DEFAULT_V_TOL, Shaper, ShaperKind};
 use cranegym_env::task::{Cause, observation_names, observation_size};
 use numpy::ndarray::Array2;
-use numpy::{IntoPyArray, PyArray1, PyArray2, PyReadonlyArray1, PyReadonlyArray2, PyReadwriteArray1, PyReadwriteArray2, PyUntypedArrayMethods};
+use numpy::{IntoPyArray, PyArray1, PyArray2, PyReadonlyArray1, PyReadonlyArray2, PyReadonlyArray3, PyReadwriteArray1, PyReadwriteArray2, PyUntypedArrayMethods};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
@@ -37,6 +37,15 @@ fn load(config: &str, overrides: Option<&Bound<'_, PyDict>>) -> Result<EnvConfig
 #[pyo3(signature = (config = "polar_crane", overrides = None))]
 fn load_config(config: &str, overrides: Option<&Bound<'_, PyDict>>) -> Result<String> {
     Ok(load(config, overrides)?.to_toml_string())
+}
+
+/// Merges override dicts in order (later ones win) by the config's merge
+/// rule; returns the merged overrides as TOML text.
+#[pyfunction]
+#[pyo3(signature = (*layers))]
+fn merge_overrides(layers: Vec<Bound<'_, PyDict>>) -> Result<String> {
+    let tables = layers.iter().map(dict_to_toml).collect::<PyResult<Vec<_>>>()?;
+    toml::to_string(&config::merge_overrides(tables)).map_err(|e| cranegym_env::CraneError::invalid("overrides", e, "TOML-representable values").into())
 }
 
 /// Names of the compiled-in presets.
@@ -343,23 +352,39 @@ impl Evaluation {
 
     /// Runs every scenario to its end under the operator's trapezoid moves,
     /// shaped by `shaper` (`None`, `"zv"`, `"zvd"`, `"zvdd"`, `"ei"`,
-    /// `"ei2"`) designed from the rope length times `1 + design_errors[i]`.
-    #[pyo3(signature = (shaper, design_errors = None))]
-    fn run_operator(&mut self, py: Python<'_>, shaper: Option<&str>, design_errors: Option<PyReadonlyArray1<'_, f64>>) -> Result<()> {
+    /// `"ei2"`) designed from the rope length the controllers are told.
+    #[pyo3(signature = (shaper))]
+    fn run_operator(&mut self, py: Python<'_>, shaper: Option<&str>) -> Result<()> {
         let kind = shaper.map(ShaperKind::parse).transpose()?;
-        let n = self.inner.len();
-        let errors = match &design_errors {
-            Some(e) => slice("design_errors", e)?.to_vec(),
-            None => vec![0.0; n],
-        };
-        if errors.len() != n {
-            return Err(ShapeError::new_err(format!("wrong shape for `design_errors`: expected ({n},), got ({},)", errors.len())).into());
-        }
         let config = self.inner.config().clone();
-        let mut controllers: Vec<Box<dyn Controller>> = Vec::with_capacity(n);
-        for e in errors {
-            controllers.push(Box::new(Operator::new(&config, kind, e)?));
+        let mut controllers: Vec<Box<dyn Controller>> = Vec::with_capacity(self.inner.len());
+        for _ in 0..self.inner.len() {
+            controllers.push(Box::new(Operator::new(&config, kind)?));
         }
+        let inner = &mut self.inner;
+        py.detach(|| inner.run(&mut controllers))?;
+        Ok(())
+    }
+
+    /// Runs every scenario to its end under the gain-scheduled LQR:
+    /// `ropes` (increasing, shape `(k,)`) and `gains` (shape `(k, 2, 4)`:
+    /// slew and trolley axis, gains on position, speed, swing angle and
+    /// swing rate).
+    fn run_lqr(&mut self, py: Python<'_>, ropes: PyReadonlyArray1<'_, f64>, gains: PyReadonlyArray3<'_, f64>) -> Result<()> {
+        let ropes = slice("ropes", &ropes)?;
+        let k = ropes.len();
+        if gains.shape() != [k, 2, 4] {
+            return Err(ShapeError::new_err(format!("wrong shape for `gains`: expected ({k}, 2, 4), got {:?}", gains.shape())).into());
+        }
+        let flat = gains.as_slice().map_err(|_| ShapeError::new_err("`gains` must be C-contiguous"))?;
+        let schedule = ropes
+            .iter()
+            .zip(flat.chunks_exact(8))
+            .map(|(rope, g)| LqrGains { rope: *rope, gains: [[g[0], g[1], g[2], g[3]], [g[4], g[5], g[6], g[7]]] })
+            .collect::<Vec<_>>();
+        let config = self.inner.config().clone();
+        let controller = Lqr::new(&config, schedule)?;
+        let mut controllers: Vec<Box<dyn Controller>> = (0..self.inner.len()).map(|_| Box::new(controller.clone()) as Box<dyn Controller>).collect();
         let inner = &mut self.inner;
         py.detach(|| inner.run(&mut controllers))?;
         Ok(())
@@ -467,7 +492,7 @@ mod native {
     use super::remote::{RemoteBatch, serve, server_status};
     #[pymodule_export]
     use super::{
-        Batch, Evaluation, cause_names, design_shaper, load_config, parameter_names, preset_text, presets, residual_vibration, simulate,
+        Batch, Evaluation, cause_names, design_shaper, load_config, merge_overrides, parameter_names, preset_text, presets, residual_vibration, simulate,
         suites_text,
     };
 

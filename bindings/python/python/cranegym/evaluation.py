@@ -11,8 +11,14 @@ Controllers, by spec:
 
 - ``"unshaped"``, ``"zv"``, ``"zvd"``, ``"zvdd"``, ``"ei"``, ``"ei2"``: the
   operator's trapezoid, unshaped or shaped (designed from the rope length the
-  hoist reports; in the ``length_error`` suite from a mis-estimated length);
-- a path to a ``policy.json`` written by ``agents/train.py``: its MLP, in Rust;
+  controllers are told: the hoist's, or in the ``length_error`` suite a
+  mis-estimated one);
+- ``"lqr"``: the gain-scheduled LQR of :mod:`cranegym.lqr` tracking the
+  unshaped trapezoid, in Rust;
+- a path to a ``policy.json`` written by ``agents/train.py``: its MLP, in
+  Rust (with the document's ``env_overrides``, the controller-side settings
+  it was trained with, such as a residual agent's ``task.action_mode`` and
+  ``task.residual``);
 - a path to a training run folder (``model.zip`` + ``vecnormalize.pkl``): the
   stable-baselines3 model, in Python;
 - a callable ``f(observations) -> actions`` on ``(n, obs_size)`` float32
@@ -28,6 +34,7 @@ bootstrap confidence intervals.
 from __future__ import annotations
 
 import csv
+import json
 import math
 import time
 import tomllib
@@ -45,6 +52,10 @@ METRIC_NAMES: list[str] = list(_native.METRIC_NAMES)
 TRACE_FIELDS: list[str] = list(_native.TRACE_FIELDS)
 SHAPERS: list[str] = list(_native.SHAPERS)
 RUST_OPERATORS = ["unshaped", *SHAPERS]
+BASELINES = [*RUST_OPERATORS, "lqr"]
+# The settings a controller may bring to a suite's config: how its actions
+# are applied, never the scenarios or the success definition.
+CONTROLLER_SETTINGS = {"action_mode", "residual"}
 Policy = Callable[[np.ndarray], np.ndarray]
 
 
@@ -119,26 +130,38 @@ def _sb3_policy(run: Path) -> Policy:
     return policy
 
 
-def _resolve(spec: Any) -> tuple[str, Any]:
-    """(kind, payload) of a controller spec: ("operator", shaper), ("mlp", json), ("python", callable)."""
+def _policy_document(path: Path) -> tuple[str, dict[str, Any]]:
+    """The text of a ``policy.json`` and its controller-side env overrides, checked."""
+    text = path.read_text()
+    overrides = json.loads(text).get("env_overrides") or {}
+    unknown = set(overrides) - {"task"} or set(overrides.get("task", {})) - CONTROLLER_SETTINGS
+    if unknown:
+        raise ValueError(f"{path}: env_overrides may set only task.{sorted(CONTROLLER_SETTINGS)}, got {sorted(unknown)}")
+    return text, overrides
+
+
+def _resolve(spec: Any) -> tuple[str, Any, dict[str, Any]]:
+    """(kind, payload, overrides) of a controller spec: ("operator", shaper), ("lqr", None), ("mlp", json), ("python", callable)."""
     if callable(spec):
-        return "python", spec
+        return "python", spec, {}
     if isinstance(spec, str) and spec in RUST_OPERATORS:
-        return "operator", None if spec == "unshaped" else spec
+        return "operator", None if spec == "unshaped" else spec, {}
+    if spec == "lqr":
+        return "lqr", None, {}
     path = Path(spec)
-    if path.is_file() and path.suffix == ".json":
-        return "mlp", path.read_text()
     if path.is_dir() and (path / "policy.json").is_file():
-        return "mlp", (path / "policy.json").read_text()
+        path = path / "policy.json"
+    if path.is_file() and path.suffix == ".json":
+        return ("mlp", *_policy_document(path))
     if path.is_dir() and (path / "model.zip").is_file():
-        return "python", _sb3_policy(path)
+        return "python", _sb3_policy(path), {}
     raise ValueError(
-        f"unknown controller {spec!r}: expected one of {RUST_OPERATORS}, a policy.json, a training run folder, or a callable"
+        f"unknown controller {spec!r}: expected one of {BASELINES}, a policy.json, a training run folder, or a callable"
     )
 
 
 def _name(spec: Any) -> str:
-    if isinstance(spec, str) and spec in RUST_OPERATORS:
+    if isinstance(spec, str) and spec in BASELINES:
         return spec
     if callable(spec):
         return getattr(spec, "__name__", "policy")
@@ -153,14 +176,23 @@ def run_controller(
     seed: int,
     num_threads: int | None = None,
     traced: int = 1,
-    design_errors: np.ndarray | None = None,
+    overrides: Mapping[str, Any] | None = None,
 ) -> tuple[np.ndarray, list[str], np.ndarray | None, np.ndarray]:
-    """Runs one controller on ``episodes`` scenarios of ``suite``; returns metrics, causes, trace 0, scenarios."""
+    """Runs one controller on ``episodes`` scenarios of ``suite``; returns metrics, causes, trace 0, scenarios.
+
+    ``overrides`` are merged into the suite's own (e.g. a fixed
+    ``task.rope_estimate_error`` for a sensitivity study).
+    """
     definition = suites()[suite]
-    evaluation = _native.Evaluation(definition["config"], episodes, seed, num_threads, traced, definition.get("overrides"))
-    kind, payload = _resolve(spec)
+    kind, payload, controller_overrides = _resolve(spec)
+    merged = tomllib.loads(_native.merge_overrides(definition.get("overrides") or {}, dict(overrides or {}), controller_overrides))
+    evaluation = _native.Evaluation(definition["config"], episodes, seed, num_threads, traced, merged)
     if kind == "operator":
-        evaluation.run_operator(payload, design_errors)
+        evaluation.run_operator(payload)
+    elif kind == "lqr":
+        from cranegym.lqr import gain_schedule
+
+        evaluation.run_lqr(*gain_schedule(definition["config"], merged))
     elif kind == "mlp":
         evaluation.run_policy(payload)
     else:
@@ -169,14 +201,6 @@ def run_controller(
             evaluation.step(actions)
     metrics, causes = evaluation.metrics()
     return metrics, causes, evaluation.trace(0), evaluation.scenarios()
-
-
-def design_errors_for(suite: str, episodes: int, seed: int) -> np.ndarray | None:
-    """Per-scenario relative rope-length errors of a suite's shaper designs (``None``: exact)."""
-    bounds = suites()[suite].get("design_error")
-    if bounds is None:
-        return None
-    return np.random.default_rng(seed).uniform(bounds[0], bounds[1], episodes)
 
 
 def evaluate(
@@ -194,10 +218,9 @@ def evaluate(
     named = dict(controllers) if isinstance(controllers, Mapping) else {_name(spec): spec for spec in controllers}
     results = Results(episodes=episodes, seed=seed)
     for suite in suites_:
-        errors = design_errors_for(suite, episodes, seed)
         for name, spec in named.items():
             start = time.perf_counter()
-            metrics, causes, trace, scenarios = run_controller(suite, spec, episodes, seed, num_threads, 1, errors)
+            metrics, causes, trace, scenarios = run_controller(suite, spec, episodes, seed, num_threads, 1)
             results.seconds[f"{suite}/{name}"] = time.perf_counter() - start
             results.outcomes.append(Outcome(suite, name, metrics, causes, trace, scenarios))
     return results
@@ -282,23 +305,15 @@ def sensitivity(
     seed: int = 0,
     suite: str = "nominal",
 ) -> dict[str, np.ndarray]:
-    """Mean residual swing [°] against the relative rope-length error of the shaper design.
-
-    Shapers are rerun for each error; other controllers do not use the
-    estimate and are run once (a flat line).
-    """
+    """Mean residual swing [°] against the relative error of the rope length every controller is told."""
     named = dict(controllers) if isinstance(controllers, Mapping) else {_name(spec): spec for spec in controllers}
     out: dict[str, np.ndarray] = {"error": np.asarray(errors, dtype=float)}
     index = METRIC_NAMES.index("residual_swing_deg")
     for name, spec in named.items():
-        if isinstance(spec, str) and spec in SHAPERS:
-            values = [
-                np.nanmean(run_controller(suite, spec, episodes, seed, traced=0, design_errors=np.full(episodes, e))[0][:, index])
-                for e in errors
-            ]
-        else:
-            value = np.nanmean(run_controller(suite, spec, episodes, seed, traced=0)[0][:, index])
-            values = [value] * len(errors)
+        values = [
+            np.nanmean(run_controller(suite, spec, episodes, seed, traced=0, overrides={"task": {"rope_estimate_error": float(e)}})[0][:, index])
+            for e in errors
+        ]
         out[name] = np.asarray(values)
     return out
 

@@ -1,0 +1,143 @@
+//! Residual actions, the rope-length estimate and the LQR controller.
+
+use std::sync::Arc;
+
+use cranegym_env::Dist;
+use cranegym_env::config::{ActionMode, EnvConfig};
+use cranegym_env::controller::{Controller, Lqr, LqrGains, Operator};
+use cranegym_env::env::CraneEnv;
+use cranegym_env::shaper::ShaperKind;
+use cranegym_env::task::{Cause, observation_names, observation_size};
+
+fn residual_config(shaper: &str) -> EnvConfig {
+    let mut config = EnvConfig::default();
+    config.task.action_mode = ActionMode::Residual;
+    config.task.residual.shaper = shaper.to_owned();
+    config
+}
+
+/// Steps `env` to the end of its episode with `act`; returns every state and
+/// observation along the way and the cause of the end.
+fn run(env: &mut CraneEnv, mut act: impl FnMut(&CraneEnv, &[f32], &mut [f32])) -> (Vec<[f64; 10]>, Vec<Vec<f32>>, Cause) {
+    let mut observation = vec![0.0; observation_size(env.config())];
+    let mut action = vec![0.0; env.config().task.axes.count()];
+    let (mut states, mut observations) = (Vec::new(), Vec::new());
+    loop {
+        env.observe(&mut observation);
+        observations.push(observation.clone());
+        act(env, &observation, &mut action);
+        let transition = env.step(&action);
+        states.push(env.state().crane.to_array());
+        if transition.cause != Cause::Running {
+            return (states, observations, transition.cause);
+        }
+    }
+}
+
+#[test]
+fn a_zero_residual_reproduces_the_shaped_operator_bit_for_bit() {
+    for (shaper, kind) in [("zv", Some(ShaperKind::Zv)), ("ei2", Some(ShaperKind::Ei2)), ("unshaped", None)] {
+        let residual = Arc::new(residual_config(shaper));
+        let speed = Arc::new(EnvConfig::default());
+        for seed in 0..12 {
+            let mut operator = Operator::new(&speed, kind).expect("operator");
+            let mut shaped = CraneEnv::new(speed.clone(), seed);
+            operator.reset(&shaped);
+            let (expected, _, expected_cause) = run(&mut shaped, |env, obs, action| operator.act(env, obs, action));
+            let mut corrected = CraneEnv::new(residual.clone(), seed);
+            let (states, _, cause) = run(&mut corrected, |_, _, action| action.fill(0.0));
+            assert_eq!(cause, expected_cause, "{shaper}, seed {seed}");
+            assert!(states == expected, "{shaper}, seed {seed}: the trajectories differ");
+        }
+    }
+}
+
+#[test]
+fn a_residual_action_changes_the_command_by_its_scale() {
+    // At the first step of a move the ZV operator commands its first small
+    // speed; a full correction of scale 0.25 adds a quarter of max speed.
+    let mut config = residual_config("zv");
+    config.task.residual.scale = 0.25;
+    let config = Arc::new(config);
+    let mut zero = CraneEnv::new(config.clone(), 3);
+    let mut pushed = CraneEnv::new(config, 3);
+    zero.step(&[0.0, 0.0]);
+    pushed.step(&[0.0, 1.0]);
+    let change = pushed.state().previous_action[1] - zero.state().previous_action[1];
+    assert!((change - 0.25).abs() < 1e-6, "the trolley command changed by {change}");
+    assert_eq!(pushed.state().previous_action[0], zero.state().previous_action[0]);
+}
+
+#[test]
+fn an_unknown_residual_shaper_is_rejected_by_name() {
+    let error = EnvConfig::load("polar_crane", Some("[task.residual]\nshaper = \"zz\"".parse().expect("toml"))).expect_err("unknown shaper");
+    let text = error.to_string();
+    assert!(text.contains("task.residual.shaper") && text.contains("zz") && text.contains("ei2"), "{text}");
+}
+
+#[test]
+fn controllers_are_told_the_estimated_rope_and_the_physics_keeps_the_true_one() {
+    let exact = Arc::new(EnvConfig::default());
+    let mut config = EnvConfig::default();
+    config.task.rope_estimate_error = Dist::Fixed(0.25);
+    let estimated = Arc::new(config);
+    let names = observation_names(&exact);
+    let rope = names.iter().position(|n| n == "rope_length").expect("rope_length");
+    let mut a = CraneEnv::new(exact.clone(), 11);
+    let mut b = CraneEnv::new(estimated.clone(), 11);
+    let push = |k: usize| if k < 30 { [0.5f32, 1.0] } else { [0.0, 0.0] };
+    let mut step = 0;
+    let (states_a, observations_a, _) = run(&mut a, |_, _, action| {
+        action.copy_from_slice(&push(step));
+        step += 1;
+    });
+    step = 0;
+    let (states_b, observations_b, _) = run(&mut b, |_, _, action| {
+        action.copy_from_slice(&push(step));
+        step += 1;
+    });
+    assert!(states_a == states_b, "the estimate must not change the physics");
+    let rope_max = exact.crane.rope_max;
+    for (oa, ob) in observations_a.iter().zip(&observations_b) {
+        assert!((f64::from(ob[rope]) - 1.25 * f64::from(oa[rope])).abs() < 1e-6 * rope_max);
+    }
+    // The swing is the same, but a longer rope puts the payload further out:
+    // the payload errors seen by the controller differ once the load swings.
+    let payload = names.iter().position(|n| n == "payload_error_radial").expect("payload_error_radial");
+    assert!(observations_a.iter().zip(&observations_b).any(|(oa, ob)| oa[payload] != ob[payload]));
+}
+
+#[test]
+fn the_estimate_is_drawn_after_the_scenario() {
+    // A randomized estimate must leave the scenarios of a suite as they are,
+    // so that `length_error` poses the nominal problems.
+    let nominal = Arc::new(EnvConfig::default());
+    let mut config = EnvConfig::default();
+    config.task.rope_estimate_error = Dist::Uniform { low: -0.3, high: 0.3 };
+    let drawn = Arc::new(config);
+    let mut errors = Vec::new();
+    for seed in 0..20 {
+        let a = CraneEnv::new(nominal.clone(), seed);
+        let b = CraneEnv::new(drawn.clone(), seed);
+        assert_eq!(a.state().crane, b.state().crane);
+        assert_eq!(a.episode().target, b.episode().target);
+        assert_eq!(a.episode().params, b.episode().params);
+        errors.push(b.episode().rope_estimate_error);
+    }
+    assert!(errors.iter().all(|e| e.abs() <= 0.3) && errors.windows(2).any(|w| w[0] != w[1]));
+}
+
+#[test]
+fn lqr_gains_are_interpolated_in_the_rope_length_and_checked() {
+    let config = EnvConfig::default();
+    let g = |k: f64| [[k, 2.0 * k, 3.0 * k, 4.0 * k], [-k, -2.0 * k, -3.0 * k, -4.0 * k]];
+    let lqr = Lqr::new(&config, vec![LqrGains { rope: 10.0, gains: g(1.0) }, LqrGains { rope: 20.0, gains: g(3.0) }]).expect("lqr");
+    assert_eq!(lqr.gains(15.0), g(2.0));
+    assert_eq!(lqr.gains(5.0), g(1.0));
+    assert_eq!(lqr.gains(30.0), g(3.0));
+    let unsorted = Lqr::new(&config, vec![LqrGains { rope: 20.0, gains: g(1.0) }, LqrGains { rope: 10.0, gains: g(1.0) }]);
+    assert!(unsorted.expect_err("unsorted").to_string().contains("increasing"));
+    let nan = Lqr::new(&config, vec![LqrGains { rope: 10.0, gains: g(f64::NAN) }]);
+    assert!(nan.is_err());
+    assert!(Lqr::new(&config, vec![]).is_err());
+}
