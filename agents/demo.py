@@ -1,19 +1,22 @@
 """The main job on the embedded default (``make demo``):
 
 1. reproduce the study's trolley simulations (``results/paper/``);
-2. train the default agent (PPO, ``configs/train/ppo.toml``, on the default
-   polar crane) into ``runs/ppo/``;
-3. evaluate it against the unshaped operator and the input shapers (ZV, ZVD,
-   ZVDD, EI, 2-hump EI) on every scenario suite, paired, and print the table;
-4. write the report and the plots into ``results/evaluation/``.
+2. train the default agents — one per crane, presets ``configs/train/``
+   named in ``AGENTS`` — into the run folders ``runs/demo/<crane>/``
+   (folders ``cranegym evaluate --controllers`` accepts);
+3. evaluate them with the unshaped operator, every input shaper and the LQR
+   on every scenario suite, paired, on seeds no training or selection used;
+4. print the per-suite verdict against the best shaper and write the report
+   and the plots into ``results/evaluation/``.
 
-Run: ``python -m agents.demo [--timesteps N] [--episodes N]``.
+Run: ``python -m agents.demo [--timesteps N] [--episodes N] [--seed S]``.
 """
 
 from __future__ import annotations
 
 import argparse
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -22,56 +25,101 @@ from agents import reproduce_paper, train
 from cranegym import evaluation
 
 ROOT = Path(__file__).resolve().parents[1]
-SUITES = ["nominal", "initial_sway", "hoisting", "heavy_payload", "length_error", "tower"]
+# The default agent of each crane, and the suites it is judged on.
+AGENTS = {"polar_crane": "polar_residual", "tower_crane": "tower_residual"}
+SUITES = {
+    "polar_crane": ["nominal", "initial_sway", "hoisting", "heavy_payload", "length_error"],
+    "tower_crane": ["tower"],
+}
+AGENT = "agent"
+# The rule a suite is won by: as often settled (within half a point) and
+# sooner on average, or settled at least five points more often.
+SUCCESS_MARGIN = 0.005
+SUCCESS_LEAD = 0.05
 
 
-def score(results: evaluation.Results, suite: str, name: str) -> tuple[float, float]:
-    """Success rate and mean settle time (of the settled episodes) of a controller on a suite."""
-    outcome = results.get(suite, name)
-    settle = outcome.column("settle_time")
-    return float(np.mean(outcome.column("success_rate"))), float(np.nanmean(settle)) if np.isfinite(settle).any() else float("inf")
+@dataclass(frozen=True)
+class Score:
+    """Success rate and mean settle time [s] (of the settled episodes) of a controller on a suite."""
+
+    success: float
+    settle: float
+
+    @classmethod
+    def of(cls, results: evaluation.Results, suite: str, name: str) -> Score:
+        outcome = results.get(suite, name)
+        settle = outcome.column("settle_time")
+        return cls(float(np.mean(outcome.column("success_rate"))), float(np.nanmean(settle)) if np.isfinite(settle).any() else float("inf"))
+
+    def beats(self, other: Score) -> bool:
+        """The suite's win rule."""
+        as_often = self.success >= other.success - SUCCESS_MARGIN and self.settle < other.settle
+        return as_often or self.success >= other.success + SUCCESS_LEAD
+
+    def __str__(self) -> str:
+        return f"{self.success:.1%} settled, {self.settle:.1f} s"
 
 
-def verdict(results: evaluation.Results, agent: str) -> list[str]:
-    """Per suite: the agent against the best shaper by success rate, then settle time."""
-    lines = []
+def best_shaper(results: evaluation.Results, suite: str) -> str:
+    """The shaper with the highest success rate, then the lowest mean settle time."""
     shapers = [name for name in results.controllers if name in evaluation.SHAPERS]
+    return max(shapers, key=lambda name: (Score.of(results, suite, name).success, -Score.of(results, suite, name).settle))
+
+
+def verdict(results: evaluation.Results, agent: str = AGENT) -> tuple[list[str], int]:
+    """Per suite: the agent and the LQR against the best shaper; returns the lines and the number of suites won."""
+    lines, won = [], 0
     for suite in results.suites:
-        best = max(shapers, key=lambda name: (score(results, suite, name)[0], -score(results, suite, name)[1]))
-        (agent_success, agent_settle), (best_success, best_settle) = score(results, suite, agent), score(results, suite, best)
-        better = (agent_success, -agent_settle) > (best_success, -best_settle)
+        best = best_shaper(results, suite)
+        ours, theirs, lqr = Score.of(results, suite, agent), Score.of(results, suite, best), Score.of(results, suite, "lqr")
+        won += ours.beats(theirs)
         lines.append(
-            f"- {suite}: {agent} {agent_success:.0%} settled, mean settle time {agent_settle:.1f} s; best shaper {best} "
-            f"{best_success:.0%}, {best_settle:.1f} s — {'the agent is ahead' if better else 'the shaper is ahead'}"
+            f"- {suite}: {agent} {ours}; best shaper {best} {theirs}; lqr {lqr} — "
+            f"{'the agent wins' if ours.beats(theirs) else 'the shaper wins'}"
         )
-    return lines
+    return lines, won
+
+
+def evaluate_agents(runs: dict[str, Path], episodes: int, seed: int) -> evaluation.Results:
+    """Every baseline and each crane's agent on that crane's suites, paired."""
+    results = evaluation.Results(episodes=episodes, seed=seed)
+    for crane, run in runs.items():
+        controllers = {name: name for name in evaluation.BASELINES} | {AGENT: str(run)}
+        part = evaluation.evaluate(controllers, SUITES[crane], episodes, seed)
+        results.outcomes += part.outcomes
+        results.seconds |= part.seconds
+    return results
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--timesteps", type=int, default=None, help="training steps (default: the preset's)")
-    parser.add_argument("--episodes", type=int, default=1000, help="scenarios per suite")
-    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--timesteps", type=int, default=None, help="training steps per agent (default: the presets')")
+    parser.add_argument("--episodes", type=int, default=500, help="scenarios per suite")
+    parser.add_argument("--seed", type=int, default=0, help="evaluation seed: scenarios seed..seed+episodes-1 (training uses none below 10000)")
     args = parser.parse_args()
     start = time.perf_counter()
 
     print("## 1. The study, reproduced\n")
     reproduce_paper.run_and_report(ROOT / "results" / "paper")
 
-    print("\n## 2. Training the default agent (PPO)\n")
-    preset = train.load_preset("ppo")
-    result = train.train(preset, ROOT / "runs" / "ppo", args.timesteps)
-    train.print_curve(result)
+    runs = {}
+    for crane, preset_name in AGENTS.items():
+        print(f"\n## 2. Training the {crane} agent ({preset_name})\n")
+        runs[crane] = ROOT / "runs" / "demo" / crane
+        result = train.train(train.load_preset(preset_name), runs[crane], args.timesteps, progress=False)
+        train.print_curve(result)
 
-    print("\n## 3. Evaluation against input shaping\n")
-    controllers = {name: name for name in evaluation.RUST_OPERATORS}
-    controllers["ppo"] = str(ROOT / "runs" / "ppo" / "policy.json")
-    results = evaluation.evaluate(controllers, SUITES, args.episodes, args.seed)
-    curves = evaluation.sensitivity(controllers, episodes=200, seed=args.seed)
+    print("\n## 3. Evaluation against input shaping and LQR\n")
+    results = evaluate_agents(runs, args.episodes, args.seed)
+    curves = evaluation.sensitivity({name: name for name in evaluation.BASELINES} | {AGENT: str(runs["polar_crane"])}, episodes=100, seed=args.seed)
     out = ROOT / "results" / "evaluation"
     paths = evaluation.write_report(results, out, curves)
     print(evaluation.markdown(results))
-    print("\n".join(verdict(results, "ppo")))
+
+    print("## 4. Verdict\n")
+    lines, won = verdict(results)
+    print("\n".join(lines))
+    print(f"\nThe agents win {won} of {len(results.suites)} suites.")
     print(f"\nWrote {', '.join(str(p.relative_to(ROOT)) for p in paths)}")
     print(f"Done in {time.perf_counter() - start:.0f} s")
 

@@ -38,7 +38,7 @@ from stable_baselines3 import PPO, SAC, TD3
 from stable_baselines3.common.callbacks import BaseCallback, CallbackList
 from stable_baselines3.common.noise import NormalActionNoise
 from stable_baselines3.common.utils import LinearSchedule
-from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
+from stable_baselines3.common.vec_env import VecEnv, VecMonitor, VecNormalize
 
 from cranegym import CraneVecEnv, _native, evaluation
 
@@ -54,6 +54,7 @@ SECTIONS = {
     "total_timesteps",
     "seed",
     "env_overrides",
+    "training_suites",
     "controller",
     "normalize",
     "policy",
@@ -141,6 +142,9 @@ class Selection(BaseCallback):
         self._next = self.every
         self._start = time.perf_counter()
 
+    def _on_training_start(self) -> None:
+        self.select()  # the untrained policy: where the curves start
+
     def _on_step(self) -> bool:
         if self.num_timesteps >= self._next:
             self._next = self.num_timesteps + self.every
@@ -166,6 +170,7 @@ class Selection(BaseCallback):
             row[f"{suite}_success_rate"], row[f"{suite}_settle_time"] = result["success_rate"], result["settle_time"]
         row["kept"] = score > self.best
         self.rows.append(row)
+        write_csv(self.out / "selection.csv", self.rows)
         if score > self.best:
             self.best = score
             candidate.replace(self.out / "policy.json")
@@ -175,13 +180,81 @@ class Selection(BaseCallback):
             candidate.unlink()
 
 
-def env_overrides(preset: dict[str, Any]) -> dict[str, Any]:
-    """The training env's overrides: the preset's scenario settings and its controller settings."""
-    return tomllib.loads(_native.merge_overrides(preset.get("env_overrides", {}), preset.get("controller", {})))
+class SuiteMixture(VecEnv):
+    """Native batches of several scenario suites as one SB3 ``VecEnv``, envs side by side.
+
+    Each part is a :class:`cranegym.CraneVecEnv` (one Rust call per step);
+    actions are split, and observations, rewards, dones and infos joined, in
+    the order of the parts.
+    """
+
+    def __init__(self, parts: list[CraneVecEnv]) -> None:
+        self.parts = parts
+        self.bounds = np.cumsum([0] + [p.num_envs for p in parts])
+        super().__init__(int(self.bounds[-1]), parts[0].observation_space, parts[0].action_space)
+
+    def _slices(self) -> list[slice]:
+        return [slice(a, b) for a, b in zip(self.bounds[:-1], self.bounds[1:])]
+
+    def reset(self) -> np.ndarray:
+        return np.concatenate([p.reset() for p in self.parts])
+
+    def step_async(self, actions: np.ndarray) -> None:
+        for part, rows in zip(self.parts, self._slices()):
+            part.step_async(actions[rows])
+
+    def step_wait(self) -> Any:
+        results = [p.step_wait() for p in self.parts]
+        observations, rewards, dones, infos = zip(*results)
+        return np.concatenate(observations), np.concatenate(rewards), np.concatenate(dones), [i for part in infos for i in part]
+
+    def close(self) -> None:
+        for part in self.parts:
+            part.close()
+
+    def _each(self, indices: Any) -> list[tuple[CraneVecEnv, list[int]]]:
+        wanted = list(self._get_indices(indices))
+        return [(p, [i - a for i in wanted if a <= i < b]) for p, a, b in zip(self.parts, self.bounds[:-1], self.bounds[1:])]
+
+    def get_attr(self, attr_name: str, indices: Any = None) -> list[Any]:
+        return [v for part, local in self._each(indices) if local for v in part.get_attr(attr_name, local)]
+
+    def set_attr(self, attr_name: str, value: Any, indices: Any = None) -> None:
+        for part, local in self._each(indices):
+            if local:
+                part.set_attr(attr_name, value, local)
+
+    def env_method(self, method_name: str, *args: Any, indices: Any = None, **kwargs: Any) -> list[Any]:
+        return [v for part, local in self._each(indices) if local for v in part.env_method(method_name, *args, indices=local, **kwargs)]
+
+    def env_is_wrapped(self, wrapper_class: type, indices: Any = None) -> list[bool]:
+        return [v for part, local in self._each(indices) if local for v in part.env_is_wrapped(wrapper_class, local)]
+
+
+def training_envs(preset: dict[str, Any], num_envs: int, seed: int) -> VecEnv:
+    """The training envs: the preset's env, or an even mixture of its ``training_suites``.
+
+    Every part gets the preset's scenario overrides (``env_overrides``,
+    e.g. reward weights) and controller settings (``controller``) on top
+    of its own; part ``k`` is seeded ``seed + k * num_envs`` so that no two
+    envs share a stream.
+    """
+    layers = [preset.get("env_overrides", {}), preset.get("controller", {})]
+    names = preset.get("training_suites")
+    if not names:
+        return CraneVecEnv(num_envs, config=preset["env"], seed=seed, **tomllib.loads(_native.merge_overrides(*layers)))
+    definitions = evaluation.suites()
+    sizes = [num_envs // len(names) + (k < num_envs % len(names)) for k in range(len(names))]
+    parts = []
+    for k, (name, size) in enumerate(zip(names, sizes)):
+        suite = definitions[name]
+        overrides = tomllib.loads(_native.merge_overrides(suite.get("overrides") or {}, *layers))
+        parts.append(CraneVecEnv(size, config=suite["config"], seed=seed + k * num_envs, **overrides))
+    return SuiteMixture(parts)
 
 
 def make_env(preset: dict[str, Any], num_envs: int, seed: int, training: bool) -> VecNormalize:
-    venv = VecMonitor(CraneVecEnv(num_envs, config=preset["env"], seed=seed, **env_overrides(preset)))
+    venv = VecMonitor(training_envs(preset, num_envs, seed))
     norm = preset["normalize"]
     return VecNormalize(
         venv,
@@ -286,7 +359,6 @@ def train(preset: dict[str, Any], out: Path, timesteps: int | None = None, progr
     venv.save(str(out / "last" / "vecnormalize.pkl"))
     export_policy(model, venv, out / "last" / "policy.json", preset.get("controller"))
     write_csv(out / "learning_curve.csv", curve.rows)
-    write_csv(out / "selection.csv", selection.rows)
     venv.close()
     return {"curve": curve.rows, "selection": selection.rows, "seconds": elapsed, "timesteps": model.num_timesteps, "out": out}
 

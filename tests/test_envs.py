@@ -28,7 +28,7 @@ def test_make_passes_config_and_overrides():
     assert env.unwrapped.config["drives"]["trolley"]["kind"] == "kinematic"
     assert env.unwrapped.config["task"]["time_limit"] == 20.0
     assert env.action_space.shape == (3,)
-    assert env.observation_space.shape == (19,)
+    assert env.observation_space.shape == (23,)
     tower = gym.make("cranegym/TowerCrane-v0")
     assert tower.unwrapped.config["crane"]["rail_radius"] == 50.0
 
@@ -38,7 +38,7 @@ def test_make_vec_uses_the_vector_entry_point():
     assert isinstance(envs, CraneVectorEnv)
     assert envs.metadata["autoreset_mode"] == AutoresetMode.NEXT_STEP
     obs, _ = envs.reset()
-    assert obs.shape == (3, 18) and obs.dtype == np.float32
+    assert obs.shape == (3, 22) and obs.dtype == np.float32
     assert envs.observation_space.contains(obs)
 
 

@@ -48,7 +48,7 @@ def test_python_policy_sees_and_drives_every_scenario():
 
     results = evaluation.evaluate({"hold": hold}, ["nominal"], episodes=4, seed=0)
     outcome = results.get("nominal", "hold")
-    assert calls[0] == (4, 18) and len(calls) == 600  # the time limit
+    assert calls[0] == (4, 22) and len(calls) == 600  # the time limit
     assert outcome.causes == ["time_limit"] * 4
     np.testing.assert_allclose(outcome.column("effort"), 0.0, atol=1e-12)
 
@@ -124,10 +124,10 @@ def test_exported_policy_in_rust_matches_sb3(tmp_path):
 
 def test_malformed_policy_documents_are_rejected(tmp_path):
     path = tmp_path / "policy.json"
-    path.write_text(json.dumps({"format": "cranegym-mlp-v1", "observation_mean": [0.0] * 18, "observation_var": [1.0] * 18,
+    path.write_text(json.dumps({"format": "cranegym-mlp-v1", "observation_mean": [0.0] * 22, "observation_var": [1.0] * 22,
                                 "epsilon": 1e-8, "clip_observation": 10.0,
                                 "layers": [{"weight": [[0.0] * 17] * 2, "bias": [0.0, 0.0], "activation": "tanh"}]}))
-    with pytest.raises(cranegym.ShapeError, match=r"expected \(2, 18\)"):
+    with pytest.raises(cranegym.ShapeError, match=r"expected \(2, 22\)"):
         evaluation.evaluate({"bad": str(path)}, ["nominal"], episodes=1)
     path.write_text("{}")
     with pytest.raises(cranegym.ConfigError, match="policy JSON"):

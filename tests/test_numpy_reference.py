@@ -12,7 +12,8 @@ from agents.bench.numpy_crane import NumpyCraneBatch
 @pytest.mark.parametrize("preset", ["polar_crane", "polar_crane_kinematic", "tower_crane"])
 def test_numpy_reference_matches_the_rust_batch(preset):
     n, steps = 16, 300
-    overrides = {"task": {"time_limit": 1000.0, "swing_limit": 0.5}}
+    # A time cost in the reward too, so that every weight is compared.
+    overrides = {"task": {"time_limit": 1000.0, "swing_limit": 0.5, "reward": {"time_weight": 0.5}}}
     rust = cranegym.CraneVectorEnv(n, config=preset, seed=3, **overrides)
     obs_rust, _ = rust.reset()
     reference = NumpyCraneBatch(cranegym.load_config(preset, overrides), n)

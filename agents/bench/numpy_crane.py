@@ -276,6 +276,13 @@ class NumpyCraneBatch:
             self.error[:, 0] / scale,
             self.error[:, 1] / scale,
         ]
+        fine = t["fine_scale"]
+        columns += [
+            np.tanh((tg[:, 1] - q[:, R]) / fine),
+            np.tanh(tg[:, 1] * wrapped / fine),
+            np.tanh(self.error[:, 0] / fine),
+            np.tanh(self.error[:, 1] / fine),
+        ]
         obs = np.clip(np.stack(columns, axis=1), -1.0, 1.0)
         time_left = np.clip(1.0 - self.steps / self.episode_steps, 0.0, 1.0)
         return np.concatenate([obs, self.previous[:, : self.axes], time_left[:, None]], axis=1).astype(np.float32)
@@ -318,8 +325,8 @@ class NumpyCraneBatch:
         e_v = np.clip((distance - previous_distance) / (speed_scale * self.dt), -1.0, 1.0)
         e_s = np.minimum((amplitude / w["swing_scale"]) ** 2, 1.0)
         e_a = (change**2).sum(axis=1) / (4.0 * self.axes)
-        weights = w["position_weight"], w["progress_weight"], w["swing_weight"], w["action_rate_weight"]
-        reward = -(weights[0] * e_p + weights[1] * e_v + weights[2] * e_s + weights[3] * e_a) / sum(weights)
+        weights = w["time_weight"], w["position_weight"], w["progress_weight"], w["swing_weight"], w["action_rate_weight"]
+        reward = -(weights[0] + weights[1] * e_p + weights[2] * e_v + weights[3] * e_s + weights[4] * e_a) / sum(weights)
         swing = np.maximum(np.abs(self.q[:, ALPHA]), np.abs(self.q[:, BETA]))
         max_speed = np.array([d["max_speed"] for d in self.drives])
         at_rest = (np.abs(self.qd[:, :3]) <= 0.05 * max_speed).all(axis=1)

@@ -187,6 +187,10 @@ impl Default for TargetConfig {
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct RewardConfig {
+    /// Weight of the time cost: every step before success costs it, so the
+    /// return counts the time to settle, the evaluation's own measure.
+    /// Default `0.0`.
+    pub time_weight: f64,
     /// Weight of the payload's position error. Default `1.0`.
     pub position_weight: f64,
     /// Weight of the progress term, the change of the position error per
@@ -209,6 +213,7 @@ pub struct RewardConfig {
 impl Default for RewardConfig {
     fn default() -> Self {
         Self {
+            time_weight: 0.0,
             position_weight: 1.0,
             progress_weight: 1.0,
             swing_weight: 1.0,
@@ -234,6 +239,12 @@ pub struct TaskConfig {
     pub action_mode: ActionMode,
     /// Control periods between an action and its effect. Default `0`.
     pub action_delay: usize,
+    /// Control periods an action is held for: one env step advances this
+    /// many periods (summing their rewards, ending early where the episode
+    /// ends), so an agent decides at `1 / (action_repeat · dt)`. The
+    /// evaluation keeps its per-period record and holds a policy's action
+    /// instead. Default `1`.
+    pub action_repeat: usize,
     /// Success: payload within this horizontal distance of the target [m].
     /// Default `0.2`: the automatic approach of a heavy crane, after which
     /// operators set down at creep speed.
@@ -279,6 +290,7 @@ impl Default for TaskConfig {
             axes: ActionAxes::SlewTrolley,
             action_mode: ActionMode::Speed,
             action_delay: 0,
+            action_repeat: 1,
             position_tolerance: 0.2,
             swing_tolerance: 0.01,
             hold_time: 3.0,
@@ -444,6 +456,7 @@ impl EnvConfig {
         for (field, value) in [
             ("task.hold_time", t.hold_time),
             ("task.observation_noise", t.observation_noise),
+            ("task.reward.time_weight", t.reward.time_weight),
             ("task.reward.position_weight", t.reward.position_weight),
             ("task.reward.progress_weight", t.reward.progress_weight),
             ("task.reward.swing_weight", t.reward.swing_weight),
@@ -455,7 +468,7 @@ impl EnvConfig {
             }
         }
         let r = &t.reward;
-        if r.position_weight + r.progress_weight + r.swing_weight + r.action_rate_weight <= 0.0 {
+        if r.time_weight + r.position_weight + r.progress_weight + r.swing_weight + r.action_rate_weight <= 0.0 {
             return Err(CraneError::invalid("task.reward", "all weights 0", "at least one weight > 0"));
         }
         if !(t.swing_limit > t.swing_tolerance && t.swing_limit < BETA_LIMIT) {
@@ -467,6 +480,9 @@ impl EnvConfig {
         }
         if t.action_delay > 100 {
             return Err(CraneError::invalid("task.action_delay", t.action_delay, "at most 100 control periods"));
+        }
+        if !(1..=100).contains(&t.action_repeat) {
+            return Err(CraneError::invalid("task.action_repeat", t.action_repeat, "1 to 100 control periods"));
         }
         let dists = [
             ("task.start.slew", &t.start.slew),

@@ -225,10 +225,14 @@ impl Controller for Lqr {
     }
 }
 
-/// An exported policy MLP as a controller.
+/// An exported policy MLP as a controller; it decides every
+/// `task.action_repeat` control periods and holds its action in between,
+/// as the env step it was trained on does.
 #[derive(Debug, Clone)]
 pub struct PolicyController {
     network: Mlp,
+    repeat: u32,
+    steps: u32,
 }
 
 impl PolicyController {
@@ -243,14 +247,21 @@ impl PolicyController {
                 got: format!("{} inputs and {} outputs", network.input_size(), network.output_size()),
             });
         }
-        Ok(Self { network })
+        // The config's validation bounds the repeat to 1..=100.
+        let repeat = u32::try_from(config.task.action_repeat).unwrap_or(1).max(1);
+        Ok(Self { network, repeat, steps: 0 })
     }
 }
 
 impl Controller for PolicyController {
-    fn reset(&mut self, _env: &CraneEnv) {}
+    fn reset(&mut self, _env: &CraneEnv) {
+        self.steps = 0;
+    }
 
     fn act(&mut self, _env: &CraneEnv, observation: &[f32], action: &mut [f32]) {
-        self.network.act(observation, action);
+        if self.steps % self.repeat == 0 {
+            self.network.act(observation, action);
+        }
+        self.steps += 1;
     }
 }

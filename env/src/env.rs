@@ -369,8 +369,23 @@ impl CraneEnv {
         self.state = state;
     }
 
-    /// Advances one control period.
+    /// Advances `task.action_repeat` control periods under `action` (or
+    /// fewer, where the episode ends); the reward is the periods' sum.
     pub fn step(&mut self, action: &[f32]) -> Transition {
+        let mut transition = self.step_period(action);
+        let mut reward = transition.reward;
+        for _ in 1..self.config.task.action_repeat {
+            if transition.cause != Cause::Running {
+                break;
+            }
+            transition = self.step_period(action);
+            reward += transition.reward;
+        }
+        Transition { reward, ..transition }
+    }
+
+    /// Advances one control period.
+    pub fn step_period(&mut self, action: &[f32]) -> Transition {
         step(&self.config, &self.episode, &mut self.state, action)
     }
 

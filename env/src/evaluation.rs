@@ -82,7 +82,9 @@ impl Run {
 
     /// Steps with `self.action`, records, and finishes the episode if it ended.
     fn advance(&mut self) {
-        let t: Transition = self.env.step(&self.action);
+        // One control period, so that the record is per period whatever
+        // the config's action repeat (a policy controller holds instead).
+        let t: Transition = self.env.step_period(&self.action);
         let config = self.env.config();
         let state = self.env.state();
         let (q, qd) = (&state.crane.q, &state.crane.qd);

@@ -40,8 +40,10 @@
 //! # Reward
 //!
 //! Per step, in `[−1, w_v / W]`:
-//! `r = −(w_p e_p + w_v e_v + w_s e_s + w_a e_a) / W`, `W = w_p + w_v + w_s + w_a`,
-//! with
+//! `r = −(w_t + w_p e_p + w_v e_v + w_s e_s + w_a e_a) / W`,
+//! `W = w_t + w_p + w_v + w_s + w_a`, with
+//! - `w_t`, a time cost: every step before success costs the same, so that
+//!   the return measures the time to settle;
 //! - `e_p = min(d / position_scale, 1)`, `d` the payload's horizontal distance
 //!   to the target (the integral of the position error);
 //! - `e_v = clamp((d − d_prev) / (v_max dt), −1, 1)`, the progress of the
@@ -363,9 +365,10 @@ pub fn assess(
     let e_v = ((position_error - previous_distance) / (payload_speed_scale(config) * config.sim.dt)).clamp(-1.0, 1.0);
     let e_s = (swing_amplitude / w.swing_scale).powi(2).min(1.0);
     let e_a = action_change.iter().map(|d| d * d).sum::<f64>() / (4.0 * action_change.len() as f64);
-    let total = w.position_weight + w.progress_weight + w.swing_weight + w.action_rate_weight;
+    let total = w.time_weight + w.position_weight + w.progress_weight + w.swing_weight + w.action_rate_weight;
     Assessment {
-        reward: -(w.position_weight * e_p + w.progress_weight * e_v + w.swing_weight * e_s + w.action_rate_weight * e_a) / total,
+        reward: -(w.time_weight + w.position_weight * e_p + w.progress_weight * e_v + w.swing_weight * e_s + w.action_rate_weight * e_a)
+            / total,
         position_error,
         swing_amplitude,
         payload_error: (ex, ey),

@@ -141,3 +141,33 @@ fn lqr_gains_are_interpolated_in_the_rope_length_and_checked() {
     assert!(nan.is_err());
     assert!(Lqr::new(&config, vec![]).is_err());
 }
+
+#[test]
+fn an_env_step_holds_the_action_for_the_repeat_and_sums_the_rewards() {
+    let mut repeated = EnvConfig::default();
+    repeated.task.action_repeat = 4;
+    let mut long = CraneEnv::new(Arc::new(repeated), 21);
+    let mut short = CraneEnv::new(Arc::new(EnvConfig::default()), 21);
+    for k in 0..200 {
+        let action = [0.3 * (k as f32 * 0.1).sin(), 0.8];
+        let t = long.step(&action);
+        let mut reward = 0.0;
+        let mut last = None;
+        for _ in 0..4 {
+            let p = short.step(&action);
+            reward += p.reward;
+            last = Some(p);
+            if p.cause != Cause::Running {
+                break;
+            }
+        }
+        let last = last.expect("a period");
+        assert_eq!(long.state(), short.state(), "step {k}");
+        assert_eq!(t.cause, last.cause);
+        assert!((t.reward - reward).abs() < 1e-12);
+        if t.cause != Cause::Running {
+            return;
+        }
+    }
+    panic!("the episode did not end");
+}

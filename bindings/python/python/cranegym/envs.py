@@ -37,7 +37,11 @@ class CraneEnv(gym.Env[np.ndarray, np.ndarray]):
 
     ``Box(-1, 1, (2,), float32)`` (``(3,)`` with ``task={"axes": "all"}``):
     speed references as fractions of each drive's ``max_speed``
-    (acceleration references with ``task={"action_mode": "acceleration"}``).
+    (acceleration references with ``task={"action_mode": "acceleration"}``;
+    corrections added to a shaped operator's speed references with
+    ``task={"action_mode": "residual", "residual": {"shaper": "zv",
+    "scale": 1.0}}``, where a zero action reproduces the shaped operator
+    exactly).
     Values outside ``[-1, 1]`` are clipped; NaN or infinite values raise
     :class:`cranegym.NonFiniteError`.
 
@@ -52,7 +56,7 @@ class CraneEnv(gym.Env[np.ndarray, np.ndarray]):
 
     ## Observation Space
 
-    ``Box(-1, 1, (18,), float32)``, every entry scaled and clipped to
+    ``Box(-1, 1, (22,), float32)``, every entry scaled and clipped to
     ``[-1, 1]``:
 
     | Num | Observation | Definition |
@@ -61,23 +65,32 @@ class CraneEnv(gym.Env[np.ndarray, np.ndarray]):
     | 1 | trolley error | ``(r* - r) / (trolley_max - trolley_min)`` |
     | 2 | slew error | ``wrap(φ* - φ) / π`` |
     | 3 | slew error as arc | ``r* wrap(φ* - φ) / (trolley_max - trolley_min)`` |
-    | 4 | rope length | ``l / rope_max`` |
+    | 4 | rope length told to the controller | ``l̂ / rope_max``, ``l̂ = l (1 + e)`` |
     | 5 | rope error | ``(l* - l) / (rope_max - rope_min)`` |
     | 6 | slew speed | ``Ω / slew.max_speed`` |
     | 7 | trolley speed | ``ṙ / trolley.max_speed`` |
     | 8 | hoist speed | ``l̇ / hoist.max_speed`` |
     | 9 | radial swing | ``α / swing_limit`` |
     | 10 | tangential swing | ``β / swing_limit`` |
-    | 11 | radial swing rate | ``α̇ / (swing_limit √(g/l))`` |
-    | 12 | tangential swing rate | ``β̇ / (swing_limit √(g/l))`` |
+    | 11 | radial swing rate | ``α̇ / (swing_limit √(g/l̂))`` |
+    | 12 | tangential swing rate | ``β̇ / (swing_limit √(g/l̂))`` |
     | 13 | payload error, radial | target minus payload along the bridge ``/ (trolley_max - trolley_min)`` |
     | 14 | payload error, tangential | the same across the bridge |
-    | 15-16 | previous action | the last applied action (3 entries with 3 axes) |
-    | 17 | time left | ``1 - steps / (time_limit / dt)`` |
-    | 18 | mass ratio (option ``privileged``) | ``m2 / (m1 + m2)`` |
+    | 15 | fine trolley error | ``tanh((r* - r) / fine_scale)`` |
+    | 16 | fine slew error as arc | ``tanh(r* wrap(φ* - φ) / fine_scale)`` |
+    | 17-18 | fine payload errors | ``tanh(e / fine_scale)`` of entries 13 and 14 |
+    | 19-20 | previous command | the speed references applied at the last step, fractions of top speed (3 entries with 3 axes; in residual mode the operator's command plus the correction) |
+    | 21 | time left | ``1 - steps / (time_limit / dt)`` |
+    | 22 | mass ratio (option ``privileged``) | ``m2 / (m1 + m2)`` |
 
-    Swing angles are in the bridge frame. ``task={"observation_noise": σ}``
-    adds Gaussian noise of standard deviation ``σ`` to every entry.
+    Swing angles are in the bridge frame. ``e`` is the episode's rope-length
+    estimate error (``task.rope_estimate_error``, 0 by default; the
+    ``length_error`` suite draws it in ±30 %): the controller is told
+    ``l̂``, the physics uses ``l``; payload errors are computed from ``l̂``.
+    The fine errors (``task.fine_scale``, 0.5 m) resolve the last decimetres
+    before the 0.2 m tolerance, which the travel-wide scale compresses.
+    ``task={"observation_noise": σ}`` adds Gaussian noise of standard
+    deviation ``σ`` to every entry.
 
     ## Rewards
 
@@ -144,7 +157,9 @@ class CraneEnv(gym.Env[np.ndarray, np.ndarray]):
 
     ## Version History
 
-    - v0: initial version.
+    - v0: initial version. Before the first release it gained the fine
+      position errors (entries 15-18), the rope-length estimate ``l̂`` and the
+      residual action mode (``task={"action_mode": "residual"}``).
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 10}

@@ -55,7 +55,7 @@ RUST_OPERATORS = ["unshaped", *SHAPERS]
 BASELINES = [*RUST_OPERATORS, "lqr"]
 # The settings a controller may bring to a suite's config: how its actions
 # are applied, never the scenarios or the success definition.
-CONTROLLER_SETTINGS = {"action_mode", "residual"}
+CONTROLLER_SETTINGS = {"action_mode", "residual", "action_repeat"}
 Policy = Callable[[np.ndarray], np.ndarray]
 
 

@@ -1,0 +1,158 @@
+"""Learning curves over training seeds, and the training throughput of each preset.
+
+Trains every preset with every seed (``runs/curves/<preset>/seed<k>/``) and
+writes into ``--out`` (default ``results/training/``):
+
+- ``curves.png``: success rate and mean settle time of the periodic
+  selection (native paired evaluation on held-out scenarios) against steps
+  and against wall time, the mean over the seeds with their range;
+- ``summary.md`` and ``summary.csv``: per preset and seed, end-to-end
+  throughput (env steps/s), wall time to 99 % success on the held-out
+  nominal scenarios, and the kept policy's selection scores; then the mean
+  and range over the seeds.
+
+``--baseline`` adds the training setup of the first release (16 envs,
+4096 steps per update, 20 epochs over minibatches of 256) on the same
+preset, measured in the same run, for the throughput comparison.
+
+Run: ``python -m agents.curves [--presets polar_residual ...] [--seeds 0 1 2] [--timesteps N] [--baseline ppo]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import copy
+import csv
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from agents import train
+
+ROOT = Path(__file__).resolve().parents[1]
+TARGET_SUCCESS = 0.99
+# The first release's PPO setup: few envs, long rollouts, many epochs.
+FIRST_RELEASE = {"num_envs": 16, "hyperparameters": {"n_steps": 256, "batch_size": 256, "n_epochs": 20}}
+
+
+def first_release(preset: dict[str, Any]) -> dict[str, Any]:
+    """``preset`` with the first release's batching (and otherwise unchanged)."""
+    old = copy.deepcopy(preset)
+    old["name"] = f"{preset['name']} (first release's batching)"
+    old["num_envs"] = FIRST_RELEASE["num_envs"]
+    old["hyperparameters"].update(FIRST_RELEASE["hyperparameters"])
+    return old
+
+
+def time_to_success(rows: list[dict[str, Any]], suite: str) -> tuple[float, float]:
+    """Steps and wall time [s] of the first selection with ``TARGET_SUCCESS`` on ``suite`` (NaN: never)."""
+    for row in rows:
+        if row[f"{suite}_success_rate"] >= TARGET_SUCCESS:
+            return float(row["timesteps"]), float(row["seconds"])
+    return math.nan, math.nan
+
+
+def summarize(label: str, suite: str, seed: int, result: dict[str, Any]) -> dict[str, Any]:
+    rows = result["selection"]
+    steps, seconds = time_to_success(rows, suite)
+    kept = [r for r in rows if r["kept"]][-1]  # the last improvement is the policy the run keeps
+    summary: dict[str, Any] = {
+        "preset": label,
+        "suite": suite,
+        "seed": seed,
+        "steps": result["timesteps"],
+        "seconds": result["seconds"],
+        "steps_per_second": result["timesteps"] / result["seconds"],
+        "steps_to_99": steps,
+        "seconds_to_99": seconds,
+    }
+    summary["kept_success_rate"], summary["kept_settle_time"] = kept[f"{suite}_success_rate"], kept[f"{suite}_settle_time"]
+    return summary
+
+
+def plot(curves: dict[tuple[str, str], list[list[dict[str, Any]]]], path: Path) -> Path:
+    """Success rate and settle time on each preset's first selection suite, against steps and wall time."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(2, 2, figsize=(11, 7), sharey="row")
+    for (label, suite), runs in curves.items():
+        for column, x_key, x_label in ((0, "timesteps", "env steps"), (1, "seconds", "wall time [s]")):
+            for row_index, (metric, y_label) in enumerate(((f"{suite}_success_rate", "success rate"), (f"{suite}_settle_time", "mean settle time [s]"))):
+                n = min(len(r) for r in runs)
+                x = np.mean([[row[x_key] for row in r[:n]] for r in runs], axis=0)
+                y = np.array([[row[metric] for row in r[:n]] for r in runs], dtype=float)
+                ax = axes[row_index, column]
+                line = ax.plot(x, np.nanmean(y, axis=0), label=f"{label} on {suite} ({len(runs)} seeds)")[0]
+                ax.fill_between(x, np.nanmin(y, axis=0), np.nanmax(y, axis=0), color=line.get_color(), alpha=0.2)
+                ax.set(xlabel=x_label, ylabel=y_label)
+    axes[0, 0].legend(fontsize=8)
+    fig.suptitle("Held-out scenarios during training (the selection): mean and range over seeds")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def markdown(rows: list[dict[str, Any]]) -> str:
+    def fmt(value: Any, digits: int = 1) -> str:
+        return "not reached" if isinstance(value, float) and math.isnan(value) else f"{value:.{digits}f}" if isinstance(value, float) else str(value)
+
+    lines = [
+        "| preset | suite | seed | steps | wall time [s] | steps/s | steps to 99 % success | wall time to 99 % [s] | kept: success | kept: settle [s] |",
+        "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|",
+    ]
+    for r in rows:
+        lines.append(
+            f"| {r['preset']} | {r['suite']} | {r['seed']} | {r['steps']} | {fmt(r['seconds'], 0)} | {fmt(r['steps_per_second'], 0)} | {fmt(r['steps_to_99'], 0)} | "
+            f"{fmt(r['seconds_to_99'], 0)} | {fmt(r['kept_success_rate'], 3)} | {fmt(r['kept_settle_time'])} |"
+        )
+    lines += ["", "| preset | seeds | steps/s mean [min, max] | wall time to 99 % success, mean [min, max] (seeds reaching it) | kept settle time [s], mean [min, max] |", "|---|---:|---|---|---|"]
+    for label in dict.fromkeys(r["preset"] for r in rows):
+        group = [r for r in rows if r["preset"] == label]
+        rate = np.array([r["steps_per_second"] for r in group])
+        reached = np.array([r["seconds_to_99"] for r in group if not math.isnan(r["seconds_to_99"])])
+        to_99 = f"{reached.mean():.0f} [{reached.min():.0f}, {reached.max():.0f}] ({len(reached)}/{len(group)})" if reached.size else f"not reached (0/{len(group)})"
+        settle = np.array([r["kept_settle_time"] for r in group])
+        lines.append(f"| {label} | {len(group)} | {rate.mean():.0f} [{rate.min():.0f}, {rate.max():.0f}] | {to_99} | {settle.mean():.1f} [{settle.min():.1f}, {settle.max():.1f}] |")
+    return "\n".join(lines) + "\n"
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--presets", nargs="+", default=["polar_residual", "ppo", "tower_residual"])
+    parser.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
+    parser.add_argument("--timesteps", type=int, default=None, help="steps per run (default: each preset's)")
+    parser.add_argument("--baseline", default=None, help="also train this preset with the first release's batching")
+    parser.add_argument("--baseline-timesteps", type=int, default=None, help="steps of the baseline runs (default: --timesteps)")
+    parser.add_argument("--out", type=Path, default=ROOT / "results" / "training")
+    args = parser.parse_args()
+    args.out.mkdir(parents=True, exist_ok=True)
+
+    jobs = [(name, train.load_preset(name), args.timesteps) for name in args.presets]
+    if args.baseline:
+        jobs.append(("first_release", first_release(train.load_preset(args.baseline)), args.baseline_timesteps or args.timesteps))
+    rows, curves = [], {}
+    for name, preset, timesteps in jobs:
+        for seed in args.seeds:
+            result = train.train(preset, ROOT / "runs" / "curves" / name / f"seed{seed}", timesteps, progress=False, seed=seed)
+            suite = preset["selection"]["suites"][0]
+            rows.append(summarize(preset["name"], suite, seed, result))
+            curves.setdefault((preset["name"], suite), []).append(result["selection"])
+            print(markdown(rows[-1:]).splitlines()[2], flush=True)
+    with (args.out / "summary.csv").open("w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=list(rows[0]))
+        writer.writeheader()
+        writer.writerows(rows)
+    (args.out / "summary.md").write_text(markdown(rows))
+    plot(curves, args.out / "curves.png")
+    print(markdown(rows))
+    print(f"Wrote {args.out}/summary.md, summary.csv, curves.png")
+
+
+if __name__ == "__main__":
+    main()

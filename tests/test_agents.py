@@ -1,0 +1,137 @@
+"""The learned and classical controllers: residual actions, the LQR baseline, training's selection."""
+
+import json
+import tomllib
+
+import numpy as np
+import pytest
+
+from agents import train
+from cranegym import _native, evaluation, lqr
+
+
+def run_to_end(evaluation_, act):
+    while not evaluation_.done().all():
+        evaluation_.step(act(evaluation_.observations()))
+    return evaluation_.metrics()
+
+
+def test_zero_residual_equals_the_shaper_bit_for_bit():
+    for shaper in ("zv", "zvd", "ei2"):
+        metrics, causes, trace, _ = evaluation.run_controller("hoisting", shaper, 24, 3)
+        residual = _native.Evaluation(
+            "polar_crane", 24, 3, None, 1, {**evaluation.suites()["hoisting"]["overrides"], "task.action_mode": "residual", "task.residual.shaper": shaper}
+        )
+        residual_metrics, residual_causes = run_to_end(residual, lambda obs: np.zeros((obs.shape[0], 2), np.float32))
+        assert residual_causes == causes
+        np.testing.assert_array_equal(residual_metrics, metrics)
+        np.testing.assert_array_equal(residual.trace(0), trace)
+
+
+@pytest.mark.parametrize("preset", ["polar_crane", "tower_crane"])
+def test_lqr_gains_stabilise_the_linearised_swing_at_every_scheduled_rope(preset):
+    ropes, gains = lqr.gain_schedule(preset)
+    document = tomllib.loads(_native.load_config(preset, {}))
+    assert ropes[0] == document["crane"]["rope_min"] and np.isclose(ropes[-1], document["crane"]["rope_max"])
+    for rope, rope_gains in zip(ropes, gains):
+        for model, gain in zip(lqr.axis_models(document), rope_gains):
+            a, b = lqr.linear_model(model, rope)
+            # Open loop: an undamped pendulum on a drifting axis (poles on the imaginary axis).
+            assert np.max(np.linalg.eigvals(a).real) == pytest.approx(0.0, abs=1e-9)
+            closed = np.linalg.eigvals(a - b @ gain[None, :])
+            assert np.max(closed.real) < -1e-3, (preset, model.name, rope, closed)
+
+
+def test_lqr_damps_a_small_initial_sway_in_the_nonlinear_model():
+    # No move: the start is the target, and the payload swings by 0.03 rad
+    # in both directions. Without feedback the swing stays; the LQR brings it
+    # under the success tolerance.
+    overrides = {
+        "task": {
+            "start": {"trolley": 11.0, "slew": 0.2, "rope": 12.0, "swing_radial": 0.03, "swing_tangential": -0.03},
+            "target": {"trolley": 11.0, "slew_offset": 0.0},
+        }
+    }
+    free = _native.Evaluation("polar_crane", 4, 0, None, 0, overrides)
+    free.run_operator(None)
+    held = _native.Evaluation("polar_crane", 4, 0, None, 0, overrides)
+    held.run_lqr(*lqr.gain_schedule("polar_crane", overrides))
+    free_metrics, free_causes = free.metrics()
+    held_metrics, held_causes = held.metrics()
+    residual = evaluation.METRIC_NAMES.index("residual_swing_deg")
+    assert set(free_causes) == {"time_limit"} and np.all(free_metrics[:, residual] > 1.0)
+    assert set(held_causes) == {"success"}
+    assert np.all(held_metrics[:, residual] < np.degrees(0.01))
+
+
+def test_lqr_is_a_controller_of_the_evaluation():
+    results = evaluation.evaluate(["lqr", "zv"], ["initial_sway"], episodes=40, seed=2)
+    success = {name: results.get("initial_sway", name).column("success_rate").mean() for name in ("lqr", "zv")}
+    # Open-loop shaping cannot damp the initial sway; feedback does.
+    assert success["lqr"] > success["zv"] + 0.2
+
+
+def test_policy_env_overrides_are_limited_to_controller_settings(tmp_path):
+    document = {"format": "cranegym-mlp-v1", "observation_mean": [0.0] * 22, "observation_var": [1.0] * 22, "epsilon": 1e-8,
+                "clip_observation": 10.0, "layers": [{"weight": [[0.0] * 22] * 2, "bias": [0.0, 0.0], "activation": "identity"}],
+                "env_overrides": {"task": {"action_mode": "residual"}}}
+    path = tmp_path / "policy.json"
+    path.write_text(json.dumps(document))
+    # A zero network in residual mode is the ZV operator.
+    results = evaluation.evaluate({"zero": str(path), "zv": "zv"}, ["nominal"], episodes=16, seed=4)
+    np.testing.assert_array_equal(results.get("nominal", "zero").metrics, results.get("nominal", "zv").metrics)
+    document["env_overrides"] = {"task": {"position_tolerance": 1.0}}
+    path.write_text(json.dumps(document))
+    with pytest.raises(ValueError, match="env_overrides may set only"):
+        evaluation.evaluate({"loose": str(path)}, ["nominal"], episodes=2)
+
+
+def test_selection_keeps_the_best_evaluated_policy(tmp_path):
+    preset = train.load_preset("ppo")
+    preset.update(num_envs=8, total_timesteps=6 * 1024)
+    preset["hyperparameters"].update(n_steps=128, batch_size=256, n_epochs=2)
+    preset["selection"] = {"every": 1024, "suites": ["nominal", "initial_sway"], "episodes": 16}
+    result = train.train(preset, tmp_path, progress=False)
+    rows = result["selection"]
+    assert len(rows) >= 6
+    scores = [train.selection_score([{"success_rate": r[f"{s}_success_rate"], "settle_time": r[f"{s}_settle_time"]} for s in ("nominal", "initial_sway")]) for r in rows]
+    best = max(range(len(rows)), key=lambda i: scores[i])
+    assert rows[best]["kept"] and sum(r["kept"] for r in rows[best + 1 :]) == 0
+    # The run folder's policy is the best one: evaluated again, it scores the best row's score.
+    again = []
+    for suite in ("nominal", "initial_sway"):
+        metrics, _, _, _ = evaluation.run_controller(suite, tmp_path, 16, train.SELECTION_SEED, traced=0)
+        settle = metrics[:, evaluation.METRIC_NAMES.index("settle_time")]
+        again.append({"success_rate": metrics[:, 0].mean(), "settle_time": np.nanmean(settle) if np.isfinite(settle).any() else np.nan})
+    assert train.selection_score(again) == scores[best]
+    assert (tmp_path / "last" / "policy.json").is_file() and (tmp_path / "selection.csv").is_file()
+
+
+def test_exported_policy_holds_its_action_for_the_repeat_it_was_trained_with(tmp_path):
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    from cranegym import CraneVecEnv
+
+    controller = {"task": {"action_mode": "residual", "action_repeat": 3}}
+    venv = VecNormalize(CraneVecEnv(4, seed=0, **controller))
+    model = PPO("MlpPolicy", venv, n_steps=64, batch_size=64, seed=0, device="cpu")
+    model.learn(256)
+    train.export_policy(model, venv, tmp_path / "policy.json", controller)
+    rust = evaluation.evaluate({"exported": str(tmp_path / "policy.json")}, ["nominal"], episodes=6, seed=5)
+    venv.training = False
+    held: dict[str, np.ndarray] = {}
+    steps = [0]
+
+    def sb3(observations):
+        # The Python evaluation calls every control period: decide every third.
+        if steps[0] % 3 == 0:
+            held["action"], _ = model.predict(venv.normalize_obs(observations), deterministic=True)
+        steps[0] += 1
+        return held["action"]
+
+    sb3.__name__ = "sb3"
+    # The callable runs on the suite's config with the same controller settings.
+    _, _, trace, _ = evaluation.run_controller("nominal", sb3, 6, 5, overrides=controller)
+    assert rust.outcomes[0].trace.shape[0] > 30
+    np.testing.assert_allclose(rust.outcomes[0].trace[:, 8:10], trace[:, 8:10], atol=1e-5)
