@@ -19,6 +19,7 @@ use std::sync::Arc;
 use crate::config::EnvConfig;
 use crate::env::{CraneEnv, Transition};
 use crate::error::{CraneError, Result, check_finite};
+use crate::limits::{MAX_ENVS, MAX_THREADS, check_count, try_filled, try_vec};
 use crate::task::{Cause, observation_size};
 
 /// Smallest chunk worth a thread of its own (about 10 µs of work at the
@@ -187,16 +188,23 @@ fn write_info(env: &CraneEnv, t: &Transition, info: &mut [f64]) {
 impl Batch {
     /// `num_envs` environments on `num_threads` threads (default: the
     /// available parallelism), env `i` seeded `seed + i`.
+    ///
+    /// Sizes are checked against [`crate::limits`] and the envs allocated
+    /// fallibly, so an oversized batch is an error, not an abort; no more
+    /// threads start than the batch can use (one per
+    /// [`MIN_ENVS_PER_THREAD`] envs).
     pub fn new(config: EnvConfig, num_envs: usize, seed: u64, num_threads: Option<usize>, autoreset: AutoReset) -> Result<Self> {
-        if num_envs == 0 {
-            return Err(CraneError::invalid("num_envs", 0, "at least 1 environment"));
-        }
-        config.validate()?;
+        check_count("num_envs", num_envs, 1, MAX_ENVS, "a number of environments")?;
         let num_threads = match num_threads {
-            Some(0) => return Err(CraneError::invalid("num_threads", 0, "at least 1 thread")),
-            Some(n) => n,
+            Some(n) => {
+                check_count("num_threads", n, 1, MAX_THREADS, "a number of threads")?;
+                n
+            }
             None => std::thread::available_parallelism().map_or(1, |n| n.get()),
         };
+        let num_threads = num_threads.min((num_envs / MIN_ENVS_PER_THREAD).max(1));
+        env_seed("seed", seed, num_envs - 1)?;
+        config.validate()?;
         let pool = if num_threads > 1 {
             let pool = rayon::ThreadPoolBuilder::new()
                 .num_threads(num_threads - 1)
@@ -208,8 +216,10 @@ impl Batch {
             None
         };
         let config = Arc::new(config);
-        let envs = (0..num_envs).map(|i| CraneEnv::new(config.clone(), seed.wrapping_add(i as u64))).collect();
-        Ok(Self { config, envs, ended: vec![false; num_envs], autoreset, pool, num_threads })
+        let mut envs = try_vec("num_envs", num_envs)?;
+        envs.extend((0..num_envs).map(|i| CraneEnv::new(config.clone(), seed + i as u64)));
+        let ended = try_filled("num_envs", num_envs, false)?;
+        Ok(Self { config, envs, ended, autoreset, pool, num_threads })
     }
 
     /// Number of environments.
@@ -262,11 +272,35 @@ impl Batch {
         if let Some(mask) = mask {
             expect_len("mask", mask.len(), n, || format!("({n},)"))?;
         }
+        if let Some(seed) = seed {
+            env_seed("seed", seed, n - 1)?;
+        }
         for (i, env) in self.envs.iter_mut().enumerate() {
             if mask.is_some_and(|m| !m[i]) {
                 continue;
             }
-            env.reset(seed.map(|s| s.wrapping_add(i as u64)));
+            env.reset(seed.map(|s| s + i as u64));
+            env.observe(&mut observations[i * obs_size..(i + 1) * obs_size]);
+            self.ended[i] = false;
+        }
+        Ok(())
+    }
+
+    /// Resets env `i` with exactly `seeds[i]` (`None`: its stream goes on),
+    /// for the envs where `mask` is true (all without a mask).
+    pub fn reset_each(&mut self, seeds: &[Option<u64>], mask: Option<&[bool]>, observations: &mut [f32]) -> Result<()> {
+        let n = self.len();
+        let obs_size = self.observation_size();
+        expect_len("seed", seeds.len(), n, || format!("({n},)"))?;
+        expect_len("observations", observations.len(), n * obs_size, || format!("({n}, {obs_size})"))?;
+        if let Some(mask) = mask {
+            expect_len("mask", mask.len(), n, || format!("({n},)"))?;
+        }
+        for (i, env) in self.envs.iter_mut().enumerate() {
+            if mask.is_some_and(|m| !m[i]) {
+                continue;
+            }
+            env.reset(seeds[i]);
             env.observe(&mut observations[i * obs_size..(i + 1) * obs_size]);
             self.ended[i] = false;
         }
@@ -317,6 +351,14 @@ impl Batch {
         }
         Ok(())
     }
+}
+
+/// Checks that `seed + offset` (the seed of env `offset`) is a seed, so that
+/// no two envs share a stream by wrapping around 2^64.
+pub fn env_seed(name: &str, seed: u64, offset: usize) -> Result<u64> {
+    seed.checked_add(offset as u64).ok_or_else(|| {
+        CraneError::invalid(name, seed, format!("a seed <= 2**64 - {} so that env i's seed + i stays below 2**64", offset as u128 + 1))
+    })
 }
 
 fn expect_len(what: &'static str, got: usize, expected: usize, shape: impl Fn() -> String) -> Result<()> {

@@ -17,7 +17,8 @@ use crate::dist::Dist;
 use crate::dynamics::BETA_LIMIT;
 use crate::error::{CraneError, Result};
 use crate::params::{Axis, CraneParams, DriveSet};
-use crate::simulate::{DEFAULT_SUBSTEPS, validate_step};
+use crate::limits::MAX_EPISODE_STEPS;
+use crate::simulate::{DEFAULT_SUBSTEPS, validate_resolution, validate_step};
 
 /// The presets compiled into the library, by name.
 pub const PRESETS: &[(&str, &str)] = &[
@@ -286,7 +287,7 @@ impl EnvConfig {
     pub fn load(spec: &str, overrides: Option<toml::Table>) -> Result<Self> {
         let mut table = resolve(spec, 0)?;
         if let Some(overrides) = overrides {
-            merge(&mut table, expand_dotted(overrides));
+            merge_layer(&mut table, expand_dotted(overrides));
         }
         table.remove("base");
         let config: EnvConfig = from_table(&table, spec)?;
@@ -299,7 +300,7 @@ impl EnvConfig {
         let mut table = parse(text, "<string>")?;
         if let Some(base) = take_base(&mut table)? {
             let mut merged = resolve(&base, 1)?;
-            merge(&mut merged, table);
+            merge_layer(&mut merged, table);
             table = merged;
         }
         let config: EnvConfig = from_table(&table, "<string>")?;
@@ -317,6 +318,9 @@ impl EnvConfig {
     pub fn validate(&self) -> Result<()> {
         self.crane.validate()?;
         validate_step(self.sim.dt, self.sim.substeps).map_err(|e| prefix(e, "sim."))?;
+        // The shortest rope and strongest gravity any episode may draw.
+        let ((rope_min, _), (_, gravity)) = (self.support("rope_min"), self.support("gravity"));
+        validate_resolution(self.sim.dt, self.sim.substeps, rope_min, gravity).map_err(|e| prefix(e, "sim."))?;
         let h = self.sim.substep();
         for (axis, drive) in Axis::ALL.iter().zip(self.drives.axes()) {
             drive.validate(*axis, h)?;
@@ -372,8 +376,12 @@ impl EnvConfig {
 
     fn validate_task(&self) -> Result<()> {
         let t = &self.task;
-        if !(t.time_limit >= self.sim.dt && t.time_limit.is_finite()) {
-            return Err(CraneError::invalid("task.time_limit", t.time_limit, format!("a duration >= sim.dt = {} s", self.sim.dt)));
+        if !(t.time_limit >= self.sim.dt && t.time_limit / self.sim.dt <= MAX_EPISODE_STEPS) {
+            return Err(CraneError::invalid(
+                "task.time_limit",
+                t.time_limit,
+                format!("a duration in [sim.dt, {MAX_EPISODE_STEPS:e} sim.dt] = [{}, {}] s (limits::MAX_EPISODE_STEPS)", self.sim.dt, MAX_EPISODE_STEPS * self.sim.dt),
+            ));
         }
         for (field, value) in [
             ("task.position_tolerance", t.position_tolerance),
@@ -520,11 +528,26 @@ fn resolve(spec: &str, depth: usize) -> Result<toml::Table> {
     match take_base(&mut table)? {
         Some(base) => {
             let mut merged = resolve(&base, depth + 1)?;
-            merge(&mut merged, table);
+            merge_layer(&mut merged, table);
             Ok(merged)
         }
         None => Ok(table),
     }
+}
+
+/// Merges a layer (overrides, or a file over its `base`) into what it
+/// overrides. The one rule for explicit values against randomization: a
+/// `[crane]` value the layer sets explicitly wins, so the `[randomize]`
+/// entry it inherits for that parameter is dropped; a layer that sets both
+/// keeps both (the value is the nominal one, the draw is per episode).
+pub fn merge_layer(into: &mut toml::Table, from: toml::Table) {
+    if let Some(toml::Value::Table(crane)) = from.get("crane") {
+        let randomized_here = |name: &str| matches!(from.get("randomize"), Some(toml::Value::Table(r)) if r.contains_key(name));
+        if let Some(toml::Value::Table(inherited)) = into.get_mut("randomize") {
+            inherited.retain(|name, _| !crane.contains_key(name) || randomized_here(name));
+        }
+    }
+    merge(into, from);
 }
 
 /// Deep merge: tables merge key by key, any other value replaces. A

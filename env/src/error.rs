@@ -59,6 +59,22 @@ pub enum CraneError {
         /// The value (NaN, inf or -inf).
         value: f64,
     },
+    /// A controller (an exported policy, say) produced a NaN or infinite
+    /// action in an evaluation.
+    #[error(
+        "the controller's action for scenario {scenario} at step {step} is non-finite (component {index} = {value}); \
+         a policy whose weights or normalization overflow cannot be evaluated"
+    )]
+    ControllerOutput {
+        /// Scenario index.
+        scenario: usize,
+        /// Step of the episode at which the action was asked for.
+        step: u32,
+        /// Action component.
+        index: usize,
+        /// The value.
+        value: f64,
+    },
     /// The simulation left the model's domain of validity.
     #[error("simulation fault at t = {time:.3} s: {fault}")]
     Simulation {

@@ -14,7 +14,9 @@ use crate::config::EnvConfig;
 use crate::controller::Controller;
 use crate::dynamics::{ALPHA, BETA, L, PHI, R};
 use crate::env::{CraneEnv, Transition};
+use crate::batch::env_seed;
 use crate::error::{CraneError, Result, check_finite};
+use crate::limits::{MAX_EPISODES, MAX_THREADS, MAX_TRACE_ROWS, check_count, try_vec};
 use crate::metrics::{EpisodeMetrics, Recorder, Sample};
 use crate::task::Cause;
 
@@ -46,7 +48,7 @@ struct Run {
 }
 
 impl Run {
-    fn new(config: &Arc<EnvConfig>, seed: u64, traced: bool) -> Self {
+    fn new(config: &Arc<EnvConfig>, seed: u64, trace_rows: usize) -> Result<Self> {
         let mut env = CraneEnv::new(config.clone(), seed);
         let d = &config.drives;
         let recorder_scale = [d.slew.max_speed / d.slew.max_accel, d.trolley.max_speed / d.trolley.max_accel, d.hoist.max_speed / d.hoist.max_accel];
@@ -65,10 +67,10 @@ impl Run {
             observation,
             action: vec![0.0; config.task.axes.count()],
             outcome: None,
-            trace: traced.then(Vec::new),
+            trace: if trace_rows > 0 { Some(try_vec("traced", trace_rows)?) } else { None },
         };
         run.push_trace(f64::NAN, f64::NAN);
-        run
+        Ok(run)
     }
 
     fn push_trace(&mut self, position_error: f64, swing_amplitude: f64) {
@@ -105,12 +107,20 @@ impl Run {
         }
     }
 
-    fn run_to_end(&mut self, controller: &mut dyn Controller) {
+    /// Runs scenario `scenario` to its end; a non-finite action is an error
+    /// naming the scenario and step (stepping it would end the episode as a
+    /// silent `invalid_state`).
+    fn run_to_end(&mut self, scenario: usize, controller: &mut dyn Controller) -> Result<()> {
         controller.reset(&self.env);
         while self.outcome.is_none() {
             controller.act(&self.env, &self.observation, &mut self.action);
+            if let Some((index, value)) = self.action.iter().enumerate().find(|(_, a)| !a.is_finite()) {
+                let step = self.env.state().steps;
+                return Err(CraneError::ControllerOutput { scenario, step, index, value: f64::from(*value) });
+            }
             self.advance();
         }
+        Ok(())
     }
 }
 
@@ -131,15 +141,31 @@ impl Evaluation {
     /// `episodes` scenarios, scenario `i` seeded `seed + i`; the first
     /// `traced` keep a trace of every step ([`TRACE_FIELDS`]).
     pub fn new(config: EnvConfig, episodes: usize, seed: u64, num_threads: Option<usize>, traced: usize) -> Result<Self> {
-        if episodes == 0 {
-            return Err(CraneError::invalid("episodes", 0, "at least 1 episode"));
+        check_count("episodes", episodes, 1, MAX_EPISODES, "a number of episodes")?;
+        let traced = traced.min(episodes);
+        if let Some(n) = num_threads {
+            check_count("num_threads", n, 1, MAX_THREADS, "a number of threads")?;
         }
+        env_seed("seed", seed, episodes - 1)?;
         config.validate()?;
+        // A trace holds the first row and one per step of the longest episode.
+        let trace_rows = (config.task.time_limit / config.sim.dt).ceil() as usize + 2;
+        if traced.saturating_mul(trace_rows) > MAX_TRACE_ROWS {
+            return Err(CraneError::invalid(
+                "traced",
+                traced,
+                format!("at most {MAX_TRACE_ROWS} trace rows in all ({trace_rows} per traced episode of this config)"),
+            ));
+        }
         let config = Arc::new(config);
-        let runs = (0..episodes).map(|i| Run::new(&config, seed.wrapping_add(i as u64), i < traced)).collect();
-        let threads = num_threads.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+        let mut runs = try_vec("episodes", episodes)?;
+        for i in 0..episodes {
+            runs.push(Run::new(&config, seed + i as u64, if i < traced { trace_rows } else { 0 })?);
+        }
+        let available = std::thread::available_parallelism().map_or(1, |n| n.get());
+        let threads = num_threads.unwrap_or(available).min(episodes);
         let pool = rayon::ThreadPoolBuilder::new()
-            .num_threads(threads.max(1))
+            .num_threads(threads)
             .build()
             .map_err(|e| CraneError::State(format!("cannot start {threads} threads: {e}")))?;
         Ok(Self { config, runs, pool })
@@ -169,22 +195,26 @@ impl Evaluation {
     /// Runs every unfinished scenario to its end under its own controller
     /// (`controllers[i]` for scenario `i`), in parallel.
     pub fn run(&mut self, controllers: &mut [Box<dyn Controller>]) -> Result<()> {
-        if controllers.len() != self.runs.len() {
+        self.run_range(0, controllers)
+    }
+
+    /// Runs the unfinished scenarios `first..first + controllers.len()` to
+    /// their ends, `controllers[j]` for scenario `first + j`: callers run a
+    /// large evaluation in chunks to stay interruptible.
+    pub fn run_range(&mut self, first: usize, controllers: &mut [Box<dyn Controller>]) -> Result<()> {
+        let n = self.runs.len();
+        let Some(runs) = first.checked_add(controllers.len()).filter(|end| *end <= n).map(|end| &mut self.runs[first..end]) else {
             return Err(CraneError::Shape {
                 what: "controllers",
-                expected: format!("{} controllers", self.runs.len()),
+                expected: format!("at most {} controllers from scenario {first}", n.saturating_sub(first)),
                 got: format!("{}", controllers.len()),
             });
-        }
-        let runs = &mut self.runs;
+        };
         self.pool.install(|| {
-            runs.par_iter_mut().zip(controllers.par_iter_mut()).for_each(|(run, controller)| {
-                if run.outcome.is_none() {
-                    run.run_to_end(controller.as_mut());
-                }
-            });
-        });
-        Ok(())
+            runs.par_iter_mut().zip(controllers.par_iter_mut()).enumerate().try_for_each(|(j, (run, controller))| {
+                if run.outcome.is_none() { run.run_to_end(first + j, controller.as_mut()) } else { Ok(()) }
+            })
+        })
     }
 
     /// Observations of all scenarios into `out` (`n × obs_size`); finished

@@ -21,6 +21,7 @@ pub mod env;
 pub mod evaluation;
 pub mod error;
 pub mod integrator;
+pub mod limits;
 pub mod metrics;
 pub mod params;
 pub mod policy;

@@ -6,6 +6,7 @@ use nalgebra::SVector;
 
 use crate::dynamics::{self, BETA, BETA_LIMIT, CraneState, L, R};
 use crate::error::{CraneError, Result, check_finite};
+use crate::limits::{MAX_DT, MAX_SUBSTEPS, MIN_SUBSTEPS_PER_SWING, check_count, try_vec};
 use crate::integrator::{StopEvents, apply_stops, check_domain, rk4};
 use crate::params::{CraneParams, DriveKind};
 
@@ -82,29 +83,74 @@ pub fn simulate(
     dt: f64,
     substeps: usize,
 ) -> Result<Vec<[f64; 10]>> {
-    params.validate()?;
-    validate_step(dt, substeps)?;
-    validate_initial(params, &initial)?;
-    check_finite("inputs", inputs.iter().flatten().copied())?;
-
-    let mut state = initial;
-    let mut out = Vec::with_capacity(inputs.len() + 1);
-    out.push(state.to_array());
-    for (k, u) in inputs.iter().enumerate() {
-        advance(params, kinds, &mut state, *u, dt, substeps)
-            .map_err(|fault| CraneError::Simulation { time: k as f64 * dt, fault })?;
-        out.push(state.to_array());
-    }
+    let mut simulation = Simulation::new(params, kinds, initial, dt, substeps)?;
+    let mut out = try_vec("inputs", inputs.len() + 1)?;
+    out.push(initial.to_array());
+    simulation.run(inputs, &mut out)?;
     Ok(out)
 }
 
-/// Checks a control period and substep count.
-pub fn validate_step(dt: f64, substeps: usize) -> Result<()> {
-    if !(dt > 0.0 && dt.is_finite()) {
-        return Err(CraneError::invalid("dt", dt, "a finite time step > 0 s"));
+/// An open-loop simulation that can be advanced in pieces (the bindings run
+/// long input sequences in chunks and check for Ctrl-C in between).
+#[derive(Debug, Clone)]
+pub struct Simulation {
+    params: CraneParams,
+    kinds: [DriveKind; 3],
+    state: CraneState,
+    dt: f64,
+    substeps: usize,
+    steps: usize,
+}
+
+impl Simulation {
+    /// Validates the arguments as [`simulate`] does; starts at `initial`.
+    pub fn new(params: &CraneParams, kinds: [DriveKind; 3], initial: CraneState, dt: f64, substeps: usize) -> Result<Self> {
+        params.validate()?;
+        validate_step(dt, substeps)?;
+        validate_resolution(dt, substeps, params.rope_min, params.gravity)?;
+        validate_initial(params, &initial)?;
+        Ok(Self { params: *params, kinds, state: initial, dt, substeps, steps: 0 })
     }
-    if substeps == 0 {
-        return Err(CraneError::invalid("substeps", substeps, "an integer >= 1"));
+
+    /// Simulates `inputs.len()` more control intervals, appending the state
+    /// after each to `out`.
+    pub fn run(&mut self, inputs: &[[f64; 3]], out: &mut Vec<[f64; 10]>) -> Result<()> {
+        check_finite("inputs", inputs.iter().flatten().copied())?;
+        out.try_reserve(inputs.len())
+            .map_err(|e| CraneError::invalid("inputs", inputs.len(), format!("a length whose states this machine can allocate ({e})")))?;
+        for u in inputs {
+            advance(&self.params, self.kinds, &mut self.state, *u, self.dt, self.substeps)
+                .map_err(|fault| CraneError::Simulation { time: self.steps as f64 * self.dt, fault })?;
+            self.steps += 1;
+            out.push(self.state.to_array());
+        }
+        Ok(())
+    }
+}
+
+/// Checks a control period and substep count against [`crate::limits`].
+pub fn validate_step(dt: f64, substeps: usize) -> Result<()> {
+    if !(dt > 0.0 && dt <= MAX_DT) {
+        return Err(CraneError::invalid("dt", dt, format!("a control period in (0, {MAX_DT}] s (limits::MAX_DT: longer periods do not resolve the swing and drive dynamics)")));
+    }
+    check_count("substeps", substeps, 1, MAX_SUBSTEPS, "an integer number of RK4 substeps")
+}
+
+/// Checks that the RK4 substep resolves the swing of the shortest rope
+/// `rope_min` at gravity `gravity` ([`MIN_SUBSTEPS_PER_SWING`] substeps per
+/// period); the error blames `dt`, the value to change.
+pub fn validate_resolution(dt: f64, substeps: usize, rope_min: f64, gravity: f64) -> Result<()> {
+    let period = 2.0 * std::f64::consts::PI * (rope_min / gravity).sqrt();
+    let longest = period / MIN_SUBSTEPS_PER_SWING * substeps as f64;
+    if dt > longest {
+        return Err(CraneError::invalid(
+            "dt",
+            dt,
+            format!(
+                "a control period <= {longest:.4} s at {substeps} substep(s): RK4 needs {MIN_SUBSTEPS_PER_SWING} substeps per swing period \
+                 ({period:.3} s at rope_min = {rope_min} m); raise substeps or lower dt"
+            ),
+        ));
     }
     Ok(())
 }

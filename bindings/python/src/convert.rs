@@ -138,3 +138,91 @@ pub fn step_output<'a>(
         infos: slice_mut("infos", infos)?,
     })
 }
+
+/// An integer argument as `i128` (numpy integers included); anything else —
+/// a float, a bool, a string — is a `ConfigError` naming the argument.
+/// Integers beyond `i128` saturate, so range checks still name them.
+fn integer(obj: &Bound<'_, PyAny>, name: &str, expected: &str) -> Result<i128> {
+    let not_integer = || ConfigError::new_err(format!("invalid value for `{name}`: expected {expected}, got {}", describe(obj)));
+    if obj.is_instance_of::<PyBool>() || !obj.hasattr("__index__").unwrap_or(false) {
+        return Err(not_integer().into());
+    }
+    let index = obj.call_method0("__index__").map_err(|_| not_integer())?;
+    Ok(match index.extract::<i128>() {
+        Ok(v) => v,
+        Err(_) if index.lt(0).unwrap_or(false) => i128::MIN,
+        Err(_) => i128::MAX,
+    })
+}
+
+fn describe(obj: &Bound<'_, PyAny>) -> String {
+    let repr = obj.repr().map(|r| r.to_string()).unwrap_or_default();
+    let kind = obj.get_type().name().map(|n| n.to_string()).unwrap_or_default();
+    format!("{repr} ({kind})")
+}
+
+/// A count argument in `[min, max]`: the error names it, its value and the
+/// range (a negative count is not Python's bare `OverflowError`).
+pub fn count(obj: &Bound<'_, PyAny>, name: &str, min: usize, max: usize) -> Result<usize> {
+    let expected = format!("an integer in [{min}, {max}]");
+    let value = integer(obj, name, &expected)?;
+    match usize::try_from(value) {
+        Ok(v) if (min..=max).contains(&v) => Ok(v),
+        _ => Err(ConfigError::new_err(format!("invalid value for `{name}`: expected {expected}, got {}", describe(obj))).into()),
+    }
+}
+
+/// Seeds follow gymnasium's rule: a non-negative integer (numpy integers
+/// too), here below 2**64; `offset` more envs take `seed + 1 ...` and must
+/// stay below 2**64 as well, so that no two seeds alias by wrapping.
+pub fn seed(obj: &Bound<'_, PyAny>, name: &str, offset: usize) -> Result<u64> {
+    let limit = (1u128 << 64) - offset as u128;
+    let expected = if offset == 0 {
+        "a non-negative integer below 2**64".to_owned()
+    } else {
+        format!("a non-negative integer below 2**64 - {offset} (env i takes seed + i)")
+    };
+    let value = integer(obj, name, &expected)?;
+    match u128::try_from(value) {
+        Ok(v) if v < limit => Ok(v as u64),
+        _ => Err(ConfigError::new_err(format!("invalid value for `{name}`: expected {expected}, got {}", describe(obj))).into()),
+    }
+}
+
+/// The seeds of a reset.
+pub enum Seeds {
+    /// No seed: every env's stream goes on.
+    Stream,
+    /// Env `i` gets `seed + i`.
+    Base(u64),
+    /// Env `i` gets exactly `seeds[i]` (`None`: its stream goes on).
+    Each(Vec<Option<u64>>),
+}
+
+/// `None`, one seed for a batch of `num_envs`, or a sequence of one seed (or
+/// `None`) per env.
+pub fn seeds(obj: Option<&Bound<'_, PyAny>>, num_envs: usize) -> Result<Seeds> {
+    let Some(obj) = obj.filter(|o| !o.is_none()) else { return Ok(Seeds::Stream) };
+    if obj.hasattr("__index__").unwrap_or(false) || obj.is_instance_of::<PyFloat>() || obj.is_instance_of::<PyString>() || obj.is_instance_of::<PyBool>() {
+        return Ok(Seeds::Base(seed(obj, "seed", num_envs - 1)?));
+    }
+    let items: Vec<Bound<'_, PyAny>> = match obj.try_iter() {
+        Ok(iter) => iter.collect::<PyResult<_>>()?,
+        Err(_) => {
+            return Err(ConfigError::new_err(format!(
+                "invalid value for `seed`: expected None, a non-negative integer or a list of {num_envs} of those, got {}",
+                describe(obj)
+            ))
+            .into());
+        }
+    };
+    if items.len() != num_envs {
+        return Err(crate::errors::ShapeError::new_err(format!("wrong length for `seed`: expected {num_envs} seeds, got {}", items.len())).into());
+    }
+    let each = items
+        .iter()
+        .enumerate()
+        .map(|(i, s)| if s.is_none() { Ok(None) } else { seed(s, &format!("seed[{i}]"), 0).map(Some) })
+        .collect::<Result<_>>()?;
+    Ok(Seeds::Each(each))
+}

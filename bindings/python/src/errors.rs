@@ -9,6 +9,9 @@
 //!   stepping an ended episode, an unknown remote session);
 //! - `RemoteError(ConnectionError)`: no server, a dead server, a protocol
 //!   mismatch; `TimeoutError` when a server does not answer in time;
+//! - `InternalError(RuntimeError)`: a panic in the native code (a bug),
+//!   caught before it reaches Python as pyo3's `PanicException`, a
+//!   `BaseException` that `except Exception` would miss;
 //! - file errors are `OSError` (`FileNotFoundError` for a missing file).
 
 use cranegym_env::CraneError;
@@ -24,6 +27,7 @@ create_exception!(cranegym, NonFiniteError, PyValueError, "A NaN or infinite val
 create_exception!(cranegym, SimulationError, PyRuntimeError, "The simulated state left the model's domain of validity.");
 create_exception!(cranegym, StateError, PyRuntimeError, "An operation that is not allowed in the current state.");
 create_exception!(cranegym, RemoteError, PyConnectionError, "The environment server is missing, died, or speaks another protocol.");
+create_exception!(cranegym, InternalError, PyRuntimeError, "A bug in cranegym's native code (a caught panic); please report it.");
 
 
 /// A core error or a Python error, so that bindings can use `?` on both.
@@ -76,7 +80,7 @@ impl From<Error> for PyErr {
                         ConfigError::new_err(message)
                     }
                     CraneError::Shape { .. } => ShapeError::new_err(message),
-                    CraneError::NonFinite { .. } => NonFiniteError::new_err(message),
+                    CraneError::NonFinite { .. } | CraneError::ControllerOutput { .. } => NonFiniteError::new_err(message),
                     CraneError::Simulation { .. } => SimulationError::new_err(message),
                     CraneError::State(_) => StateError::new_err(message),
                     CraneError::Io { message: ref os, .. } if os.contains("No such file") => {
@@ -92,6 +96,37 @@ impl From<Error> for PyErr {
 /// Result of a binding call.
 pub type Result<T> = std::result::Result<T, Error>;
 
+/// Runs a native call, turning a panic into [`InternalError`] so that no
+/// panic crosses into Python.
+pub fn guard<T, E: Into<Error>>(call: impl FnOnce() -> std::result::Result<T, E>) -> Result<T> {
+    match std::panic::catch_unwind(std::panic::AssertUnwindSafe(call)) {
+        Ok(result) => result.map_err(Into::into),
+        Err(payload) => {
+            let what = payload
+                .downcast_ref::<&str>()
+                .map(|s| (*s).to_owned())
+                .or_else(|| payload.downcast_ref::<String>().cloned())
+                .unwrap_or_else(|| "unknown panic".to_owned());
+            Err(InternalError::new_err(format!("internal error in cranegym's native code (please report it): {what}")).into())
+        }
+    }
+}
+
+/// Exclusive access to an object that one thread steps at a time; a second
+/// thread gets a clear `StateError` instead of pyo3's "Already mutably
+/// borrowed".
+pub fn exclusive<'py, T: pyo3::PyClass<Frozen = pyo3::pyclass::boolean_struct::False>>(
+    slf: &Bound<'py, T>,
+    what: &str,
+) -> Result<PyRefMut<'py, T>> {
+    slf.try_borrow_mut().map_err(|_| {
+        StateError::new_err(format!(
+            "this {what} is in use by another thread; call it from one thread at a time, or give each thread its own"
+        ))
+        .into()
+    })
+}
+
 /// Registers the exception classes on the module.
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     let py = m.py();
@@ -101,5 +136,6 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("SimulationError", py.get_type::<SimulationError>())?;
     m.add("StateError", py.get_type::<StateError>())?;
     m.add("RemoteError", py.get_type::<RemoteError>())?;
+    m.add("InternalError", py.get_type::<InternalError>())?;
     Ok(())
 }

@@ -24,8 +24,14 @@ use numpy::{IntoPyArray, PyArray1, PyArray2, PyReadonlyArray1, PyReadonlyArray2,
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
-use crate::convert::{crane_params, dict_to_toml, drive_kinds, slice, slice_mut, step_output};
-use crate::errors::{Result, ShapeError, StateError};
+use cranegym_env::limits::{MAX_ENVS, MAX_EPISODES, MAX_SUBSTEPS, MAX_THREADS};
+
+use crate::convert::{Seeds, count, crane_params, dict_to_toml, drive_kinds, seeds, slice, slice_mut, step_output};
+use crate::errors::{Result, ShapeError, StateError, exclusive, guard};
+
+/// Steps of `simulate` and scenarios of an evaluation run per native call
+/// between two checks for Ctrl-C (each chunk takes well under a second).
+const CHUNK: usize = 4096;
 
 fn load(config: &str, overrides: Option<&Bound<'_, PyDict>>) -> Result<EnvConfig> {
     let overrides = overrides.map(dict_to_toml).transpose()?;
@@ -62,7 +68,7 @@ fn parameter_names() -> Vec<&'static str> {
 
 /// Open-loop simulation (`cranegym.simulate` validates and calls this).
 #[pyfunction]
-#[pyo3(signature = (params, q0, qd0, inputs, dt, drive, substeps = DEFAULT_SUBSTEPS))]
+#[pyo3(signature = (params, q0, qd0, inputs, dt, drive, substeps = None))]
 #[allow(clippy::too_many_arguments)]
 fn simulate<'py>(
     py: Python<'py>,
@@ -72,8 +78,9 @@ fn simulate<'py>(
     inputs: PyReadonlyArray2<'py, f64>,
     dt: f64,
     drive: &Bound<'py, PyAny>,
-    substeps: usize,
+    substeps: Option<&Bound<'py, PyAny>>,
 ) -> Result<Bound<'py, PyArray2<f64>>> {
+    let substeps = substeps.map_or(Ok(DEFAULT_SUBSTEPS), |s| count(s, "substeps", 1, MAX_SUBSTEPS))?;
     let params = crane_params(params)?;
     let kinds = drive_kinds(drive)?;
     let q0 = five("q0", slice("q0", &q0)?)?;
@@ -89,7 +96,14 @@ fn simulate<'py>(
     let flat = slice("inputs", &inputs)?;
     let rows: Vec<[f64; 3]> = flat.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect();
     let initial = CraneState { q: Vec5::from(q0), qd: Vec5::from(qd0) };
-    let states = py.detach(|| cranegym_env::simulate(&params, kinds, initial, &rows, dt, substeps))?;
+    let mut simulation = cranegym_env::simulate::Simulation::new(&params, kinds, initial, dt, substeps)?;
+    let mut states = cranegym_env::limits::try_vec("inputs", rows.len() + 1)?;
+    states.push(initial.to_array());
+    // In chunks, so that Ctrl-C interrupts a long simulation.
+    for chunk in rows.chunks(CHUNK) {
+        py.detach(|| guard(|| simulation.run(chunk, &mut states)))?;
+        py.check_signals()?;
+    }
     let n = states.len();
     let array = Array2::from_shape_vec((n, 10), states.into_iter().flatten().collect())
         .map_err(|e| pyo3::exceptions::PyRuntimeError::new_err(e.to_string()))?;
@@ -142,17 +156,21 @@ impl Batch {
 #[pymethods]
 impl Batch {
     #[new]
-    #[pyo3(signature = (config = "polar_crane", num_envs = 1, seed = 0, num_threads = None, autoreset = "same_step", overrides = None))]
+    #[pyo3(signature = (config = "polar_crane", num_envs = None, seed = None, num_threads = None, autoreset = "same_step", overrides = None))]
     fn new(
         config: &str,
-        num_envs: usize,
-        seed: u64,
-        num_threads: Option<usize>,
+        num_envs: Option<&Bound<'_, PyAny>>,
+        seed: Option<&Bound<'_, PyAny>>,
+        num_threads: Option<&Bound<'_, PyAny>>,
         autoreset: &str,
         overrides: Option<&Bound<'_, PyDict>>,
     ) -> Result<Self> {
+        let num_envs = num_envs.map_or(Ok(1), |n| count(n, "num_envs", 1, MAX_ENVS))?;
+        let seed = seed.map_or(Ok(0), |s| convert::seed(s, "seed", num_envs - 1))?;
+        let num_threads = threads(num_threads)?;
         let config = load(config, overrides)?;
-        let batch = CoreBatch::new(config, num_envs, seed, num_threads, autoreset_mode(autoreset)?)?;
+        let mode = autoreset_mode(autoreset)?;
+        let batch = guard(|| CoreBatch::new(config, num_envs, seed, num_threads, mode))?;
         Ok(Self { inner: Some(batch) })
     }
 
@@ -205,27 +223,35 @@ impl Batch {
     }
 
     /// Resets all envs (or those where `mask` is true) and writes their
-    /// observations; env `i` is reseeded `seed + i` when a seed is given.
+    /// observations; env `i` is reseeded `seed + i` when a seed is given, or
+    /// `seed[i]` when a list of seeds (or `None`s) is.
     #[pyo3(signature = (observations, seed = None, mask = None))]
     fn reset(
-        &mut self,
+        slf: &Bound<'_, Self>,
         py: Python<'_>,
         mut observations: PyReadwriteArray2<'_, f32>,
-        seed: Option<u64>,
+        seed: Option<&Bound<'_, PyAny>>,
         mask: Option<PyReadonlyArray1<'_, bool>>,
     ) -> Result<()> {
-        let batch = self.get_mut()?;
+        let mut this = exclusive(slf, "environment")?;
+        let batch = this.get_mut()?;
+        let seeds = seeds(seed, batch.len())?;
         let obs = slice_mut("observations", &mut observations)?;
         let mask = mask.as_ref().map(|m| slice("mask", m)).transpose()?;
-        py.detach(|| batch.reset(seed, mask, obs))?;
-        Ok(())
+        py.detach(|| {
+            guard(|| match &seeds {
+                Seeds::Stream => batch.reset(None, mask, obs),
+                Seeds::Base(seed) => batch.reset(Some(*seed), mask, obs),
+                Seeds::Each(each) => batch.reset_each(each, mask, obs),
+            })
+        })
     }
 
     /// Steps every env; see `cranegym_env::batch::StepOutput` for the
     /// buffers.
     #[allow(clippy::too_many_arguments)]
     fn step(
-        &mut self,
+        slf: &Bound<'_, Self>,
         py: Python<'_>,
         actions: PyReadonlyArray2<'_, f32>,
         mut observations: PyReadwriteArray2<'_, f32>,
@@ -235,11 +261,11 @@ impl Batch {
         mut final_observations: PyReadwriteArray2<'_, f32>,
         mut infos: PyReadwriteArray2<'_, f64>,
     ) -> Result<()> {
-        let batch = self.get_mut()?;
+        let mut this = exclusive(slf, "environment")?;
+        let batch = this.get_mut()?;
         let actions = slice("actions", &actions)?;
         let out = step_output(&mut observations, &mut rewards, &mut terminated, &mut truncated, &mut final_observations, &mut infos)?;
-        py.detach(|| batch.step(actions, out))?;
-        Ok(())
+        py.detach(|| guard(|| batch.step(actions, out)))
     }
 
     /// Mechanical states `(φ, r, l, α, β, φ̇, ṙ, l̇, α̇, β̇)`, shape `(n, 10)`.
@@ -269,11 +295,12 @@ impl Batch {
 
     /// Env `index`'s episode: its sampled crane parameters, target, time and
     /// step count.
-    fn episode<'py>(&self, py: Python<'py>, index: usize) -> Result<Bound<'py, PyDict>> {
+    fn episode<'py>(&self, py: Python<'py>, index: &Bound<'py, PyAny>) -> Result<Bound<'py, PyDict>> {
         let batch = self.get()?;
-        let env = batch.envs().get(index).ok_or_else(|| {
-            pyo3::exceptions::PyIndexError::new_err(format!("env index {index} out of range for {} envs", batch.len()))
-        })?;
+        let n = batch.len();
+        let out_of_range = || pyo3::exceptions::PyIndexError::new_err(format!("env index {index}: expected an integer in [0, {}] for {n} envs", n - 1));
+        let index = count(index, "index", 0, n - 1).map_err(|_| out_of_range())?;
+        let env = batch.envs().get(index).ok_or_else(out_of_range)?;
         let episode = env.episode();
         let out = PyDict::new(py);
         let params = PyDict::new(py);
@@ -289,8 +316,9 @@ impl Batch {
     }
 
     /// Releases the envs and threads; later calls raise `StateError`.
-    fn close(&mut self) {
-        self.inner = None;
+    fn close(slf: &Bound<'_, Self>) -> Result<()> {
+        exclusive(slf, "environment")?.inner = None;
+        Ok(())
     }
 
     fn __repr__(&self) -> String {
@@ -317,16 +345,21 @@ struct Evaluation {
 #[pymethods]
 impl Evaluation {
     #[new]
-    #[pyo3(signature = (config = "polar_crane", episodes = 100, seed = 0, num_threads = None, traced = 1, overrides = None))]
+    #[pyo3(signature = (config = "polar_crane", episodes = None, seed = None, num_threads = None, traced = None, overrides = None))]
     fn new(
         config: &str,
-        episodes: usize,
-        seed: u64,
-        num_threads: Option<usize>,
-        traced: usize,
+        episodes: Option<&Bound<'_, PyAny>>,
+        seed: Option<&Bound<'_, PyAny>>,
+        num_threads: Option<&Bound<'_, PyAny>>,
+        traced: Option<&Bound<'_, PyAny>>,
         overrides: Option<&Bound<'_, PyDict>>,
     ) -> Result<Self> {
-        Ok(Self { inner: CoreEvaluation::new(load(config, overrides)?, episodes, seed, num_threads, traced)? })
+        let episodes = episodes.map_or(Ok(100), |n| count(n, "episodes", 1, MAX_EPISODES))?;
+        let seed = seed.map_or(Ok(0), |s| convert::seed(s, "seed", episodes - 1))?;
+        let num_threads = threads(num_threads)?;
+        let traced = traced.map_or(Ok(1), |n| count(n, "traced", 0, MAX_EPISODES))?;
+        let config = load(config, overrides)?;
+        Ok(Self { inner: guard(|| CoreEvaluation::new(config, episodes, seed, num_threads, traced))? })
     }
 
     /// Number of scenarios.
@@ -345,38 +378,30 @@ impl Evaluation {
     /// shaped by `shaper` (`None`, `"zv"`, `"zvd"`, `"zvdd"`, `"ei"`,
     /// `"ei2"`) designed from the rope length times `1 + design_errors[i]`.
     #[pyo3(signature = (shaper, design_errors = None))]
-    fn run_operator(&mut self, py: Python<'_>, shaper: Option<&str>, design_errors: Option<PyReadonlyArray1<'_, f64>>) -> Result<()> {
+    fn run_operator(slf: &Bound<'_, Self>, py: Python<'_>, shaper: Option<&str>, design_errors: Option<PyReadonlyArray1<'_, f64>>) -> Result<()> {
+        let mut this = exclusive(slf, "evaluation")?;
         let kind = shaper.map(ShaperKind::parse).transpose()?;
-        let n = self.inner.len();
+        let n = this.inner.len();
         let errors = match &design_errors {
-            Some(e) => slice("design_errors", e)?.to_vec(),
-            None => vec![0.0; n],
+            Some(e) => slice("design_errors", e)?,
+            None => &[][..],
         };
-        if errors.len() != n {
+        if design_errors.is_some() && errors.len() != n {
             return Err(ShapeError::new_err(format!("wrong shape for `design_errors`: expected ({n},), got ({},)", errors.len())).into());
         }
-        let config = self.inner.config().clone();
-        let mut controllers: Vec<Box<dyn Controller>> = Vec::with_capacity(n);
-        for e in errors {
-            controllers.push(Box::new(Operator::new(&config, kind, e)?));
-        }
-        let inner = &mut self.inner;
-        py.detach(|| inner.run(&mut controllers))?;
-        Ok(())
+        let config = this.inner.config().clone();
+        this.run_chunked(py, |i| Ok(Box::new(Operator::new(&config, kind, errors.get(i).copied().unwrap_or(0.0))?)))
     }
 
     /// Runs every scenario to its end under an exported policy MLP (the JSON
     /// text `agents/train.py` writes).
-    fn run_policy(&mut self, py: Python<'_>, policy_json: &str) -> Result<()> {
+    fn run_policy(slf: &Bound<'_, Self>, py: Python<'_>, policy_json: &str) -> Result<()> {
+        let mut this = exclusive(slf, "evaluation")?;
         let network = Mlp::from_json(policy_json)?;
-        let config = self.inner.config().clone();
-        let mut controllers: Vec<Box<dyn Controller>> = Vec::with_capacity(self.inner.len());
-        for _ in 0..self.inner.len() {
-            controllers.push(Box::new(PolicyController::new(&config, network.clone())?));
-        }
-        let inner = &mut self.inner;
-        py.detach(|| inner.run(&mut controllers))?;
-        Ok(())
+        let config = this.inner.config().clone();
+        // Checks the sizes once, before any scenario runs.
+        let controller = PolicyController::new(&config, network)?;
+        this.run_chunked(py, |_| Ok(Box::new(controller.clone())))
     }
 
     /// Current observations, shape `(episodes, obs_size)`.
@@ -390,11 +415,11 @@ impl Evaluation {
     }
 
     /// Steps every unfinished scenario with its row of `actions`.
-    fn step(&mut self, py: Python<'_>, actions: PyReadonlyArray2<'_, f32>) -> Result<()> {
+    fn step(slf: &Bound<'_, Self>, py: Python<'_>, actions: PyReadonlyArray2<'_, f32>) -> Result<()> {
+        let mut this = exclusive(slf, "evaluation")?;
         let actions = slice("actions", &actions)?;
-        let inner = &mut self.inner;
-        py.detach(|| inner.step(actions))?;
-        Ok(())
+        let inner = &mut this.inner;
+        py.detach(|| guard(|| inner.step(actions)))
     }
 
     /// Which scenarios have ended, shape `(episodes,)`.
@@ -429,6 +454,34 @@ impl Evaluation {
             .map_err(|e| pyo3::exceptions::PyRuntimeError::new_err(e.to_string()))?;
         Ok(array.into_pyarray(py))
     }
+}
+
+impl Evaluation {
+    /// Runs the scenarios in chunks of [`CHUNK`] with the controllers
+    /// `make(i)` builds for scenario `i`, checking for Ctrl-C between chunks.
+    fn run_chunked(&mut self, py: Python<'_>, make: impl Fn(usize) -> Result<Box<dyn Controller>>) -> Result<()> {
+        let n = self.inner.len();
+        for first in (0..n).step_by(CHUNK) {
+            let mut controllers = (first..(first + CHUNK).min(n)).map(&make).collect::<Result<Vec<_>>>()?;
+            let inner = &mut self.inner;
+            py.detach(|| guard(|| inner.run_range(first, &mut controllers)))?;
+            py.check_signals()?;
+        }
+        Ok(())
+    }
+}
+
+/// Whether `num_threads` is `None` (all cores) or a thread count.
+fn threads(num_threads: Option<&Bound<'_, PyAny>>) -> Result<Option<usize>> {
+    num_threads.filter(|n| !n.is_none()).map(|n| count(n, "num_threads", 1, MAX_THREADS)).transpose()
+}
+
+/// Checks a seed by the rule of every front end (gymnasium's: a
+/// non-negative integer, here below 2**64 - offset); returns it.
+#[pyfunction]
+#[pyo3(signature = (value, offset = 0))]
+fn check_seed(value: &Bound<'_, PyAny>, offset: usize) -> Result<u64> {
+    convert::seed(value, "seed", offset)
 }
 
 /// The shaper's impulse amplitudes and times [s] for natural frequency
@@ -467,7 +520,7 @@ mod native {
     use super::remote::{RemoteBatch, serve, server_status};
     #[pymodule_export]
     use super::{
-        Batch, Evaluation, cause_names, design_shaper, load_config, parameter_names, preset_text, presets, residual_vibration, simulate,
+        Batch, Evaluation, cause_names, check_seed, design_shaper, load_config, parameter_names, preset_text, presets, residual_vibration, simulate,
         suites_text,
     };
 

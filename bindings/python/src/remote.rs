@@ -6,13 +6,26 @@ use std::time::Duration;
 use cranegym_env::batch::{INFO_FIELDS, StepOutput};
 use cranegym_shm::client::{Pending, Reply, WAIT_SLICE};
 use cranegym_shm::protocol::{RequestHeader, ResponseHeader, Status, command, flag, join_f64, pack_text, step_response_len, unpack_text};
+use cranegym_shm::server::{MAX_SESSIONS, MAX_SPIN_US};
 use cranegym_shm::{Client, Server, ServerConfig, ShmError};
 use numpy::{PyReadonlyArray1, PyReadonlyArray2, PyReadwriteArray1, PyReadwriteArray2};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
-use crate::convert::{slice, slice_mut, step_output};
-use crate::errors::{Result, ShapeError, StateError};
+use cranegym_env::limits::{MAX_ENVS, MAX_THREADS};
+
+use crate::convert::{self, Seeds, count, seeds, slice, slice_mut, step_output};
+use crate::errors::{Result, ShapeError, StateError, exclusive, guard};
+
+/// A timeout in seconds as a `Duration`: `Duration::from_secs_f64` panics on
+/// values it cannot hold (1e20 s), so this checks first and names the
+/// argument.
+fn duration(name: &str, seconds: f64) -> Result<Duration> {
+    Duration::try_from_secs_f64(seconds)
+        .ok()
+        .filter(|d| !d.is_zero())
+        .ok_or_else(|| cranegym_env::CraneError::invalid(name, seconds, "a finite time > 0 s (at most about 1.8e19 s)").into())
+}
 
 /// A session on a server: a batch of envs served from another process.
 #[pyclass(module = "cranegym._native")]
@@ -70,29 +83,29 @@ impl RemoteBatch {
 #[pymethods]
 impl RemoteBatch {
     #[new]
-    #[pyo3(signature = (service = "cranegym", config = "polar_crane", num_envs = 1, seed = 0, autoreset = "same_step", overrides = None, timeout = 5.0, spin_us = 50))]
+    #[pyo3(signature = (service = "cranegym", config = "polar_crane", num_envs = None, seed = None, autoreset = "same_step", overrides = None, timeout = 5.0, spin_us = None))]
     #[allow(clippy::too_many_arguments)]
     fn new(
         py: Python<'_>,
         service: &str,
         config: &str,
-        num_envs: usize,
-        seed: u64,
+        num_envs: Option<&Bound<'_, PyAny>>,
+        seed: Option<&Bound<'_, PyAny>>,
         autoreset: &str,
         overrides: Option<&Bound<'_, PyDict>>,
         timeout: f64,
-        spin_us: u64,
+        spin_us: Option<&Bound<'_, PyAny>>,
     ) -> Result<Self> {
+        let num_envs = num_envs.map_or(Ok(1), |n| count(n, "num_envs", 1, MAX_ENVS))?;
+        let seed = seed.map_or(Ok(0), |s| convert::seed(s, "seed", num_envs - 1))?;
+        let spin_us = spin_us.map_or(Ok(50), |s| count(s, "spin_us", 0, MAX_SPIN_US))? as u64;
         let loaded = crate::load(config, overrides)?;
         let mode = match crate::autoreset_mode(autoreset)? {
             cranegym_env::AutoReset::NextStep => 0,
             cranegym_env::AutoReset::SameStep => 1,
             cranegym_env::AutoReset::Disabled => 2,
         };
-        if !(timeout > 0.0 && timeout.is_finite()) {
-            return Err(cranegym_env::CraneError::invalid("timeout", timeout, "a time > 0 s").into());
-        }
-        let timeout = Duration::from_secs_f64(timeout);
+        let timeout = duration("timeout", timeout)?;
         let text = loaded.to_toml_string();
         let client = py.detach(|| Client::connect(service, timeout))?;
         let mut batch = Self {
@@ -108,7 +121,7 @@ impl RemoteBatch {
         };
         let header = RequestHeader {
             command: command::OPEN,
-            num_envs: u32::try_from(num_envs).unwrap_or(u32::MAX),
+            num_envs: num_envs as u32,
             seed,
             text_bytes: text.len() as u32,
             flags: mode << flag::AUTORESET_SHIFT,
@@ -165,26 +178,85 @@ impl RemoteBatch {
 
     /// As `Batch.reset`.
     #[pyo3(signature = (observations, seed = None, mask = None))]
-    fn reset(&mut self, py: Python<'_>, mut observations: PyReadwriteArray2<'_, f32>, seed: Option<u64>, mask: Option<PyReadonlyArray1<'_, bool>>) -> Result<()> {
-        let n = self.num_envs;
+    fn reset(
+        slf: &Bound<'_, Self>,
+        py: Python<'_>,
+        mut observations: PyReadwriteArray2<'_, f32>,
+        seed: Option<&Bound<'_, PyAny>>,
+        mask: Option<PyReadonlyArray1<'_, bool>>,
+    ) -> Result<()> {
+        let mut this = exclusive(slf, "remote environment")?;
+        let n = this.num_envs;
+        let mask = mask.as_ref().map(|m| slice("mask", m)).transpose()?;
         let obs = slice_mut("observations", &mut observations)?;
+        match seeds(seed, n)? {
+            Seeds::Stream => this.reset_masked(py, obs, None, mask),
+            Seeds::Base(seed) => this.reset_masked(py, obs, Some((seed, 0)), mask),
+            // One request per seeded env, each giving exactly its seed.
+            Seeds::Each(each) => {
+                let selected = |i: usize| mask.is_none_or(|m| m[i]);
+                let stream: Vec<bool> = (0..n).map(|i| selected(i) && each[i].is_none()).collect();
+                if stream.contains(&true) {
+                    this.reset_masked(py, obs, None, Some(&stream))?;
+                }
+                for (i, s) in each.iter().enumerate() {
+                    if let (Some(s), true) = (s, selected(i)) {
+                        let only: Vec<bool> = (0..n).map(|j| j == i).collect();
+                        this.reset_masked(py, obs, Some((*s, flag::EXACT_SEED)), Some(&only))?;
+                    }
+                }
+                Ok(())
+            }
+        }
+    }
+
+    /// As `Batch.step`.
+    #[allow(clippy::too_many_arguments)]
+    fn step(
+        slf: &Bound<'_, Self>,
+        py: Python<'_>,
+        actions: PyReadonlyArray2<'_, f32>,
+        observations: PyReadwriteArray2<'_, f32>,
+        rewards: PyReadwriteArray1<'_, f32>,
+        terminated: PyReadwriteArray1<'_, u8>,
+        truncated: PyReadwriteArray1<'_, u8>,
+        final_observations: PyReadwriteArray2<'_, f32>,
+        infos: PyReadwriteArray2<'_, f64>,
+    ) -> Result<()> {
+        exclusive(slf, "remote environment")?.step_into(py, actions, observations, rewards, terminated, truncated, final_observations, infos)
+    }
+
+    /// Closes the session on the server (it frees the envs) and disconnects.
+    fn close(slf: &Bound<'_, Self>, py: Python<'_>) -> Result<()> {
+        exclusive(slf, "remote environment")?.close_session(py)
+    }
+
+    fn __repr__(&self) -> String {
+        format!("RemoteBatch(session={}, num_envs={}, closed={})", self.session, self.num_envs, self.client.is_none())
+    }
+}
+
+impl RemoteBatch {
+    /// Resets the envs where `mask` is true (all without one); `seed` is
+    /// `(seed, extra flags)`.
+    fn reset_masked(&mut self, py: Python<'_>, obs: &mut [f32], seed: Option<(u64, u32)>, mask: Option<&[bool]>) -> Result<()> {
+        let n = self.num_envs;
         expect("observations", obs.len(), n * self.observation_size)?;
-        let mask_words: Option<Vec<f32>> = match &mask {
+        let mask_words: Option<Vec<f32>> = match mask {
             Some(m) => {
-                let m = slice("mask", m)?;
                 expect("mask", m.len(), n)?;
                 Some(m.iter().map(|b| f32::from(u8::from(*b))).collect())
             }
             None => None,
         };
         let mut flags = 0;
-        if seed.is_some() {
-            flags |= flag::HAS_SEED;
+        if let Some((_, extra)) = seed {
+            flags |= flag::HAS_SEED | extra;
         }
         if mask_words.is_some() {
             flags |= flag::HAS_MASK;
         }
-        let header = RequestHeader { command: command::RESET, session: self.session, num_envs: n as u32, flags, seed: seed.unwrap_or(0), ..RequestHeader::default() };
+        let header = RequestHeader { command: command::RESET, session: self.session, num_envs: n as u32, flags, seed: seed.map_or(0, |(s, _)| s), ..RequestHeader::default() };
         let mask_ref = mask_words.as_deref();
         self.call(py, header, mask_ref.unwrap_or(&[]), |_, payload| {
             expect("reset response", payload.len(), obs.len())?;
@@ -204,9 +276,8 @@ impl RemoteBatch {
         })
     }
 
-    /// As `Batch.step`.
     #[allow(clippy::too_many_arguments)]
-    fn step(
+    fn step_into(
         &mut self,
         py: Python<'_>,
         actions: PyReadonlyArray2<'_, f32>,
@@ -257,8 +328,7 @@ impl RemoteBatch {
         })
     }
 
-    /// Closes the session on the server (it frees the envs) and disconnects.
-    fn close(&mut self, py: Python<'_>) -> Result<()> {
+    fn close_session(&mut self, py: Python<'_>) -> Result<()> {
         if self.client.is_none() {
             return Ok(());
         }
@@ -270,10 +340,6 @@ impl RemoteBatch {
             Err(crate::errors::Error::Shm(ShmError::ServerDied(_) | ShmError::NoServer(_))) => Ok(()),
             other => other,
         }
-    }
-
-    fn __repr__(&self) -> String {
-        format!("RemoteBatch(session={}, num_envs={}, closed={})", self.session, self.num_envs, self.client.is_none())
     }
 }
 
@@ -289,7 +355,7 @@ fn expect(what: &'static str, got: usize, expected: usize) -> Result<()> {
 #[pyfunction]
 #[pyo3(signature = (service = "cranegym", timeout = 5.0))]
 pub fn server_status(py: Python<'_>, service: &str, timeout: f64) -> Result<(u32, u32)> {
-    let timeout = Duration::from_secs_f64(timeout);
+    let timeout = duration("timeout", timeout)?;
     let status = py.detach(|| -> std::result::Result<(u32, u32), ShmError> {
         let mut client = Client::connect(service, timeout)?;
         let reply = client.call(RequestHeader { command: command::STATUS, ..RequestHeader::default() }, &[], timeout)?;
@@ -300,11 +366,28 @@ pub fn server_status(py: Python<'_>, service: &str, timeout: f64) -> Result<(u32
 }
 
 /// Runs a server in this process until Ctrl-C (checked every 100 ms);
-/// prints `ready` on stdout once clients can connect.
+/// prints `ready` on stdout once clients can connect. Without `spin_us` the
+/// server spins adaptively after each answer (see `ServerConfig`); with it,
+/// it always spins that long (0: always blocks).
 #[pyfunction]
-#[pyo3(signature = (service = "cranegym", threads = 0, max_sessions = 64, max_envs = 65536, spin_us = 0))]
-pub fn serve(py: Python<'_>, service: &str, threads: usize, max_sessions: usize, max_envs: usize, spin_us: u64) -> Result<()> {
-    let config = ServerConfig { service: service.to_owned(), threads, max_sessions, max_envs, spin_us, ..ServerConfig::default() };
+#[pyo3(signature = (service = "cranegym", threads = None, max_sessions = None, max_envs = None, spin_us = None))]
+pub fn serve(
+    py: Python<'_>,
+    service: &str,
+    threads: Option<&Bound<'_, PyAny>>,
+    max_sessions: Option<&Bound<'_, PyAny>>,
+    max_envs: Option<&Bound<'_, PyAny>>,
+    spin_us: Option<&Bound<'_, PyAny>>,
+) -> Result<()> {
+    let defaults = ServerConfig::default();
+    let mut config = ServerConfig { service: service.to_owned(), ..ServerConfig::default() };
+    config.threads = given_arg(threads).map_or(Ok(defaults.threads), |n| count(n, "threads", 0, MAX_THREADS))?;
+    config.max_sessions = given_arg(max_sessions).map_or(Ok(defaults.max_sessions), |n| count(n, "max_sessions", 1, MAX_SESSIONS))?;
+    config.max_envs = given_arg(max_envs).map_or(Ok(defaults.max_envs), |n| count(n, "max_envs", 1, MAX_ENVS))?;
+    if let Some(spin) = given_arg(spin_us) {
+        config.spin_us = count(spin, "spin_us", 0, MAX_SPIN_US)? as u64;
+        config.adaptive_spin = false;
+    }
     let mut server = py.detach(|| Server::new(config))?;
     py.import("builtins")?.call_method1("print", ("ready",))?;
     py.import("sys")?.getattr("stdout")?.call_method0("flush")?;
@@ -312,8 +395,13 @@ pub fn serve(py: Python<'_>, service: &str, threads: usize, max_sessions: usize,
         let server = &mut server;
         py.detach(move || {
             let until = std::time::Instant::now() + Duration::from_millis(100);
-            server.run(|| std::time::Instant::now() >= until)
+            guard(|| server.run(|| std::time::Instant::now() >= until))
         })?;
         py.check_signals()?;
     }
+}
+
+/// An optional argument that is neither absent nor `None`.
+fn given_arg<'a, 'py>(obj: Option<&'a Bound<'py, PyAny>>) -> Option<&'a Bound<'py, PyAny>> {
+    obj.filter(|o| !o.is_none())
 }

@@ -29,7 +29,8 @@ struct Args {
     /// Most envs per session.
     #[arg(long)]
     max_envs: Option<usize>,
-    /// Busy-poll before blocking [µs].
+    /// Always busy-poll this long after each answer before blocking [µs]
+    /// (default: spin up to 100 µs, adaptively, only while a client keeps up).
     #[arg(long)]
     spin_us: Option<u64>,
     /// Log level of iceoryx2 (trace, debug, info, warn, error, fatal).
@@ -63,6 +64,7 @@ fn main() -> ExitCode {
     }
     if let Some(v) = args.spin_us {
         config.spin_us = v;
+        config.adaptive_spin = false;
     }
     cranegym_shm::protocol::set_log_level(&args.log_level);
     let stop = Arc::new(AtomicBool::new(false));

@@ -16,6 +16,7 @@
 //! different versions refuse each other's service at open; the `version`
 //! field is checked on every request too.
 
+use cranegym_env::batch::AutoReset;
 use iceoryx2::config::Config;
 use iceoryx2::prelude::*;
 
@@ -46,6 +47,9 @@ pub mod flag {
     pub const HAS_SEED: u32 = 1;
     /// `RESET`: the payload is a reset mask.
     pub const HAS_MASK: u32 = 2;
+    /// `RESET` with `HAS_SEED`: every reset env gets `seed` itself rather
+    /// than `seed + i` (per-env seeds, one env per request).
+    pub const EXACT_SEED: u32 = 4;
     /// `OPEN`: autoreset mode bits (0 next-step, 1 same-step, 2 disabled).
     pub const AUTORESET_SHIFT: u32 = 8;
 }
@@ -127,6 +131,112 @@ pub struct ResponseHeader {
     pub clients: u32,
 }
 
+/// A request the server can act on, decoded and checked against the
+/// protocol and the server's limits; everything that depends on the
+/// session's sizes is checked too (through the `sizes` lookup).
+#[derive(Debug, Clone, PartialEq)]
+pub enum Request {
+    /// Open a session of `num_envs` envs with the config `config` (TOML).
+    Open {
+        /// Envs of the session, within the server's limit.
+        num_envs: usize,
+        /// Seed of env 0 (env `i` gets `seed + i`).
+        seed: u64,
+        /// Autoreset mode.
+        autoreset: AutoReset,
+        /// The env config, as TOML text.
+        config: String,
+    },
+    /// Reset a session's envs.
+    Reset {
+        /// The session.
+        session: u64,
+        /// The seed, with whether every env gets exactly it.
+        seed: Option<(u64, bool)>,
+        /// Which envs to reset (all without a mask).
+        mask: Option<Vec<bool>>,
+    },
+    /// Step a session's envs with the request payload as actions.
+    Step {
+        /// The session.
+        session: u64,
+    },
+    /// Close a session.
+    Close {
+        /// The session.
+        session: u64,
+    },
+    /// Report sessions and clients.
+    Status,
+}
+
+/// An error status and its message.
+pub type Refusal = (Status, String);
+
+/// Decodes a request. `sizes(session)` gives an open session's `(envs,
+/// action length)`. Never panics and allocates no more than the payload
+/// holds: every size in the header is checked before use.
+pub fn decode(header: &RequestHeader, payload: &[f32], max_envs: usize, sizes: impl Fn(u64) -> Option<(usize, usize)>) -> Result<Request, Refusal> {
+    if header.version != PROTOCOL_VERSION {
+        return Err((
+            Status::VersionMismatch,
+            format!("protocol version mismatch: server speaks {PROTOCOL_VERSION}, request has {}", header.version),
+        ));
+    }
+    let session = header.session;
+    let known = || sizes(session).ok_or_else(|| (Status::UnknownSession, format!("no session {session} on this server (closed, freed, or never opened)")));
+    match header.command {
+        command::OPEN => {
+            let num_envs = header.num_envs as usize;
+            if num_envs == 0 || num_envs > max_envs {
+                return Err((Status::BadRequest, format!("num_envs: expected 1 to {max_envs} (the server's --max-envs), got {num_envs}")));
+            }
+            if header.seed.checked_add(num_envs as u64 - 1).is_none() {
+                return Err((Status::Rejected, format!("seed: expected a seed <= 2**64 - {num_envs} for {num_envs} envs, got {}", header.seed)));
+            }
+            let Some(config) = unpack_text(payload, header.text_bytes as usize) else {
+                return Err((Status::BadRequest, "open payload: the config is not UTF-8 text of the stated length".to_owned()));
+            };
+            let autoreset = match (header.flags >> flag::AUTORESET_SHIFT) & 0xff {
+                0 => AutoReset::NextStep,
+                1 => AutoReset::SameStep,
+                2 => AutoReset::Disabled,
+                other => return Err((Status::BadRequest, format!("unknown autoreset mode {other}"))),
+            };
+            Ok(Request::Open { num_envs, seed: header.seed, autoreset, config })
+        }
+        command::STATUS => Ok(Request::Status),
+        command::CLOSE => known().map(|_| Request::Close { session }),
+        command::RESET => {
+            let (n, _) = known()?;
+            let has_mask = header.flags & flag::HAS_MASK != 0;
+            let expected = if has_mask { n } else { 0 };
+            if payload.len() != expected {
+                return Err((Status::BadRequest, format!("reset payload: expected {expected} words, got {}", payload.len())));
+            }
+            let seed = (header.flags & flag::HAS_SEED != 0).then_some((header.seed, header.flags & flag::EXACT_SEED != 0));
+            if let Some((seed, false)) = seed
+                && seed.checked_add(n as u64 - 1).is_none()
+            {
+                return Err((Status::Rejected, format!("seed: expected a seed <= 2**64 - {n} for {n} envs, got {seed}")));
+            }
+            let mask = has_mask.then(|| payload.iter().map(|v| *v != 0.0).collect());
+            Ok(Request::Reset { session, seed, mask })
+        }
+        command::STEP => {
+            let (n, k) = known()?;
+            if payload.len() != n * k {
+                return Err((Status::BadRequest, format!("step payload: expected {n} x {k} actions, got {} words", payload.len())));
+            }
+            if let Some(i) = payload.iter().position(|a| !a.is_finite()) {
+                return Err((Status::Rejected, format!("non-finite value in `actions` at index {i}: {}", payload[i])));
+            }
+            Ok(Request::Step { session })
+        }
+        other => Err((Status::BadRequest, format!("unknown command {other}"))),
+    }
+}
+
 /// Number of `f64` fields per env in a `STEP` response's infos.
 pub const INFO_WORDS: usize = 2 * cranegym_env::batch::INFO_FIELDS.len();
 
@@ -151,7 +261,7 @@ pub fn pack_text(text: &str) -> Vec<f32> {
 /// Unpacks `bytes` bytes of text from `f32` words; `None` if the words are
 /// too few or the bytes are not UTF-8.
 pub fn unpack_text(words: &[f32], bytes: usize) -> Option<String> {
-    if bytes > words.len() * 4 {
+    if bytes > words.len().saturating_mul(4) {
         return None;
     }
     let raw: Vec<u8> = words.iter().flat_map(|w| w.to_bits().to_le_bytes()).take(bytes).collect();

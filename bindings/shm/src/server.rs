@@ -9,10 +9,12 @@
 //! dead nodes and frees the sessions whose client is gone.
 
 use std::collections::HashMap;
+use std::panic::AssertUnwindSafe;
 use std::time::{Duration, Instant};
 
 use cranegym_env::batch::{AutoReset, Batch, INFO_FIELDS, StepOutput};
 use cranegym_env::config::EnvConfig;
+use cranegym_env::limits::{MAX_ENVS, MAX_THREADS, check_count, try_filled};
 use iceoryx2::active_request::ActiveRequest;
 use iceoryx2::identifiers::UniqueClientId;
 use iceoryx2::port::listener::Listener;
@@ -23,9 +25,18 @@ use serde::{Deserialize, Serialize};
 
 use crate::ShmError;
 use crate::protocol::{
-    Ipc, PROTOCOL_VERSION, RequestHeader, ResponseHeader, Rpc, ServiceNames, Status, command, create_node, flag, open_events,
-    open_rpc, pack_text, split_f64, step_response_len, unpack_text,
+    Ipc, PROTOCOL_VERSION, Request as Decoded, RequestHeader, ResponseHeader, Rpc, ServiceNames, Status, create_node, decode,
+    open_events, open_rpc, pack_text, split_f64, step_response_len,
 };
+
+/// Most sessions a server holds (`max_sessions`): each session is at least
+/// one env batch and its buffers, and [`crate::protocol::MAX_CLIENTS`]
+/// clients rarely need more than a few each.
+pub const MAX_SESSIONS: usize = 4096;
+
+/// Longest spin after an answer [µs] (`spin_us`): one second of a burned
+/// core is already far past any latency gain.
+pub const MAX_SPIN_US: usize = 1_000_000;
 
 /// Server settings (`configs/server.toml`, overridable by flags).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -35,28 +46,58 @@ pub struct ServerConfig {
     pub service: String,
     /// Threads stepping each session's batch; 0 means all cores. Default `0`.
     pub threads: usize,
-    /// Most sessions open at once. Default `64`.
+    /// Most sessions open at once, 1 to [`MAX_SESSIONS`]. Default `64`.
     pub max_sessions: usize,
-    /// Most envs in one session. Default `65536`.
+    /// Most envs in one session, 1 to [`MAX_ENVS`]. Default `65536`.
     pub max_envs: usize,
-    /// Busy-poll this long for the next request before blocking [µs].
-    /// Default `0` (always block: on 2 cores a spinning server steals the
-    /// trainer's core).
+    /// Busy-poll this long after an answer for the next request before
+    /// blocking [µs], at most [`MAX_SPIN_US`]. Default `100`: a client
+    /// stepping in a loop sends its next request within microseconds, and
+    /// waking a blocked server costs about 40 µs of its round trip.
     pub spin_us: u64,
+    /// Spin only while the client keeps up: after an answer the server spins
+    /// if the request before came within `spin_us` of the answer before it,
+    /// and blocks at once otherwise, so that a client that thinks between
+    /// steps (a policy update, say) costs no spinning core, and an idle
+    /// server none either. `false`: always spin `spin_us`. Default `true`.
+    pub adaptive_spin: bool,
     /// Interval of dead-client cleanup [ms]. Default `250`.
     pub housekeeping_ms: u64,
 }
 
 impl Default for ServerConfig {
     fn default() -> Self {
-        Self { service: "cranegym".to_owned(), threads: 0, max_sessions: 64, max_envs: 65536, spin_us: 0, housekeeping_ms: 250 }
+        Self {
+            service: "cranegym".to_owned(),
+            threads: 0,
+            max_sessions: 64,
+            max_envs: 65536,
+            spin_us: 100,
+            adaptive_spin: true,
+            housekeeping_ms: 250,
+        }
     }
 }
 
 impl ServerConfig {
-    /// Parses a TOML document, rejecting unknown keys.
+    /// Parses a TOML document, rejecting unknown keys and invalid values.
     pub fn from_toml_str(text: &str) -> Result<Self, ShmError> {
-        toml::from_str(text).map_err(|e| ShmError::Setup(format!("invalid server config: {e}")))
+        let config: Self = toml::from_str(text).map_err(|e| ShmError::Setup(format!("invalid server config: {e}")))?;
+        config.validate()?;
+        Ok(config)
+    }
+
+    /// Checks the limits, so that a server never starts only to refuse
+    /// every client (`max_envs = 0`) or to accept what it cannot hold.
+    pub fn validate(&self) -> Result<(), ShmError> {
+        let check = |name: &str, value: usize, min: usize, max: usize| {
+            check_count(name, value, min, max, "an integer").map_err(|e| ShmError::Setup(format!("invalid server config: {e}")))
+        };
+        check("threads", self.threads, 0, MAX_THREADS)?;
+        check("max_sessions", self.max_sessions, 1, MAX_SESSIONS)?;
+        check("max_envs", self.max_envs, 1, MAX_ENVS)?;
+        check("spin_us", usize::try_from(self.spin_us).unwrap_or(usize::MAX), 0, MAX_SPIN_US)?;
+        Ok(())
     }
 }
 
@@ -119,7 +160,7 @@ fn respond_error<E: std::fmt::Debug>(e: E) -> ShmError {
 /// The reply to one request, before it is written.
 enum Reply {
     Empty { session: u64, num_envs: usize, observation_size: usize, action_size: usize },
-    Observations { session: u64 },
+    Observations { session: u64, seed: Option<(u64, bool)>, mask: Option<Vec<bool>> },
     Step { session: u64 },
     Status,
     Error(Status, String),
@@ -129,6 +170,7 @@ impl Server {
     /// Creates the services and the server port. A server whose previous
     /// instance was killed reclaims its stale resources here.
     pub fn new(config: ServerConfig) -> Result<Self, ShmError> {
+        config.validate()?;
         let node = create_node("cranegym-server")?;
         let names = ServiceNames::new(&config.service)?;
         let rpc = open_rpc(&node, &names)?;
@@ -163,16 +205,31 @@ impl Server {
         let request_guard = waitset.attach_notification(&ports.requests).map_err(|e| ShmError::Setup(format!("{e:?}")))?;
         let tick = Duration::from_millis(sessions.config.housekeeping_ms.max(1));
         let spin = Duration::from_micros(sessions.config.spin_us);
+        let adaptive = sessions.config.adaptive_spin;
+        // When the last answer went out, and whether the request after the
+        // one before came within `spin` of it (adaptive spinning).
+        let mut answered: Option<Instant> = None;
+        let mut quick = false;
         while !stop() {
-            sessions.serve_pending(ports)?;
-            // Busy-poll for `spin` after the last request before blocking:
-            // a client stepping in a loop sends its next request soon.
-            let mut until = Instant::now() + spin;
-            while Instant::now() < until {
-                if sessions.serve_pending(ports)? > 0 {
-                    until = Instant::now() + spin;
-                } else {
-                    std::hint::spin_loop();
+            let arrival = Instant::now();
+            if sessions.serve_pending(ports)? > 0 {
+                if let Some(previous) = answered {
+                    quick = arrival.duration_since(previous) <= spin;
+                }
+                answered = Some(Instant::now());
+                // Busy-poll for the next request of a client stepping in a
+                // loop before blocking; waking from the WaitSet costs more.
+                if !spin.is_zero() && (quick || !adaptive) {
+                    let mut until = Instant::now() + spin;
+                    while Instant::now() < until {
+                        if sessions.serve_pending(ports)? > 0 {
+                            quick = true;
+                            answered = Some(Instant::now());
+                            until = Instant::now() + spin;
+                        } else {
+                            std::hint::spin_loop();
+                        }
+                    }
                 }
             }
             let mut woken = false;
@@ -200,14 +257,26 @@ impl Server {
 }
 
 impl Sessions {
-    /// Answers every pending request; returns how many.
+    /// Answers every pending request; returns how many. A request that
+    /// fails — its client died, its response could not be loaned, or the
+    /// native code panicked — costs that request only, never the server,
+    /// and its client gets an error status where it can still receive one.
     fn serve_pending(&mut self, ports: &Ports) -> Result<usize, ShmError> {
         let mut served = 0;
         while let Some(request) = ports.port.receive().map_err(|e| ShmError::Ipc(format!("receive: {e:?}")))? {
-            // A failed answer (its client died in between, or its response
-            // could not be loaned) costs that request only, never the server.
-            if let Err(e) = self.answer(ports, &request) {
-                eprintln!("cranegym-server: request {} of session {}: {e}", request.user_header().sequence, request.user_header().session);
+            let header = *request.user_header();
+            let failure = match std::panic::catch_unwind(AssertUnwindSafe(|| self.answer(ports, &request))) {
+                Ok(Ok(())) => None,
+                Ok(Err(e)) => Some(e.to_string()),
+                Err(panic) => {
+                    // The session's state is unknown after a panic: free it.
+                    self.open.remove(&header.session);
+                    Some(format!("internal error in the server (session {} closed): {}", header.session, panic_message(&panic)))
+                }
+            };
+            if let Some(message) = failure {
+                eprintln!("cranegym-server: request {} of session {}: {message}", header.sequence, header.session);
+                let _ = respond(&request, &header, Reply::Error(Status::Rejected, message));
             }
             served += 1;
         }
@@ -235,31 +304,9 @@ impl Sessions {
 
     fn answer(&mut self, ports: &Ports, request: &Request) -> Result<(), ShmError> {
         let header = *request.user_header();
-        let reply = if header.version != PROTOCOL_VERSION {
-            Reply::Error(
-                Status::VersionMismatch,
-                format!("protocol version mismatch: server speaks {PROTOCOL_VERSION}, request has {}", header.version),
-            )
-        } else {
-            self.handle(&header, request.payload(), request.origin())
-        };
-        let mut response_header = ResponseHeader {
-            version: PROTOCOL_VERSION,
-            status: Status::Ok as u32,
-            session: header.session,
-            sequence: header.sequence,
-            ..ResponseHeader::default()
-        };
+        let reply = self.handle(&header, request.payload(), request.origin());
+        let mut response_header = response_header(&header);
         match reply {
-            Reply::Error(status, message) => {
-                let text = pack_text(&message);
-                response_header.status = status as u32;
-                response_header.text_bytes = message.len() as u32;
-                let mut response = request.loan_slice(text.len()).map_err(respond_error)?;
-                *response.user_header_mut() = response_header;
-                response.payload_mut().copy_from_slice(&text);
-                response.send().map_err(respond_error)?;
-            }
             Reply::Status => {
                 response_header.sessions = self.open.len() as u32;
                 response_header.clients = ports.rpc.dynamic_config().number_of_clients() as u32;
@@ -267,23 +314,16 @@ impl Sessions {
                 *response.user_header_mut() = response_header;
                 response.send().map_err(respond_error)?;
             }
-            Reply::Empty { session, num_envs, observation_size, action_size } => {
-                response_header.session = session;
-                response_header.num_envs = num_envs as u32;
-                response_header.observation_size = observation_size as u32;
-                response_header.action_size = action_size as u32;
-                let mut response = request.loan_slice(0).map_err(respond_error)?;
-                *response.user_header_mut() = response_header;
-                response.send().map_err(respond_error)?;
-            }
-            Reply::Observations { session } => {
+            Reply::Observations { session, seed, mask } => {
                 let s = self.open.get_mut(&session).ok_or_else(|| ShmError::Ipc("session vanished".into()))?;
                 let (n, d) = s.describe(&mut response_header);
                 let mut response = request.loan_slice(n * d).map_err(respond_error)?;
                 *response.user_header_mut() = response_header;
-                let mask = mask_of(&header, request.payload(), n);
-                let seed = (header.flags & flag::HAS_SEED != 0).then_some(header.seed);
-                s.batch.reset(seed, mask.as_deref(), response.payload_mut()).map_err(|e| ShmError::Ipc(e.to_string()))?;
+                let result = match seed {
+                    Some((seed, true)) => s.batch.reset_each(&vec![Some(seed); n], mask.as_deref(), response.payload_mut()),
+                    other => s.batch.reset(other.map(|(seed, _)| seed), mask.as_deref(), response.payload_mut()),
+                };
+                result.map_err(|e| ShmError::Ipc(e.to_string()))?;
                 response.send().map_err(respond_error)?;
             }
             Reply::Step { session } => {
@@ -315,93 +355,102 @@ impl Sessions {
                 }
                 response.send().map_err(respond_error)?;
             }
+            other => respond(request, &header, other)?,
         }
         Ok(())
     }
 
-    /// Validates a request and performs what needs no response buffer.
+    /// Decodes and checks a request and performs what needs no response
+    /// buffer.
     fn handle(&mut self, header: &RequestHeader, payload: &[f32], origin: UniqueClientId) -> Reply {
-        match header.command {
-            command::OPEN => self.open_session(header, payload, origin),
-            command::STATUS => Reply::Status,
-            command::RESET | command::STEP | command::CLOSE => {
-                let Some(session) = self.open.get(&header.session) else {
-                    return Reply::Error(Status::UnknownSession, format!("no session {} on this server (closed, freed, or never opened)", header.session));
-                };
-                if session.owner != origin {
-                    return Reply::Error(Status::UnknownSession, format!("session {} belongs to another client", header.session));
-                }
-                let (n, k) = (session.batch.len(), session.batch.action_size());
-                match header.command {
-                    command::CLOSE => {
-                        self.open.remove(&header.session);
-                        Reply::Empty { session: header.session, num_envs: 0, observation_size: 0, action_size: 0 }
-                    }
-                    command::RESET => {
-                        let expected = if header.flags & flag::HAS_MASK != 0 { n } else { 0 };
-                        if payload.len() != expected {
-                            return Reply::Error(Status::BadRequest, format!("reset payload: expected {expected} words, got {}", payload.len()));
-                        }
-                        Reply::Observations { session: header.session }
-                    }
-                    _ => {
-                        if payload.len() != n * k {
-                            return Reply::Error(Status::BadRequest, format!("step payload: expected {n} x {k} actions, got {} words", payload.len()));
-                        }
-                        if let Some(i) = payload.iter().position(|a| !a.is_finite()) {
-                            return Reply::Error(Status::Rejected, format!("non-finite value in `actions` at index {i}: {}", payload[i]));
-                        }
-                        Reply::Step { session: header.session }
-                    }
-                }
+        let sizes = |id: u64| self.open.get(&id).map(|s| (s.batch.len(), s.batch.action_size()));
+        let request = match decode(header, payload, self.config.max_envs, sizes) {
+            Ok(request) => request,
+            Err((status, message)) => return Reply::Error(status, message),
+        };
+        let session = header.session;
+        if !matches!(request, Decoded::Open { .. } | Decoded::Status) && self.open.get(&session).is_some_and(|s| s.owner != origin) {
+            return Reply::Error(Status::UnknownSession, format!("session {session} belongs to another client"));
+        }
+        match request {
+            Decoded::Open { num_envs, seed, autoreset, config } => self.open_session(num_envs, seed, autoreset, &config, origin),
+            Decoded::Status => Reply::Status,
+            Decoded::Close { session } => {
+                self.open.remove(&session);
+                Reply::Empty { session, num_envs: 0, observation_size: 0, action_size: 0 }
             }
-            other => Reply::Error(Status::BadRequest, format!("unknown command {other}")),
+            Decoded::Reset { session, seed, mask } => Reply::Observations { session, seed, mask },
+            Decoded::Step { session } => Reply::Step { session },
         }
     }
 
-    fn open_session(&mut self, header: &RequestHeader, payload: &[f32], origin: UniqueClientId) -> Reply {
+    fn open_session(&mut self, num_envs: usize, seed: u64, autoreset: AutoReset, text: &str, origin: UniqueClientId) -> Reply {
         if self.open.len() >= self.config.max_sessions {
-            return Reply::Error(Status::BadRequest, format!("the server has its maximum of {} sessions", self.config.max_sessions));
+            return Reply::Error(Status::BadRequest, format!("the server has its maximum of {} sessions (--max-sessions)", self.config.max_sessions));
         }
-        let num_envs = header.num_envs as usize;
-        if num_envs == 0 || num_envs > self.config.max_envs {
-            return Reply::Error(Status::BadRequest, format!("num_envs: expected 1 to {}, got {num_envs}", self.config.max_envs));
-        }
-        let Some(text) = unpack_text(payload, header.text_bytes as usize) else {
-            return Reply::Error(Status::BadRequest, "open payload: the config is not UTF-8 text of the stated length".to_owned());
-        };
-        let autoreset = match (header.flags >> flag::AUTORESET_SHIFT) & 0xff {
-            0 => AutoReset::NextStep,
-            1 => AutoReset::SameStep,
-            2 => AutoReset::Disabled,
-            other => return Reply::Error(Status::BadRequest, format!("unknown autoreset mode {other}")),
-        };
-        let config = match EnvConfig::from_toml_str(&text) {
+        let config = match EnvConfig::from_toml_str(text) {
             Ok(config) => config,
             Err(e) => return Reply::Error(Status::Rejected, e.to_string()),
         };
         let threads = (self.config.threads > 0).then_some(self.config.threads);
-        let batch = match Batch::new(config, num_envs, header.seed, threads, autoreset) {
-            Ok(batch) => batch,
-            Err(e) => return Reply::Error(Status::Rejected, e.to_string()),
-        };
-        let session = self.next;
-        self.next += 1;
-        let (observation_size, action_size) = (batch.observation_size(), batch.action_size());
-        self.open.insert(
-            session,
-            Session {
+        // Fallible allocation throughout: a session this process cannot hold
+        // is refused, and the other sessions go on.
+        let session = Batch::new(config, num_envs, seed, threads, autoreset).and_then(|batch| {
+            Ok(Session {
+                terminated: try_filled("num_envs", num_envs, 0)?,
+                truncated: try_filled("num_envs", num_envs, 0)?,
+                infos: try_filled("num_envs", num_envs * INFO_FIELDS.len(), 0.0)?,
                 batch,
                 owner: origin,
-                terminated: vec![0; num_envs],
-                truncated: vec![0; num_envs],
-                infos: vec![0.0; num_envs * INFO_FIELDS.len()],
-            },
-        );
-        Reply::Empty { session, num_envs, observation_size, action_size }
+            })
+        });
+        let session_data = match session {
+            Ok(session) => session,
+            Err(e) => return Reply::Error(Status::Rejected, e.to_string()),
+        };
+        let id = self.next;
+        self.next += 1;
+        let (observation_size, action_size) = (session_data.batch.observation_size(), session_data.batch.action_size());
+        self.open.insert(id, session_data);
+        Reply::Empty { session: id, num_envs, observation_size, action_size }
     }
 }
 
-fn mask_of(header: &RequestHeader, payload: &[f32], n: usize) -> Option<Vec<bool>> {
-    (header.flags & flag::HAS_MASK != 0 && payload.len() == n).then(|| payload.iter().map(|v| *v != 0.0).collect())
+fn response_header(header: &RequestHeader) -> ResponseHeader {
+    ResponseHeader {
+        version: PROTOCOL_VERSION,
+        status: Status::Ok as u32,
+        session: header.session,
+        sequence: header.sequence,
+        ..ResponseHeader::default()
+    }
+}
+
+/// Sends a reply that carries no batch data: an error message or an empty
+/// acknowledgement.
+fn respond(request: &Request, header: &RequestHeader, reply: Reply) -> Result<(), ShmError> {
+    let mut response_header = response_header(header);
+    let text = match reply {
+        Reply::Error(status, message) => {
+            response_header.status = status as u32;
+            response_header.text_bytes = message.len() as u32;
+            pack_text(&message)
+        }
+        Reply::Empty { session, num_envs, observation_size, action_size } => {
+            response_header.session = session;
+            response_header.num_envs = num_envs as u32;
+            response_header.observation_size = observation_size as u32;
+            response_header.action_size = action_size as u32;
+            Vec::new()
+        }
+        _ => return Err(ShmError::Ipc("a batch reply needs its session".to_owned())),
+    };
+    let mut response = request.loan_slice(text.len()).map_err(respond_error)?;
+    *response.user_header_mut() = response_header;
+    response.payload_mut().copy_from_slice(&text);
+    response.send().map_err(respond_error)
+}
+
+fn panic_message(panic: &Box<dyn std::any::Any + Send>) -> String {
+    panic.downcast_ref::<&str>().map(|s| (*s).to_owned()).or_else(|| panic.downcast_ref::<String>().cloned()).unwrap_or_else(|| "unknown panic".to_owned())
 }

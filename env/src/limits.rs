@@ -1,0 +1,72 @@
+//! Explicit limits on sizes and work that callers choose, each with its
+//! reason. They are checked before anything is allocated or started, so an
+//! oversized request is an error naming the argument, never an abort
+//! ("memory allocation failed"), a thread storm or a step that runs for
+//! hours.
+
+use crate::error::{CraneError, Result};
+
+/// Most environments in one batch or server session: 2^20, about 1 GB of
+/// env state and step buffers, already far beyond what one process steps
+/// usefully (4096 envs saturate both cores of the reference machine).
+pub const MAX_ENVS: usize = 1 << 20;
+
+/// Most scenarios of one evaluation (the same memory as [`MAX_ENVS`]).
+pub const MAX_EPISODES: usize = 1 << 20;
+
+/// Most threads stepping one batch or evaluation: more threads than cores
+/// only add switching, and a batch never uses more than one per
+/// [`crate::batch::MIN_ENVS_PER_THREAD`] envs.
+pub const MAX_THREADS: usize = 1024;
+
+/// Most RK4 substeps per control period: at the default `dt = 0.1 s` this is
+/// a 0.1 ms substep, 1000 times finer than the drives' 0.5 s time constant;
+/// finer substeps add rounding and run time, not accuracy (the swing error
+/// is already 3.6e-5 rad at one substep, `tests/convergence.rs`).
+pub const MAX_SUBSTEPS: usize = 1000;
+
+/// Longest control period [s]: beyond 1 s a held action spans more than a
+/// third of the shortest default swing period (2.8 s at the 2 m rope) and
+/// two drive time constants (0.5 s), so the step no longer resolves the
+/// dynamics the agent is meant to control.
+pub const MAX_DT: f64 = 1.0;
+
+/// Fewest RK4 substeps per swing period of the shortest rope: below this RK4
+/// leaves the pendulum's domain of accuracy (its phase error per period
+/// grows past 1e-3 rad) and returns finite but wrong states.
+pub const MIN_SUBSTEPS_PER_SWING: f64 = 10.0;
+
+/// Most control steps of one episode (`task.time_limit / sim.dt`): 10^7
+/// steps are 11.6 days of crane time at 10 Hz, and the step counter is 32
+/// bits.
+pub const MAX_EPISODE_STEPS: f64 = 1.0e7;
+
+/// Most rows kept by the traces of one evaluation: 2^24 rows of 11 `f64`,
+/// 1.5 GB (the default keeps one trace of at most 600 rows).
+pub const MAX_TRACE_ROWS: usize = 1 << 24;
+
+/// Checks an integer argument against `[min, max]`.
+pub fn check_count(name: &str, value: usize, min: usize, max: usize, what: &str) -> Result<()> {
+    if (min..=max).contains(&value) {
+        Ok(())
+    } else {
+        Err(CraneError::invalid(name, value, format!("{what} in [{min}, {max}]")))
+    }
+}
+
+/// A vector of `len` copies of `value`, or an error naming `what` if the
+/// allocation fails (instead of aborting the process).
+pub fn try_filled<T: Clone>(what: &str, len: usize, value: T) -> Result<Vec<T>> {
+    let mut out = try_vec(what, len)?;
+    out.resize(len, value);
+    Ok(out)
+}
+
+/// An empty vector with room for `len` elements, or an error naming `what`.
+pub fn try_vec<T>(what: &str, len: usize) -> Result<Vec<T>> {
+    let mut out = Vec::new();
+    out.try_reserve_exact(len).map_err(|e| {
+        CraneError::invalid(what, len, format!("a size this machine can allocate ({} bytes: {e})", len.saturating_mul(size_of::<T>())))
+    })?;
+    Ok(out)
+}
