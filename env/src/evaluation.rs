@@ -15,7 +15,7 @@ use crate::controller::Controller;
 use crate::dynamics::{ALPHA, BETA, L, PHI, R};
 use crate::env::{CraneEnv, Transition};
 use crate::batch::env_seed;
-use crate::error::{CraneError, Result, check_finite};
+use crate::error::{CraneError, Result};
 use crate::limits::{MAX_EPISODES, MAX_THREADS, MAX_TRACE_ROWS, check_count, try_vec};
 use crate::metrics::{EpisodeMetrics, Recorder, Sample};
 use crate::task::Cause;
@@ -245,7 +245,11 @@ impl Evaluation {
                 got: format!("{} elements", actions.len()),
             });
         }
-        check_finite("actions", actions.iter().map(|a| f64::from(*a)))?;
+        if let Some(i) = actions.iter().position(|a| !a.is_finite()) {
+            let scenario = i / size;
+            let step = self.runs[scenario].env.state().steps;
+            return Err(CraneError::ControllerOutput { scenario, step, index: i % size, value: f64::from(actions[i]) });
+        }
         let runs = &mut self.runs;
         self.pool.install(|| {
             runs.par_iter_mut().zip(actions.par_chunks(size)).for_each(|(run, action)| {

@@ -325,7 +325,7 @@ impl DriveParams {
             return Err(CraneError::invalid(
                 format!("drives.{name}.time_constant"),
                 self.time_constant,
-                format!("a time constant >= the integration substep {substep} s"),
+                format!("a time constant >= the integration substep sim.dt / sim.substeps = {substep} s (or a finer substep)"),
             ));
         }
         // RK4 on the PI loop's poles at -bandwidth stays accurate for
@@ -334,7 +334,7 @@ impl DriveParams {
             return Err(CraneError::invalid(
                 format!("drives.{name}.bandwidth"),
                 self.bandwidth,
-                format!("a bandwidth <= 0.5 / substep = {} rad/s", 0.5 / substep),
+                format!("a bandwidth <= 0.5 / substep = {} rad/s at the substep sim.dt / sim.substeps = {substep} s (or a finer substep)", 0.5 / substep),
             ));
         }
         Ok(())

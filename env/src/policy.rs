@@ -8,7 +8,7 @@
 
 use serde::Deserialize;
 
-use crate::error::{CraneError, Result, check_finite};
+use crate::error::{CraneError, Result};
 
 /// Activation of a layer.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
@@ -74,7 +74,10 @@ impl Mlp {
                 got: format!("({},)", doc.observation_var.len()),
             });
         }
-        check_finite("policy observation_mean", doc.observation_mean.iter().copied())?;
+        // JSON carries no NaN or infinity (serde_json refuses numbers out of
+        // range), so weights and means are finite here; weights large enough
+        // to overflow in `act` are caught where the action is used (the
+        // evaluation reports the scenario and step).
         if let Some(i) = doc.observation_var.iter().position(|v| !(*v >= 0.0 && v.is_finite())) {
             return Err(CraneError::invalid(format!("policy.observation_var[{i}]"), doc.observation_var[i], "a finite variance >= 0"));
         }
@@ -97,9 +100,6 @@ impl Mlp {
                     got: format!("{} rows of lengths {:?}", layer.weight.len(), layer.weight.iter().map(Vec::len).collect::<Vec<_>>()),
                 });
             }
-            let index = layers.len();
-            check_finite_named(&format!("policy.layers[{index}].weight"), layer.weight.iter().flatten().copied())?;
-            check_finite_named(&format!("policy.layers[{index}].bias"), layer.bias.iter().copied())?;
             layers.push(Layer { weight: layer.weight.concat(), bias: layer.bias, inputs: width, activation: layer.activation });
             width = outputs;
         }
@@ -146,13 +146,5 @@ impl Mlp {
         for (slot, value) in action.iter_mut().zip(&x) {
             *slot = value.clamp(-1.0, 1.0) as f32;
         }
-    }
-}
-
-/// [`check_finite`] for a field named at run time (a layer's index).
-fn check_finite_named(field: &str, values: impl IntoIterator<Item = f64>) -> Result<()> {
-    match values.into_iter().enumerate().find(|(_, v)| !v.is_finite()) {
-        Some((index, value)) => Err(CraneError::invalid(format!("{field} (element {index})"), value, "finite numbers")),
-        None => Ok(()),
     }
 }

@@ -484,6 +484,13 @@ fn check_seed(value: &Bound<'_, PyAny>, offset: usize) -> Result<u64> {
     convert::seed(value, "seed", offset)
 }
 
+/// Checks an integer argument `name` against `[min, max]` with the message
+/// of every native front end; returns it.
+#[pyfunction]
+fn check_count(value: &Bound<'_, PyAny>, name: &str, min: usize, max: usize) -> Result<usize> {
+    count(value, name, min, max)
+}
+
 /// The shaper's impulse amplitudes and times [s] for natural frequency
 /// `omega` [rad/s] and damping `zeta`.
 #[pyfunction]
@@ -520,7 +527,7 @@ mod native {
     use super::remote::{RemoteBatch, serve, server_status};
     #[pymodule_export]
     use super::{
-        Batch, Evaluation, cause_names, check_seed, design_shaper, load_config, parameter_names, preset_text, presets, residual_vibration, simulate,
+        Batch, Evaluation, cause_names, check_count, check_seed, design_shaper, load_config, parameter_names, preset_text, presets, residual_vibration, simulate,
         suites_text,
     };
 
@@ -532,6 +539,10 @@ mod native {
         m.add("METRIC_NAMES", super::EpisodeMetrics::NAMES.to_vec())?;
         m.add("TRACE_FIELDS", super::TRACE_FIELDS.to_vec())?;
         m.add("SHAPERS", super::ShaperKind::ALL.map(super::ShaperKind::name).to_vec())?;
+        m.add("MAX_ENVS", super::MAX_ENVS)?;
+        m.add("MAX_EPISODES", super::MAX_EPISODES)?;
+        m.add("MAX_THREADS", super::MAX_THREADS)?;
+        m.add("MAX_SUBSTEPS", super::MAX_SUBSTEPS)?;
         m.add("__version__", env!("CARGO_PKG_VERSION"))?;
         Ok(())
     }

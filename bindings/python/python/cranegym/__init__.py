@@ -22,6 +22,7 @@ import gymnasium
 
 from cranegym._native import (
     ConfigError,
+    InternalError,
     NonFiniteError,
     RemoteError,
     ShapeError,
@@ -42,6 +43,7 @@ __all__ = [
     "CraneEnv",
     "CraneVecEnv",
     "CraneVectorEnv",
+    "InternalError",
     "NonFiniteError",
     "RemoteError",
     "RemoteVecEnv",

@@ -102,6 +102,7 @@ def reset_batch(
 
     A per-env list gives env ``i`` exactly ``seeds[i]`` (``None`` entries
     continue their stream), so results match single envs seeded alike.
+    Seeds follow :func:`check_seed`'s rule, checked in Rust.
     """
     num_envs = batch.num_envs
     if mask is not None:
@@ -111,18 +112,21 @@ def reset_batch(
                 f"wrong shape for `reset_mask`: expected a bool array of shape ({num_envs},), got {mask.dtype} {mask.shape}"
             )
         mask = np.ascontiguousarray(mask)
-    if seeds is None or isinstance(seeds, (int, np.integer)):
-        batch.reset(observations, seed=None if seeds is None else int(seeds) % 2**64, mask=mask)
-        return
-    seeds = list(seeds)
-    if len(seeds) != num_envs:
-        raise _native.ShapeError(f"wrong length for `seed`: expected {num_envs} seeds, got {len(seeds)}")
-    selected = np.ones(num_envs, dtype=np.bool_) if mask is None else mask
-    unseeded = selected & np.array([s is None for s in seeds])
-    if unseeded.any():
-        batch.reset(observations, seed=None, mask=unseeded)
-    for i in np.flatnonzero(selected & ~unseeded):
-        # The core seeds env i with (seed + i): pass seeds[i] - i.
-        only = np.zeros(num_envs, dtype=np.bool_)
-        only[i] = True
-        batch.reset(observations, seed=(int(seeds[i]) - int(i)) % 2**64, mask=only)
+    batch.reset(observations, seed=seeds, mask=mask)
+
+
+def reset_options(options: Any) -> dict[str, Any]:
+    """The ``options`` of a ``reset``: ``None`` or a dict."""
+    if options is None:
+        return {}
+    if not isinstance(options, dict):
+        raise TypeError(f"options: expected a dict (such as {{'reset_mask': mask}}) or None, got {type(options).__name__} {options!r:.80}")
+    return options
+
+
+def check_seed(seed: Any, offset: int = 0) -> int:
+    """The one seed rule of every front end, gymnasium's: a non-negative
+    integer (numpy integers too), below ``2**64 - offset`` where ``offset``
+    more envs take ``seed + 1, ...``; anything else raises
+    :class:`cranegym.ConfigError` (a ``ValueError``)."""
+    return _native.check_seed(seed, offset)

@@ -5,6 +5,10 @@
 - ``cranegym render --controller zv --out rollout.gif`` renders one episode;
 - ``cranegym serve --service NAME --threads N`` serves environments over shared memory;
 - ``cranegym presets`` lists the env presets and suites.
+
+Bad input — an invalid argument, config, controller or file — prints one
+line, ``cranegym: error: ...``, and exits with status 2; ``--debug`` shows the
+traceback instead.
 """
 
 from __future__ import annotations
@@ -12,7 +16,9 @@ from __future__ import annotations
 import argparse
 import sys
 import time
+from collections.abc import Callable
 from pathlib import Path
+from typing import NoReturn
 
 import numpy as np
 
@@ -55,6 +61,37 @@ def _serve(args: argparse.Namespace) -> int:
     return 0
 
 
+class _Parser(argparse.ArgumentParser):
+    """Reports a usage error in one line (argparse prints the usage too)."""
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(2, f"{self.prog}: error: {message} (see --help)\n")
+
+
+def _integer(low: int, high: int | None = None) -> Callable[[str], int]:
+    """An argparse type: an integer in ``[low, high]``, with a message naming the range."""
+
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            value = None
+        if value is None or value < low or (high is not None and value > high):
+            allowed = f"an integer >= {low}" if high is None else f"an integer in [{low}, {high}]"
+            raise argparse.ArgumentTypeError(f"expected {allowed}, got {text!r}")
+        return value
+
+    return parse
+
+
+# What counts as bad input: the package's errors and Python's for bad values,
+# types and files. Anything else is a bug and keeps its traceback.
+def _bad_input() -> tuple[type[BaseException], ...]:
+    from cranegym import _native
+
+    return (ValueError, TypeError, OSError, KeyError, _native.StateError, _native.SimulationError, _native.RemoteError)
+
+
 def _presets(_: argparse.Namespace) -> int:
     import cranegym
     from cranegym import evaluation
@@ -66,35 +103,40 @@ def _presets(_: argparse.Namespace) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="cranegym", description="Anti-sway control of a polar crane")
-    commands = parser.add_subparsers(dest="command", required=True)
+    from cranegym import _native
+
+    parser = _Parser(prog="cranegym", description="Anti-sway control of a polar crane")
+    parser.add_argument("--debug", action="store_true", help="show tracebacks instead of one-line errors")
+    commands = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    seed = _integer(0, 2**64 - 1)
 
     evaluate = commands.add_parser("evaluate", help="paired evaluation of controllers on scenario suites")
     evaluate.add_argument("--suites", nargs="+", default=["nominal"])
     evaluate.add_argument("--controllers", nargs="+", default=["unshaped", "zv", "zvd", "zvdd", "ei", "ei2"],
                           help="shaper names, policy.json files or training run folders")
-    evaluate.add_argument("--episodes", type=int, default=100)
-    evaluate.add_argument("--seed", type=int, default=0)
-    evaluate.add_argument("--threads", type=int, default=None)
+    evaluate.add_argument("--episodes", type=_integer(1, _native.MAX_EPISODES), default=100)
+    evaluate.add_argument("--seed", type=seed, default=0)
+    evaluate.add_argument("--threads", type=_integer(1, _native.MAX_THREADS), default=None)
     evaluate.add_argument("--out", default="results/evaluation")
     evaluate.add_argument("--sensitivity", action="store_true", help="also plot residual swing vs rope-length error")
     evaluate.set_defaults(run=_evaluate)
 
-    render = commands.add_parser("render", help="render one episode to a GIF or MP4")
+    render = commands.add_parser("render", help="render one episode to an animated GIF")
     render.add_argument("--controller", default="zv")
     render.add_argument("--suite", default="nominal")
-    render.add_argument("--seed", type=int, default=0)
-    render.add_argument("--fps", type=int, default=20)
-    render.add_argument("--every", type=int, default=5, help="render every n-th control step")
-    render.add_argument("--out", default="results/rollout.gif")
+    render.add_argument("--seed", type=seed, default=0)
+    render.add_argument("--fps", type=_integer(1, 1000), default=20)
+    render.add_argument("--every", type=_integer(1), default=5, help="render every n-th control step")
+    render.add_argument("--out", default="results/rollout.gif", help="output .gif (for MP4 use gymnasium's RecordVideo)")
     render.set_defaults(run=_render)
 
     serve = commands.add_parser("serve", help="serve environments over shared memory (until Ctrl-C)")
     serve.add_argument("--service", default="cranegym")
-    serve.add_argument("--threads", type=int, default=0, help="threads per session (0: all cores)")
-    serve.add_argument("--max-sessions", type=int, default=64)
-    serve.add_argument("--max-envs", type=int, default=65536)
-    serve.add_argument("--spin-us", type=int, default=0, help="busy-poll before blocking [µs]")
+    serve.add_argument("--threads", type=_integer(0, _native.MAX_THREADS), default=0, help="threads per session (0: all cores)")
+    serve.add_argument("--max-sessions", type=_integer(1, 4096), default=64)
+    serve.add_argument("--max-envs", type=_integer(1, _native.MAX_ENVS), default=65536)
+    serve.add_argument("--spin-us", type=_integer(0, 1_000_000), default=None,
+                       help="always busy-poll this long after each answer [µs] (default: up to 100 µs, adaptively; 0: always block)")
     serve.set_defaults(run=_serve)
 
     presets = commands.add_parser("presets", help="list env presets and evaluation suites")
@@ -102,7 +144,14 @@ def main(argv: list[str] | None = None) -> int:
 
     args = parser.parse_args(argv)
     np.set_printoptions(precision=4)
-    return args.run(args)
+    try:
+        return args.run(args)
+    except _bad_input() as e:
+        if args.debug:
+            raise
+        message = " ".join(str(e.args[0] if isinstance(e, KeyError) and e.args else e).split())
+        print(f"cranegym: error: {message}", file=sys.stderr)
+        return 2
 
 
 if __name__ == "__main__":

@@ -8,7 +8,7 @@ import gymnasium as gym
 import numpy as np
 
 from cranegym import _native
-from cranegym._config import StepBuffers, action_space, as_actions, episode_info, observation_space, resolve
+from cranegym._config import StepBuffers, action_space, as_actions, check_seed, episode_info, observation_space, reset_options, resolve
 
 
 class CraneEnv(gym.Env[np.ndarray, np.ndarray]):
@@ -164,6 +164,9 @@ class CraneEnv(gym.Env[np.ndarray, np.ndarray]):
         self._trace: list[np.ndarray] = []
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict[str, Any]]:
+        reset_options(options)
+        if seed is not None:
+            seed = check_seed(seed)
         super().reset(seed=seed)
         if seed is None and not self._seeded:
             # First reset without a seed: draw one from gymnasium's RNG.

@@ -39,7 +39,7 @@ from typing import Any
 import numpy as np
 
 from cranegym import _native
-from cranegym._config import as_actions
+from cranegym._config import as_actions, check_seed
 
 METRIC_NAMES: list[str] = list(_native.METRIC_NAMES)
 TRACE_FIELDS: list[str] = list(_native.TRACE_FIELDS)
@@ -125,13 +125,19 @@ def _resolve(spec: Any) -> tuple[str, Any]:
         return "python", spec
     if isinstance(spec, str) and spec in RUST_OPERATORS:
         return "operator", None if spec == "unshaped" else spec
+    if not isinstance(spec, (str, Path)):
+        raise TypeError(f"controller: expected a name, a path or a callable, got {type(spec).__name__} {spec!r:.80}")
     path = Path(spec)
-    if path.is_file() and path.suffix == ".json":
+    if path.suffix == ".json":
+        if not path.is_file():
+            raise FileNotFoundError(f"controller {str(spec)!r}: no policy file at {path.resolve()}")
         return "mlp", path.read_text()
     if path.is_dir() and (path / "policy.json").is_file():
         return "mlp", (path / "policy.json").read_text()
     if path.is_dir() and (path / "model.zip").is_file():
         return "python", _sb3_policy(path)
+    if path.is_dir():
+        raise FileNotFoundError(f"controller {str(spec)!r}: the folder holds neither policy.json nor model.zip (a training run's outputs)")
     raise ValueError(
         f"unknown controller {spec!r}: expected one of {RUST_OPERATORS}, a policy.json, a training run folder, or a callable"
     )
@@ -156,7 +162,7 @@ def run_controller(
     design_errors: np.ndarray | None = None,
 ) -> tuple[np.ndarray, list[str], np.ndarray | None, np.ndarray]:
     """Runs one controller on ``episodes`` scenarios of ``suite``; returns metrics, causes, trace 0, scenarios."""
-    definition = suites()[suite]
+    definition = suite_definition(suite)
     evaluation = _native.Evaluation(definition["config"], episodes, seed, num_threads, traced, definition.get("overrides"))
     kind, payload = _resolve(spec)
     if kind == "operator":
@@ -171,9 +177,17 @@ def run_controller(
     return metrics, causes, evaluation.trace(0), evaluation.scenarios()
 
 
+def suite_definition(suite: str) -> dict[str, Any]:
+    """One suite's definition; an unknown name is a :class:`cranegym.ConfigError` listing the suites."""
+    known = suites()
+    if suite not in known:
+        raise _native.ConfigError(f"unknown suite {suite!r}; expected one of: {', '.join(known)}")
+    return known[suite]
+
+
 def design_errors_for(suite: str, episodes: int, seed: int) -> np.ndarray | None:
     """Per-scenario relative rope-length errors of a suite's shaper designs (``None``: exact)."""
-    bounds = suites()[suite].get("design_error")
+    bounds = suite_definition(suite).get("design_error")
     if bounds is None:
         return None
     return np.random.default_rng(seed).uniform(bounds[0], bounds[1], episodes)
@@ -187,6 +201,8 @@ def evaluate(
     num_threads: int | None = None,
 ) -> Results:
     """Runs every controller on the same seeded scenarios of every suite."""
+    episodes = _native.check_count(episodes, "episodes", 1, _native.MAX_EPISODES)
+    seed = check_seed(seed, episodes - 1)
     known = suites()
     unknown = [s for s in suites_ if s not in known]
     if unknown:

@@ -94,6 +94,17 @@ class RemoteVectorEnv(CraneVectorEnv):
     def render(self) -> None:
         return None
 
+    def episode(self, index: int) -> dict[str, Any]:
+        """Not available remotely: per-env state stays in the server process."""
+        raise _native.StateError(
+            "RemoteVectorEnv keeps per-env state (episode, crane_states) in the server process; use CraneVectorEnv to inspect it"
+        )
+
+    @property
+    def crane_states(self) -> Any:
+        """Not available remotely (see :meth:`episode`)."""
+        return self.episode(0)
+
 
 @contextmanager
 def server(service: str | None = None, threads: int = 0, spin_us: int = 0, timeout: float = 30.0) -> Iterator[str]:

@@ -14,12 +14,15 @@ def render_rollout(controller: Any, out: Path, suite: str = "nominal", seed: int
     """Runs ``controller`` on scenario 0 of ``suite`` (seed ``seed``) and writes every ``every``-th frame to ``out`` (GIF)."""
     from PIL import Image
 
-    from cranegym.evaluation import run_controller, suites
+    from cranegym.evaluation import run_controller, suite_definition
     from cranegym.render import render_frame
 
+    out = Path(out)
     if out.suffix.lower() != ".gif":
-        raise ValueError(f"render_rollout writes GIF files, got {out.name!r}; for MP4 use gymnasium's RecordVideo on CraneEnv")
-    definition = suites()[suite]
+        raise ValueError(f"out: render_rollout writes GIF files, got {out.name!r}; for MP4 use gymnasium's RecordVideo on CraneEnv")
+    fps = _native.check_count(fps, "fps", 1, 1000)
+    every = _native.check_count(every, "every", 1, 1_000_000)
+    definition = suite_definition(suite)
     _, _, trace, _ = run_controller(suite, controller, 1, seed, num_threads=1, traced=1)
     batch = _native.Batch(definition["config"], 1, seed, 1, "disabled", definition.get("overrides"))
     config = tomllib.loads(batch.config_toml)

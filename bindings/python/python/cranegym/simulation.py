@@ -43,9 +43,10 @@ def simulate(
             accelerations (``φ̈`` rad/s², ``r̈``, ``l̈`` m/s²) for a kinematic
             axis; for a force axis the generalised force along the increasing
             coordinate (N·m, N; holding a hanging load takes ``Q_l = -m2 g``).
-        dt: control interval [s].
+        dt: control interval [s], in ``(0, 1]`` and at most a tenth of the
+            shortest rope's swing period per substep (RK4's resolution).
         drive: ``"kinematic"``, ``"force"``, or one of those per axis.
-        substeps: RK4 substeps per interval.
+        substeps: RK4 substeps per interval, 1 to 1000.
 
     Returns:
         ``float64`` array of shape ``(T + 1, 10)``: the states at the control
@@ -58,14 +59,20 @@ def simulate(
     q0_array = _vector("q0", q0, (5,), "(phi, r, l, alpha, beta)")
     qd0_array = _vector("qd0", qd0, (5,), "the rates of (phi, r, l, alpha, beta)")
     inputs_array = _vector("inputs", inputs, (0, 3), "(slew, trolley, hoist) per step")
-    if isinstance(substeps, bool) or not isinstance(substeps, (int, np.integer)) or substeps < 1:
-        raise _native.ConfigError(f"invalid value for `substeps`: expected an integer >= 1, got {substeps!r}")
     return _native.simulate(
         dict(params) if isinstance(params, Mapping) else params,
         q0_array,
         qd0_array,
         inputs_array,
-        float(dt),
+        _period(dt),
         drive,
-        int(substeps),
+        substeps,
     )
+
+
+def _period(dt: Any) -> float:
+    """``dt`` as a float; its range (0, 1] s and resolution are checked in Rust."""
+    try:
+        return float(dt)
+    except (TypeError, ValueError):
+        raise _native.ConfigError(f"invalid value for `dt`: expected a number of seconds, got {dt!r}") from None

@@ -10,7 +10,7 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from cranegym import _native
-from cranegym._config import StepBuffers, action_space, as_actions, episode_info, observation_space, reset_batch, resolve
+from cranegym._config import StepBuffers, action_space, as_actions, episode_info, observation_space, reset_batch, reset_options, resolve
 
 _NATIVE_MODES = {
     AutoresetMode.NEXT_STEP: "next_step",
@@ -81,8 +81,7 @@ class CraneVectorEnv(VectorEnv):
         seed: int | list[int | None] | None = None,
         options: dict[str, Any] | None = None,
     ) -> tuple[np.ndarray, dict[str, Any]]:
-        options = options or {}
-        mask = options.get("reset_mask")
+        mask = reset_options(options).get("reset_mask")
         if seed is None and not self._reset_once:
             seed = self._seed
         self._reset_once = True
