@@ -10,13 +10,13 @@ export PYO3_PYTHON := $(abspath $(PY))
 export VIRTUAL_ENV := $(abspath $(VENV))
 export PATH := $(abspath $(BIN)):$(PATH)
 
-.PHONY: all install demo test test-rust test-python bench bench-remote reproduce clean
+.PHONY: all install demo test test-rust test-python bench bench-remote soak reproduce clean
 
 all: demo
 
 $(BIN)/activate:
 	$(PYTHON) -m venv $(VENV)
-	$(PY) -m pip install --quiet "maturin>=1.9.4,<2" "pytest>=8"
+	$(PY) -m pip install --quiet "maturin>=1.9.4,<2" "pytest>=8" "hypothesis>=6.100"
 
 # Build the extension in release mode and install the package with its
 # training and plotting extras (stable-baselines3, torch, matplotlib ...).
@@ -34,7 +34,10 @@ reproduce: install
 test-rust: $(BIN)/activate
 	cargo test --workspace --release
 
+# The fuzz suite (tests/test_fuzz.py, hypothesis) runs with the other tests;
+# venvs made before it existed get hypothesis here.
 test-python: install
+	$(PY) -c "import hypothesis" 2>/dev/null || $(PY) -m pip install --quiet "hypothesis>=6.100"
 	$(PY) -m pytest tests -q
 
 test: test-rust test-python
@@ -44,6 +47,11 @@ bench: install
 
 bench-remote: install
 	$(PY) -m agents.bench.remote
+
+# 40 s: clients stepping, one killed and restarted every 10 s; steps, errors,
+# sessions and the server's memory over time.
+soak: install
+	$(PY) -m agents.bench.soak
 
 clean:
 	rm -rf $(VENV) target

@@ -1,16 +1,21 @@
 """Shared-memory server benchmark (``make bench-remote``): round-trip latency
 and env-steps per second of ``RemoteVecEnv`` against the in-process
 ``CraneVecEnv`` and stable-baselines3's ``SubprocVecEnv`` over the same env,
-in one run.
+and the idle servers' CPU use, in one run.
 
 - *round trip*: one ``step`` of the raw batch (``_native.Batch`` in process,
   ``_native.RemoteBatch`` through the server) into preallocated buffers:
-  median and p99 over many calls;
+  median and p99 over many calls, for three servers: the default (adaptive
+  spin: up to 100 µs after an answer while the client keeps up), ``--spin-us
+  100`` (always spins 100 µs) and ``--spin-us 0`` (always blocks, the old
+  default);
+- *idle CPU*: each server's user + system time from ``/proc/<pid>/stat``
+  over a few seconds without clients;
 - *steps/s*: through the SB3 ``VecEnv`` interface (``step`` of the VecEnv);
 - ``SubprocVecEnv`` runs one env per worker process, so it is measured only
   where the worker count fits the machine (n <= 16).
 
-Usage: ``python -m agents.bench.remote [--sizes 1 16 256 1024 4096] [--seconds 1]``.
+Usage: ``python -m agents.bench.remote [--sizes 1 16 256] [--seconds 1]``.
 """
 
 from __future__ import annotations
@@ -18,13 +23,52 @@ from __future__ import annotations
 import argparse
 import os
 import platform
+import subprocess
+import sys
 import time
+import uuid
+from collections.abc import Iterator
+from contextlib import ExitStack, contextmanager
 
 import numpy as np
 
 import cranegym
 from cranegym import CraneEnv, CraneVecEnv, RemoteVecEnv, _native
 from cranegym._config import StepBuffers
+from cranegym.remote import _read_line
+
+# The servers compared: name, extra flags of ``cranegym serve``.
+SERVERS = [("default", []), ("--spin-us 100", ["--spin-us", "100"]), ("--spin-us 0", ["--spin-us", "0"])]
+
+
+@contextmanager
+def serve(threads: int, flags: list[str]) -> Iterator[tuple[str, int]]:
+    """A private server; yields its service name and pid."""
+    name = f"cranegym-bench-{uuid.uuid4().hex[:8]}"
+    process = subprocess.Popen(
+        [sys.executable, "-m", "cranegym", "serve", "--service", name, "--threads", str(threads), *flags], stdout=subprocess.PIPE, text=True
+    )
+    try:
+        if _read_line(process, 30.0).strip() != "ready":
+            raise RuntimeError(f"server {flags} did not start")
+        yield name, process.pid
+    finally:
+        process.terminate()
+        process.wait(timeout=10)
+
+
+def cpu_seconds(pid: int) -> float:
+    """User + system CPU time of a process so far [s] (``/proc/<pid>/stat``)."""
+    with open(f"/proc/{pid}/stat") as f:
+        fields = f.read().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
+def idle_cpu(pids: dict[str, int], seconds: float) -> dict[str, float]:
+    """Each process's CPU use [% of a core] over ``seconds`` of idling."""
+    before = {name: cpu_seconds(pid) for name, pid in pids.items()}
+    time.sleep(seconds)
+    return {name: 100.0 * (cpu_seconds(pid) - before[name]) / seconds for name, pid in pids.items()}
 
 
 def latencies(batch, n: int, k: int, seconds: float) -> np.ndarray:
@@ -67,44 +111,53 @@ def fmt(rate: float) -> str:
     return f"{rate / 1e6:.3f} M" if rate >= 1e5 else f"{rate / 1e3:.1f} k"
 
 
+def cell(t: np.ndarray) -> str:
+    return f"{np.median(t):.1f} / {np.percentile(t, 99):.1f}"
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--sizes", type=int, nargs="+", default=[1, 16, 256, 1024, 4096])
+    parser.add_argument("--sizes", type=int, nargs="+", default=[1, 16, 256])
     parser.add_argument("--seconds", type=float, default=1.0)
+    parser.add_argument("--idle-seconds", type=float, default=5.0)
     parser.add_argument("--threads", type=int, default=2, help="threads of the in-process batch and of the server")
     args = parser.parse_args()
     print(f"machine: {platform.machine()}, {os.cpu_count()} cores; preset polar_crane (force drives), {args.threads} threads")
-    print("round trips: one raw batch step into preallocated buffers; the server blocks between requests (default) or busy-polls 100 µs first (`--spin-us 100`)\n")
-    print("| n | round trip in-process p50 / p99 [µs] | remote, blocking server | remote, spinning server | CraneVecEnv | RemoteVecEnv | remote / in-process | SubprocVecEnv | remote / subproc |")
-    print("|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
-    with cranegym.server(threads=args.threads) as blocking, cranegym.server(threads=args.threads, spin_us=100) as spinning:
+    print("round trips: one raw batch step into preallocated buffers, median / p99 [µs]\n")
+    names = [name for name, _ in SERVERS]
+    print("| n | in-process | " + " | ".join(f"remote, {n} server" for n in names) + " | CraneVecEnv | RemoteVecEnv (default server) | remote / in-process | SubprocVecEnv | remote / subproc |")
+    print("|---:|" + "---:|" * (len(names) + 6))
+    with ExitStack() as stack:
+        servers = {name: stack.enter_context(serve(args.threads, flags)) for name, flags in SERVERS}
         for n in args.sizes:
             local_batch = _native.Batch("polar_crane", n, 0, args.threads, "same_step", None)
             local_batch.reset(np.empty((n, local_batch.observation_size), np.float32))
             local_t = latencies(local_batch, n, 2, args.seconds) * 1e6
             remote_t = {}
-            for name, service in (("blocking", blocking), ("spinning", spinning)):
+            for name, (service, _) in servers.items():
                 remote_batch = _native.RemoteBatch(service, "polar_crane", n, 0, "same_step", None, 5.0, 50)
                 remote_batch.reset(np.empty((n, remote_batch.observation_size), np.float32))
                 remote_t[name] = latencies(remote_batch, n, 2, args.seconds) * 1e6
                 remote_batch.close()
             local = vec_rate(CraneVecEnv(n, num_threads=args.threads), n, args.seconds)
-            remote_env = RemoteVecEnv(n, service=blocking)
+            remote_env = RemoteVecEnv(n, service=servers["default"][0])
             remote = vec_rate(remote_env, n, args.seconds)
             remote_env.close()
             subproc_cells = ("—", "—")
             if n <= 16:
                 subproc = subproc_rate(n, args.seconds)
                 subproc_cells = (fmt(subproc), f"{remote / subproc:.0f}×")
-
-            def cell(t: np.ndarray) -> str:
-                return f"{np.median(t):.1f} / {np.percentile(t, 99):.1f}"
-
             print(
-                f"| {n} | {cell(local_t)} | {cell(remote_t['blocking'])} | {cell(remote_t['spinning'])} | "
+                f"| {n} | {cell(local_t)} | " + " | ".join(cell(remote_t[name]) for name in names) + " | "
                 f"{fmt(local)} | {fmt(remote)} | {remote / local:.0%} | {subproc_cells[0]} | {subproc_cells[1]} |",
                 flush=True,
             )
+        cpu = idle_cpu({name: pid for name, (_, pid) in servers.items()}, args.idle_seconds)
+    print(f"\nidle server CPU over {args.idle_seconds:.0f} s without clients (/proc/<pid>/stat, % of one core):")
+    print("| server | idle CPU [%] |\n|---|---:|")
+    for name in names:
+        print(f"| {name} | {cpu[name]:.2f} |")
+
 
 if __name__ == "__main__":
     main()

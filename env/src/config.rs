@@ -8,6 +8,11 @@
 //! with `base = "<preset>"`; overrides (nested tables or dotted keys such as
 //! `"task.time_limit"`) are merged last. The merged document is validated as
 //! a whole, and errors name the field, the value and the allowed range.
+//!
+//! Explicit values against randomization ([`merge_layer`]): a `[crane]`
+//! value that a layer (overrides, or a file over its base) sets explicitly
+//! wins, and the `[randomize]` entry it inherits for that parameter is
+//! dropped; a layer that sets both keeps both.
 
 use std::collections::BTreeMap;
 

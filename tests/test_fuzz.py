@@ -1,0 +1,255 @@
+"""Property-based fuzzing (issue 9) of every front end — configs and
+overrides, actions, seeds, policy files, ``simulate`` and the CLI: each call
+either succeeds or raises one of the package's errors (or a ``TypeError``
+for an argument of the wrong type); none aborts, panics (pyo3's
+``PanicException`` is a ``BaseException`` and would escape these checks) or
+hangs, and the env stays usable afterwards.
+
+Bounded in time: a fixed number of examples per property, no deadline (the
+first call of a property also pays for imports and thread pools).
+"""
+
+import json
+import math
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+import cranegym
+from cranegym import CraneEnv, CraneVectorEnv, _native
+from cranegym.cli import main
+
+PACKAGE_ERRORS = (
+    cranegym.ConfigError,
+    cranegym.ShapeError,
+    cranegym.NonFiniteError,
+    cranegym.SimulationError,
+    cranegym.StateError,
+)
+EXPECTED = (*PACKAGE_ERRORS, TypeError)
+FUZZ = settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture], database=None)
+
+numbers = st.one_of(
+    st.floats(allow_nan=True, allow_infinity=True),
+    st.integers(min_value=-(2**70), max_value=2**70),
+    st.sampled_from([0, 1, -1, 0.1, 1e-9, 1e9, 2**64, 5.0e4, 1000, 10**9]),
+)
+scalars = st.one_of(numbers, st.booleans(), st.text(max_size=8), st.none())
+values = st.recursive(scalars, lambda inner: st.one_of(st.lists(inner, max_size=3), st.dictionaries(st.text(max_size=6), inner, max_size=3)), max_leaves=6)
+distributions = st.one_of(
+    numbers,
+    st.fixed_dictionaries({"uniform": st.lists(numbers, min_size=0, max_size=3)}),
+    st.fixed_dictionaries({"loguniform": st.lists(numbers, min_size=2, max_size=2)}),
+    st.fixed_dictionaries({"choice": st.lists(numbers, max_size=3)}),
+)
+
+SECTIONS = {
+    "crane": st.dictionaries(st.sampled_from(list(cranegym.parameter_names()) + ["bogus"]), numbers, max_size=3),
+    "sim": st.dictionaries(st.sampled_from(["dt", "substeps", "bogus"]), numbers, max_size=2),
+    "task": st.dictionaries(
+        st.sampled_from(["time_limit", "action_delay", "swing_limit", "hold_time", "observation_noise", "axes", "action_mode", "privileged"]),
+        st.one_of(numbers, st.sampled_from(["all", "slew_trolley", "speed", "acceleration", "x"]), st.booleans()),
+        max_size=3,
+    ),
+    "randomize": st.dictionaries(st.sampled_from(list(cranegym.parameter_names()) + ["bogus"]), distributions, max_size=2),
+    "drives": st.dictionaries(
+        st.sampled_from(["slew", "trolley", "hoist"]),
+        st.dictionaries(st.sampled_from(["kind", "max_speed", "max_accel", "max_force", "time_constant", "bandwidth"]), st.one_of(numbers, st.sampled_from(["force", "kinematic", "x"])), max_size=2),
+        max_size=2,
+    ),
+}
+overrides = st.one_of(
+    st.fixed_dictionaries({}, optional=SECTIONS),
+    st.dictionaries(st.sampled_from(["sim.dt", "task.time_limit", "crane.payload_mass", "bogus", "task"]), values, max_size=2),
+)
+
+
+def usable(env):
+    """The env resets and steps after whatever came before."""
+    env.reset(seed=0)
+    env.step(np.zeros(env.action_space.shape, np.float32))
+
+
+@FUZZ
+@given(overrides=overrides, num_envs=st.sampled_from([1, 2, 33]), actions=st.lists(st.floats(-2, 2), min_size=3, max_size=3))
+def test_configs_and_overrides(overrides, num_envs, actions):
+    try:
+        venv = CraneVectorEnv(num_envs, num_threads=2, **overrides)
+    except EXPECTED:
+        return
+    action = np.array(actions[: venv.single_action_space.shape[0]], np.float32)
+    try:
+        venv.reset(seed=1)
+        for _ in range(3):
+            venv.step(np.tile(action, (num_envs, 1)))
+    except PACKAGE_ERRORS:
+        pass
+    usable(venv)
+
+
+@FUZZ
+@given(text=st.text(max_size=40), at=st.integers(0, 2000), tmp_name=st.sampled_from(["a.toml", "b.toml"]))
+def test_config_files(tmp_path, text, at, tmp_name):
+    preset = cranegym.preset_text("polar_crane")
+    at = min(at, len(preset))
+    path = tmp_path / tmp_name
+    path.write_text(preset[:at] + text + preset[at + len(text):])
+    try:
+        cranegym.load_config(str(path), {})
+    except (*PACKAGE_ERRORS, OSError):
+        pass
+
+
+actions = st.one_of(
+    st.lists(st.lists(numbers, min_size=0, max_size=4), min_size=0, max_size=4),
+    st.lists(numbers, max_size=4),
+    numbers,
+    st.text(max_size=4),
+    st.none(),
+)
+
+
+@FUZZ
+@given(actions=actions, dtype=st.sampled_from([None, np.float32, np.float64, np.int64, object]))
+def test_actions(actions, dtype):
+    venv = CraneVectorEnv(2)
+    venv.reset(seed=0)
+    try:
+        array = np.array(actions, dtype=dtype) if dtype is not None else actions
+    except (ValueError, TypeError, OverflowError):
+        return
+    try:
+        venv.step(array)
+    except EXPECTED:
+        pass
+    usable(venv)
+
+
+seeds = st.one_of(
+    st.integers(min_value=-(2**66), max_value=2**66),
+    st.sampled_from([2**64 - 1, 2**64 - 2, 2**64, -1, 0]),
+    st.floats(allow_nan=True),
+    st.booleans(),
+    st.text(max_size=3),
+    st.none(),
+    st.lists(st.one_of(st.none(), st.integers(min_value=-2, max_value=2**64 + 2)), min_size=0, max_size=4),
+    st.integers(0, 2**63).map(np.uint64),
+)
+
+
+@FUZZ
+@given(seed=seeds, num_envs=st.sampled_from([1, 3]))
+def test_seeds(seed, num_envs):
+    venv = CraneVectorEnv(num_envs)
+    expected_ok = (
+        seed is None
+        or (type(seed) is int and 0 <= seed <= 2**64 - num_envs)
+        or isinstance(seed, np.integer)
+        or (isinstance(seed, list) and len(seed) == num_envs and all(s is None or 0 <= s < 2**64 for s in seed))
+    )
+    try:
+        venv.reset(seed=seed)
+        assert expected_ok, f"accepted {seed!r}"
+    except PACKAGE_ERRORS:
+        assert not expected_ok, f"refused {seed!r}"
+    usable(venv)
+    env = CraneEnv()
+    try:
+        env.reset(seed=seed)
+    except EXPECTED:
+        pass
+    usable(env)
+
+
+def policy_document(draw_fields):
+    doc = {
+        "format": "cranegym-mlp-v1",
+        "observation_mean": [0.0] * 18,
+        "observation_var": [1.0] * 18,
+        "epsilon": 1e-8,
+        "clip_observation": 10.0,
+        "layers": [{"weight": [[0.01] * 18] * 2, "bias": [0.0, 0.0], "activation": "tanh"}],
+    }
+    doc.update(draw_fields)
+    return doc
+
+
+json_numbers = st.one_of(st.floats(allow_nan=False, allow_infinity=False), st.integers(-(2**70), 2**70), st.sampled_from([1e308, -1e308, 0, -1]))
+policy_fields = st.fixed_dictionaries(
+    {},
+    optional={
+        "format": st.sampled_from(["cranegym-mlp-v1", "other", ""]),
+        "observation_mean": st.lists(json_numbers, max_size=19),
+        "observation_var": st.one_of(st.lists(json_numbers, min_size=18, max_size=18), st.lists(json_numbers, max_size=3)),
+        "epsilon": json_numbers,
+        "clip_observation": st.one_of(json_numbers, st.none()),
+        "layers": st.lists(
+            st.fixed_dictionaries(
+                {
+                    "weight": st.one_of(
+                        st.lists(st.lists(json_numbers, min_size=18, max_size=18), min_size=2, max_size=2),
+                        st.lists(st.lists(json_numbers, max_size=3), max_size=3),
+                    ),
+                    "bias": st.lists(json_numbers, max_size=3),
+                    "activation": st.sampled_from(["tanh", "relu", "identity", "sigmoid"]),
+                }
+            ),
+            max_size=3,
+        ),
+    },
+)
+
+
+@settings(FUZZ, max_examples=200)
+@given(fields=policy_fields, garbage=st.one_of(st.none(), st.text(max_size=20)))
+def test_policy_files(fields, garbage):
+    evaluation = _native.Evaluation("polar_crane", 2, 0, 1, 0, {"task": {"time_limit": 3.0}})
+    text = json.dumps(policy_document(fields)) if garbage is None else garbage
+    try:
+        evaluation.run_policy(text)
+    except PACKAGE_ERRORS:
+        pass
+
+
+@FUZZ
+@given(
+    params=st.one_of(st.none(), st.sampled_from(["polar_crane", "nope"]), st.dictionaries(st.sampled_from(list(cranegym.parameter_names()) + ["x"]), numbers, max_size=2)),
+    q0=st.lists(numbers, min_size=4, max_size=6),
+    steps=st.integers(0, 20),
+    dt=st.one_of(numbers, st.text(max_size=3)),
+    substeps=st.one_of(st.integers(-3, 2000), st.floats(), st.none()),
+    drive=st.sampled_from(["kinematic", "force", ["force", "kinematic", "force"], "x", ["x"]]),
+)
+def test_simulate(params, q0, steps, dt, substeps, drive):
+    kwargs = {} if substeps is None else {"substeps": substeps}
+    try:
+        states = cranegym.simulate(params, q0, [0.0] * 5, np.zeros((steps, 3)), dt, drive, **kwargs)
+    except EXPECTED:
+        return
+    assert np.isfinite(states).all()
+
+
+ints = st.sampled_from(["-1", "0", "1", "2", "1000000000", "x", "1.5", "18446744073709551616"])
+
+
+@settings(FUZZ, max_examples=80)
+@given(
+    argv=st.one_of(
+        st.tuples(st.just("evaluate"), st.sampled_from(["--episodes", "--seed", "--threads"]), ints, st.sampled_from([["--controllers", "zv"], ["--controllers", "nope.json"], ["--suites", "nope"]])),
+        st.tuples(st.just("render"), st.sampled_from(["--fps", "--every", "--seed"]), ints, st.sampled_from([["--suite", "nope"], ["--out", "x.mp4"], ["--controller", "nope.json"]])),
+        st.tuples(st.just("serve"), st.sampled_from(["--max-envs", "--max-sessions", "--threads", "--spin-us"]), st.sampled_from(["-1", "0x", "1.5", "4294967296"]), st.just([])),
+        st.tuples(st.sampled_from(["presets", "nope", "--help-me"]), st.just("--x"), ints, st.just([])),
+    )
+)
+def test_cli(tmp_path, argv):
+    command, flag, value, rest = argv
+    args = [command, flag, value, *rest, *(["--out", str(tmp_path / "out")] if command == "evaluate" else [])]
+    if command == "evaluate" and flag != "--episodes":
+        args += ["--episodes", "2"]
+    try:
+        status = main(args)
+    except SystemExit as e:
+        status = e.code
+    assert status in (0, 2), (args, status)
