@@ -14,7 +14,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
 
 import cranegym
@@ -29,7 +29,7 @@ PACKAGE_ERRORS = (
     cranegym.StateError,
 )
 EXPECTED = (*PACKAGE_ERRORS, TypeError)
-FUZZ = settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture], database=None)
+FUZZ = settings(max_examples=1000, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture], database=None)
 
 numbers = st.one_of(
     st.floats(allow_nan=True, allow_infinity=True),
@@ -77,8 +77,10 @@ def usable(env):
 def test_configs_and_overrides(overrides, num_envs, actions):
     try:
         venv = CraneVectorEnv(num_envs, num_threads=2, **overrides)
-    except EXPECTED:
+    except EXPECTED as e:
+        event(f"refused: {type(e).__name__}")
         return
+    event("built")
     action = np.array(actions[: venv.single_action_space.shape[0]], np.float32)
     try:
         venv.reset(seed=1)
@@ -185,7 +187,15 @@ policy_fields = st.fixed_dictionaries(
         "observation_var": st.one_of(st.lists(json_numbers, min_size=18, max_size=18), st.lists(json_numbers, max_size=3)),
         "epsilon": json_numbers,
         "clip_observation": st.one_of(json_numbers, st.none()),
-        "layers": st.lists(
+        "layers": st.one_of(
+            # Shapes that fit the preset (18 inputs, 2 outputs), any weights.
+            st.tuples(st.integers(1, 4), st.sampled_from(["tanh", "relu", "identity"]), json_numbers, json_numbers).map(
+                lambda h: [
+                    {"weight": [[h[2]] * 18] * h[0], "bias": [h[3]] * h[0], "activation": h[1]},
+                    {"weight": [[h[2]] * h[0]] * 2, "bias": [0.0, 0.0], "activation": "identity"},
+                ]
+            ),
+            st.lists(
             st.fixed_dictionaries(
                 {
                     "weight": st.one_of(
@@ -197,20 +207,47 @@ policy_fields = st.fixed_dictionaries(
                 }
             ),
             max_size=3,
+            ),
         ),
     },
 )
 
 
-@settings(FUZZ, max_examples=200)
+@settings(FUZZ, max_examples=1500)
 @given(fields=policy_fields, garbage=st.one_of(st.none(), st.text(max_size=20)))
 def test_policy_files(fields, garbage):
     evaluation = _native.Evaluation("polar_crane", 2, 0, 1, 0, {"task": {"time_limit": 3.0}})
     text = json.dumps(policy_document(fields)) if garbage is None else garbage
     try:
         evaluation.run_policy(text)
-    except PACKAGE_ERRORS:
-        pass
+        event("ran")
+    except PACKAGE_ERRORS as e:
+        event(f"refused: {type(e).__name__}")
+
+
+@settings(FUZZ, max_examples=300)
+@given(
+    hidden=st.integers(1, 3),
+    weights=st.lists(st.sampled_from([0.0, 1.0, -1.0, 1e154, -1e154, 1e308, -1e308, 1e-300]), min_size=4, max_size=4),
+    activation=st.sampled_from(["tanh", "relu", "identity"]),
+)
+def test_policy_weights(hidden, weights, activation):
+    # Well-formed policies whose finite weights may overflow: the evaluation
+    # either runs or names the scenario and step of the first NaN action.
+    w1, b1, w2, b2 = weights
+    layers = [
+        {"weight": [[w1] * 18] * hidden, "bias": [b1] * hidden, "activation": activation},
+        {"weight": [[w2, -w2, *([w2] * (hidden - 2))][:hidden]] * 2, "bias": [b2, b2], "activation": "identity"},
+    ]
+    evaluation = _native.Evaluation("polar_crane", 2, 0, 1, 0, {"task": {"time_limit": 3.0}})
+    try:
+        evaluation.run_policy(json.dumps(policy_document({"layers": layers})))
+        event("ran")
+    except cranegym.NonFiniteError as e:
+        assert "at step" in str(e) and "scenario" in str(e)
+        event("non-finite action")
+    _, causes = evaluation.metrics()
+    assert "invalid_state" not in causes
 
 
 @FUZZ
@@ -234,7 +271,7 @@ def test_simulate(params, q0, steps, dt, substeps, drive):
 ints = st.sampled_from(["-1", "0", "1", "2", "1000000000", "x", "1.5", "18446744073709551616"])
 
 
-@settings(FUZZ, max_examples=80)
+@settings(FUZZ, max_examples=300)
 @given(
     argv=st.one_of(
         st.tuples(st.just("evaluate"), st.sampled_from(["--episodes", "--seed", "--threads"]), ints, st.sampled_from([["--controllers", "zv"], ["--controllers", "nope.json"], ["--suites", "nope"]])),
@@ -253,3 +290,31 @@ def test_cli(tmp_path, argv):
     except SystemExit as e:
         status = e.code
     assert status in (0, 2), (args, status)
+
+
+@pytest.fixture(scope="module")
+def service():
+    with cranegym.server(threads=1) as name:
+        yield name
+
+
+@settings(FUZZ, max_examples=150)
+@given(overrides=overrides, num_envs=st.sampled_from([1, 2, 70000, 10**9, -1]), seed=seeds, actions=actions)
+def test_remote_sessions(service, overrides, num_envs, seed, actions):
+    # Whatever one client sends, the server answers it and serves the next.
+    try:
+        venv = cranegym.RemoteVectorEnv(num_envs, service=service, **overrides)
+    except EXPECTED as e:
+        event(f"refused: {type(e).__name__}")
+    else:
+        event("opened")
+        try:
+            venv.reset(seed=seed)
+            venv.step(actions)
+        except EXPECTED:
+            pass
+        usable(venv)
+        venv.close()
+    probe = cranegym.RemoteVectorEnv(1, service=service)
+    usable(probe)
+    probe.close()

@@ -92,7 +92,7 @@ def test_server_limits_are_checked_at_start_up():
 def test_substeps_and_dt_are_bounded_and_dt_is_blamed_on_sim_dt():
     with pytest.raises(cranegym.ConfigError, match=r"`sim.substeps`.*\[1, 1000\]"):
         CraneVectorEnv(2, sim={"substeps": 10**9})
-    with pytest.raises(cranegym.ConfigError, match=r"`sim.dt`: expected a control period in \(0, 1\] s"):
+    with pytest.raises(cranegym.ConfigError, match=r"`sim.dt`: expected a control period in \(0, 1\] s.*got 1000000"):
         CraneVectorEnv(2, sim={"dt": 1e6})
     with pytest.raises(cranegym.ConfigError, match=r"`sim.dt`.*swing period"):
         CraneVectorEnv(2, sim={"dt": 0.5})
@@ -100,7 +100,7 @@ def test_substeps_and_dt_are_bounded_and_dt_is_blamed_on_sim_dt():
 
 def test_simulate_refuses_a_time_step_that_returns_garbage():
     state = ([0, 10, 10, 0, 0], [0] * 5, np.zeros((3, 3)))
-    with pytest.raises(cranegym.ConfigError, match=r"`dt`: expected a control period in \(0, 1\] s, got 1000000"):
+    with pytest.raises(cranegym.ConfigError, match=r"`dt`: expected a control period in \(0, 1\] s.*got 1000000"):
         cranegym.simulate(None, *state, dt=1e6)
     with pytest.raises(cranegym.ConfigError, match=r"`substeps`: expected an integer in \[1, 1000\], got -1"):
         cranegym.simulate(None, *state, dt=0.1, substeps=-1)

@@ -17,7 +17,7 @@ pub fn to_toml(obj: &Bound<'_, PyAny>) -> PyResult<toml::Value> {
     if obj.is_instance_of::<PyBool>() {
         Ok(toml::Value::Boolean(obj.extract()?))
     } else if obj.is_instance_of::<PyInt>() {
-        Ok(toml::Value::Integer(obj.extract()?))
+        toml_integer(obj)
     } else if obj.is_instance_of::<PyFloat>() {
         Ok(toml::Value::Float(obj.extract()?))
     } else if let Ok(s) = obj.cast::<PyString>() {
@@ -29,7 +29,7 @@ pub fn to_toml(obj: &Bound<'_, PyAny>) -> PyResult<toml::Value> {
     } else if let Ok(t) = obj.cast::<PyTuple>() {
         t.iter().map(|x| to_toml(&x)).collect::<PyResult<Vec<_>>>().map(toml::Value::Array)
     } else if obj.hasattr("__index__")? {
-        Ok(toml::Value::Integer(obj.call_method0("__index__")?.extract()?))
+        toml_integer(&obj.call_method0("__index__")?)
     } else if obj.hasattr("__float__")? {
         Ok(toml::Value::Float(obj.call_method0("__float__")?.extract()?))
     } else {
@@ -38,6 +38,13 @@ pub fn to_toml(obj: &Bound<'_, PyAny>) -> PyResult<toml::Value> {
             obj.get_type().name()?
         )))
     }
+}
+
+/// A Python int as a TOML integer, which has 64 bits.
+fn toml_integer(obj: &Bound<'_, PyAny>) -> PyResult<toml::Value> {
+    obj.extract().map(toml::Value::Integer).map_err(|_| {
+        ConfigError::new_err(format!("expected an integer within TOML's 64-bit range (or a float), got {}", obj.repr().map(|r| r.to_string()).unwrap_or_default()))
+    })
 }
 
 /// A dict with str keys as a TOML table; errors name the key path.
@@ -147,7 +154,8 @@ fn integer(obj: &Bound<'_, PyAny>, name: &str, expected: &str) -> Result<i128> {
     if obj.is_instance_of::<PyBool>() || !obj.hasattr("__index__").unwrap_or(false) {
         return Err(not_integer().into());
     }
-    let index = obj.call_method0("__index__").map_err(|_| not_integer())?;
+    // An error raised by `__index__` itself is the caller's; pass it on.
+    let index = obj.call_method0("__index__")?;
     Ok(match index.extract::<i128>() {
         Ok(v) => v,
         Err(_) if index.lt(0).unwrap_or(false) => i128::MIN,

@@ -299,7 +299,10 @@ impl Batch {
         let batch = self.get()?;
         let n = batch.len();
         let out_of_range = || pyo3::exceptions::PyIndexError::new_err(format!("env index {index}: expected an integer in [0, {}] for {n} envs", n - 1));
-        let index = count(index, "index", 0, n - 1).map_err(|_| out_of_range())?;
+        let index = match count(index, "index", 0, n - 1) {
+            Err(errors::Error::Py(e)) if e.is_instance_of::<errors::ConfigError>(py) => return Err(out_of_range().into()),
+            other => other?,
+        };
         let env = batch.envs().get(index).ok_or_else(out_of_range)?;
         let episode = env.episode();
         let out = PyDict::new(py);

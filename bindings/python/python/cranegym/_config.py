@@ -40,7 +40,10 @@ def as_actions(actions: Any, num_envs: int, action_size: int) -> np.ndarray:
     non-numeric dtypes and :class:`cranegym.ShapeError` for wrong shapes; NaN
     and infinities are rejected by the core (:class:`cranegym.NonFiniteError`).
     """
-    array = np.asarray(actions)
+    try:
+        array = np.asarray(actions)
+    except ValueError as e:  # ragged nesting
+        raise _native.ShapeError(f"wrong shape for `actions`: expected ({num_envs}, {action_size}), got a ragged sequence ({e})") from None
     if array.dtype.kind not in "fiub":
         raise TypeError(f"actions: expected a real numeric array, got dtype {array.dtype}")
     if num_envs == 1 and array.shape == (action_size,):
