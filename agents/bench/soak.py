@@ -27,18 +27,22 @@ from agents.bench.remote import serve
 
 def client(service: str, num_envs: int) -> None:
     """A client process: steps until SIGTERM, printing ``steps errors`` every 0.2 s."""
-    import cranegym
+    # The raw session, as `RemoteVecEnv` steps it, without importing
+    # stable-baselines3 (and torch) into every restarted client.
+    from cranegym import _native
+    from cranegym._config import StepBuffers
 
     stop = threading.Event()
     signal.signal(signal.SIGTERM, lambda *_: stop.set())
     steps = errors = 0
-    venv = cranegym.RemoteVecEnv(num_envs, service=service)
-    venv.reset()
+    venv = _native.RemoteBatch(service, "polar_crane", num_envs, 0, "same_step", None, 5.0, 50)
+    venv.reset(np.empty((num_envs, venv.observation_size), np.float32))
+    buffers = StepBuffers(num_envs, venv.observation_size)
     actions = np.random.default_rng(0).uniform(-1, 1, (num_envs, 2)).astype(np.float32)
     last = time.monotonic()
     while not stop.is_set():
         try:
-            venv.step(actions)
+            buffers.step(venv, actions)
             steps += num_envs
         except Exception as e:  # noqa: BLE001 - every failure is counted and reported
             errors += 1
@@ -99,7 +103,7 @@ def main() -> None:
     from cranegym import _native
 
     print(f"soak: {args.clients} clients of {args.envs} envs for {args.seconds:.0f} s, client 0 killed (SIGKILL) and restarted every {args.cycle:.0f} s\n")
-    print("| t [s] | steps | errors | kills | sessions | clients | server RSS [MB] |\n|---:|---:|---:|---:|---:|---:|---:|")
+    print("| t [s] | steps | errors | kills | sessions | clients (with this probe) | server RSS [MB] |\n|---:|---:|---:|---:|---:|---:|---:|")
     with serve(1, []) as (service, pid):
         start = time.monotonic()
         rss_start = rss_mb(pid)
