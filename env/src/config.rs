@@ -21,8 +21,8 @@ use serde::{Deserialize, Serialize};
 use crate::dist::Dist;
 use crate::dynamics::BETA_LIMIT;
 use crate::error::{CraneError, Result};
-use crate::params::{Axis, CraneParams, DriveSet};
 use crate::limits::MAX_EPISODE_STEPS;
+use crate::params::{Axis, CraneParams, DriveSet};
 use crate::simulate::{DEFAULT_SUBSTEPS, validate_resolution, validate_step};
 
 /// The presets compiled into the library, by name.
@@ -385,7 +385,11 @@ impl EnvConfig {
             return Err(CraneError::invalid(
                 "task.time_limit",
                 t.time_limit,
-                format!("a duration in [sim.dt, {MAX_EPISODE_STEPS:e} sim.dt] = [{}, {}] s (limits::MAX_EPISODE_STEPS)", self.sim.dt, MAX_EPISODE_STEPS * self.sim.dt),
+                format!(
+                    "a duration in [sim.dt, {MAX_EPISODE_STEPS:e} sim.dt] = [{}, {}] s (limits::MAX_EPISODE_STEPS)",
+                    self.sim.dt,
+                    MAX_EPISODE_STEPS * self.sim.dt
+                ),
             ));
         }
         for (field, value) in [

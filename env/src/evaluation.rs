@@ -10,11 +10,11 @@ use std::sync::Arc;
 
 use rayon::prelude::*;
 
+use crate::batch::env_seed;
 use crate::config::EnvConfig;
 use crate::controller::Controller;
 use crate::dynamics::{ALPHA, BETA, L, PHI, R};
 use crate::env::{CraneEnv, Transition};
-use crate::batch::env_seed;
 use crate::error::{CraneError, Result};
 use crate::limits::{MAX_EPISODES, MAX_THREADS, MAX_TRACE_ROWS, check_count, try_vec};
 use crate::metrics::{EpisodeMetrics, Recorder, Sample};

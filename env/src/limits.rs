@@ -47,11 +47,7 @@ pub const MAX_TRACE_ROWS: usize = 1 << 24;
 
 /// Checks an integer argument against `[min, max]`.
 pub fn check_count(name: &str, value: usize, min: usize, max: usize, what: &str) -> Result<()> {
-    if (min..=max).contains(&value) {
-        Ok(())
-    } else {
-        Err(CraneError::invalid(name, value, format!("{what} in [{min}, {max}]")))
-    }
+    if (min..=max).contains(&value) { Ok(()) } else { Err(CraneError::invalid(name, value, format!("{what} in [{min}, {max}]"))) }
 }
 
 /// A vector of `len` copies of `value`, or an error naming `what` if the

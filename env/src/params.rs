@@ -334,7 +334,10 @@ impl DriveParams {
             return Err(CraneError::invalid(
                 format!("drives.{name}.bandwidth"),
                 self.bandwidth,
-                format!("a bandwidth <= 0.5 / substep = {} rad/s at the substep sim.dt / sim.substeps = {substep} s (or a finer substep)", 0.5 / substep),
+                format!(
+                    "a bandwidth <= 0.5 / substep = {} rad/s at the substep sim.dt / sim.substeps = {substep} s (or a finer substep)",
+                    0.5 / substep
+                ),
             ));
         }
         Ok(())

@@ -82,10 +82,14 @@ impl Mlp {
             return Err(CraneError::invalid(format!("policy.observation_var[{i}]"), doc.observation_var[i], "a finite variance >= 0"));
         }
         if !(doc.epsilon > 0.0 && doc.epsilon.is_finite()) {
-            return Err(CraneError::invalid("policy.epsilon", doc.epsilon, "a finite number > 0 (it keeps 1 / sqrt(var + epsilon) finite)"));
+            return Err(CraneError::invalid(
+                "policy.epsilon",
+                doc.epsilon,
+                "a finite number > 0 (it keeps 1 / sqrt(var + epsilon) finite)",
+            ));
         }
         if let Some(clip) = doc.clip_observation
-            && !(clip > 0.0)
+            && (clip.is_nan() || clip <= 0.0)
         {
             return Err(CraneError::invalid("policy.clip_observation", clip, "a bound > 0 (or null for no clipping)"));
         }

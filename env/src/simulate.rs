@@ -6,8 +6,8 @@ use nalgebra::SVector;
 
 use crate::dynamics::{self, BETA, BETA_LIMIT, CraneState, L, R};
 use crate::error::{CraneError, Result, check_finite};
-use crate::limits::{MAX_DT, MAX_SUBSTEPS, MIN_SUBSTEPS_PER_SWING, check_count, try_vec};
 use crate::integrator::{StopEvents, apply_stops, check_domain, rk4};
+use crate::limits::{MAX_DT, MAX_SUBSTEPS, MIN_SUBSTEPS_PER_SWING, check_count, try_vec};
 use crate::params::{CraneParams, DriveKind};
 
 /// Default substeps per control interval of `simulate` and of the polar
@@ -131,7 +131,11 @@ impl Simulation {
 /// Checks a control period and substep count against [`crate::limits`].
 pub fn validate_step(dt: f64, substeps: usize) -> Result<()> {
     if !(dt > 0.0 && dt <= MAX_DT) {
-        return Err(CraneError::invalid("dt", dt, format!("a control period in (0, {MAX_DT}] s (limits::MAX_DT: longer periods do not resolve the swing and drive dynamics)")));
+        return Err(CraneError::invalid(
+            "dt",
+            dt,
+            format!("a control period in (0, {MAX_DT}] s (limits::MAX_DT: longer periods do not resolve the swing and drive dynamics)"),
+        ));
     }
     check_count("substeps", substeps, 1, MAX_SUBSTEPS, "an integer number of RK4 substeps")
 }

@@ -87,7 +87,9 @@ fn substeps_and_dt_are_bounded_and_a_wrong_dt_is_blamed_on_sim_dt() {
 #[test]
 fn simulate_refuses_a_step_that_does_not_resolve_the_dynamics() {
     let initial = CraneState { q: Vec5::new(0.0, 10.0, 10.0, 0.0, 0.0), qd: Vec5::zeros() };
-    let run = |dt: f64, substeps: usize| cranegym_env::simulate(&CraneParams::default(), [DriveKind::Kinematic; 3], initial, &[[0.0; 3]; 3], dt, substeps);
+    let run = |dt: f64, substeps: usize| {
+        cranegym_env::simulate(&CraneParams::default(), [DriveKind::Kinematic; 3], initial, &[[0.0; 3]; 3], dt, substeps)
+    };
     for (dt, substeps) in [(1.0e6, 1), (0.5, 1), (0.1, 1_000_000_000)] {
         match run(dt, substeps).expect_err("must be rejected") {
             CraneError::InvalidValue { field, .. } => assert!(field == "dt" || field == "substeps", "{field}"),

@@ -43,7 +43,10 @@ pub fn to_toml(obj: &Bound<'_, PyAny>) -> PyResult<toml::Value> {
 /// A Python int as a TOML integer, which has 64 bits.
 fn toml_integer(obj: &Bound<'_, PyAny>) -> PyResult<toml::Value> {
     obj.extract().map(toml::Value::Integer).map_err(|_| {
-        ConfigError::new_err(format!("expected an integer within TOML's 64-bit range (or a float), got {}", obj.repr().map(|r| r.to_string()).unwrap_or_default()))
+        ConfigError::new_err(format!(
+            "expected an integer within TOML's 64-bit range (or a float), got {}",
+            obj.repr().map(|r| r.to_string()).unwrap_or_default()
+        ))
     })
 }
 
@@ -211,7 +214,11 @@ pub enum Seeds {
 /// `None`) per env.
 pub fn seeds(obj: Option<&Bound<'_, PyAny>>, num_envs: usize) -> Result<Seeds> {
     let Some(obj) = obj.filter(|o| !o.is_none()) else { return Ok(Seeds::Stream) };
-    if obj.hasattr("__index__").unwrap_or(false) || obj.is_instance_of::<PyFloat>() || obj.is_instance_of::<PyString>() || obj.is_instance_of::<PyBool>() {
+    if obj.hasattr("__index__").unwrap_or(false)
+        || obj.is_instance_of::<PyFloat>()
+        || obj.is_instance_of::<PyString>()
+        || obj.is_instance_of::<PyBool>()
+    {
         return Ok(Seeds::Base(seed(obj, "seed", num_envs - 1)?));
     }
     let items: Vec<Bound<'_, PyAny>> = match obj.try_iter() {
@@ -225,7 +232,9 @@ pub fn seeds(obj: Option<&Bound<'_, PyAny>>, num_envs: usize) -> Result<Seeds> {
         }
     };
     if items.len() != num_envs {
-        return Err(crate::errors::ShapeError::new_err(format!("wrong length for `seed`: expected {num_envs} seeds, got {}", items.len())).into());
+        return Err(
+            crate::errors::ShapeError::new_err(format!("wrong length for `seed`: expected {num_envs} seeds, got {}", items.len())).into()
+        );
     }
     let each = items
         .iter()

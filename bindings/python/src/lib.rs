@@ -298,7 +298,8 @@ impl Batch {
     fn episode<'py>(&self, py: Python<'py>, index: &Bound<'py, PyAny>) -> Result<Bound<'py, PyDict>> {
         let batch = self.get()?;
         let n = batch.len();
-        let out_of_range = || pyo3::exceptions::PyIndexError::new_err(format!("env index {index}: expected an integer in [0, {}] for {n} envs", n - 1));
+        let out_of_range =
+            || pyo3::exceptions::PyIndexError::new_err(format!("env index {index}: expected an integer in [0, {}] for {n} envs", n - 1));
         let index = match count(index, "index", 0, n - 1) {
             Err(errors::Error::Py(e)) if e.is_instance_of::<errors::ConfigError>(py) => return Err(out_of_range().into()),
             other => other?,
@@ -381,7 +382,12 @@ impl Evaluation {
     /// shaped by `shaper` (`None`, `"zv"`, `"zvd"`, `"zvdd"`, `"ei"`,
     /// `"ei2"`) designed from the rope length times `1 + design_errors[i]`.
     #[pyo3(signature = (shaper, design_errors = None))]
-    fn run_operator(slf: &Bound<'_, Self>, py: Python<'_>, shaper: Option<&str>, design_errors: Option<PyReadonlyArray1<'_, f64>>) -> Result<()> {
+    fn run_operator(
+        slf: &Bound<'_, Self>,
+        py: Python<'_>,
+        shaper: Option<&str>,
+        design_errors: Option<PyReadonlyArray1<'_, f64>>,
+    ) -> Result<()> {
         let mut this = exclusive(slf, "evaluation")?;
         let kind = shaper.map(ShaperKind::parse).transpose()?;
         let n = this.inner.len();
@@ -530,8 +536,8 @@ mod native {
     use super::remote::{RemoteBatch, serve, server_status};
     #[pymodule_export]
     use super::{
-        Batch, Evaluation, cause_names, check_count, check_seed, design_shaper, load_config, parameter_names, preset_text, presets, residual_vibration, simulate,
-        suites_text,
+        Batch, Evaluation, cause_names, check_count, check_seed, design_shaper, load_config, parameter_names, preset_text, presets,
+        residual_vibration, simulate, suites_text,
     };
 
     #[pymodule_init]

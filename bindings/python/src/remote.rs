@@ -223,7 +223,16 @@ impl RemoteBatch {
         final_observations: PyReadwriteArray2<'_, f32>,
         infos: PyReadwriteArray2<'_, f64>,
     ) -> Result<()> {
-        exclusive(slf, "remote environment")?.step_into(py, actions, observations, rewards, terminated, truncated, final_observations, infos)
+        exclusive(slf, "remote environment")?.step_into(
+            py,
+            actions,
+            observations,
+            rewards,
+            terminated,
+            truncated,
+            final_observations,
+            infos,
+        )
     }
 
     /// Closes the session on the server (it frees the envs) and disconnects.
@@ -256,7 +265,14 @@ impl RemoteBatch {
         if mask_words.is_some() {
             flags |= flag::HAS_MASK;
         }
-        let header = RequestHeader { command: command::RESET, session: self.session, num_envs: n as u32, flags, seed: seed.map_or(0, |(s, _)| s), ..RequestHeader::default() };
+        let header = RequestHeader {
+            command: command::RESET,
+            session: self.session,
+            num_envs: n as u32,
+            flags,
+            seed: seed.map_or(0, |(s, _)| s),
+            ..RequestHeader::default()
+        };
         let mask_ref = mask_words.as_deref();
         self.call(py, header, mask_ref.unwrap_or(&[]), |_, payload| {
             expect("reset response", payload.len(), obs.len())?;

@@ -176,7 +176,12 @@ pub type Refusal = (Status, String);
 /// Decodes a request. `sizes(session)` gives an open session's `(envs,
 /// action length)`. Never panics and allocates no more than the payload
 /// holds: every size in the header is checked before use.
-pub fn decode(header: &RequestHeader, payload: &[f32], max_envs: usize, sizes: impl Fn(u64) -> Option<(usize, usize)>) -> Result<Request, Refusal> {
+pub fn decode(
+    header: &RequestHeader,
+    payload: &[f32],
+    max_envs: usize,
+    sizes: impl Fn(u64) -> Option<(usize, usize)>,
+) -> Result<Request, Refusal> {
     if header.version != PROTOCOL_VERSION {
         return Err((
             Status::VersionMismatch,
@@ -184,7 +189,10 @@ pub fn decode(header: &RequestHeader, payload: &[f32], max_envs: usize, sizes: i
         ));
     }
     let session = header.session;
-    let known = || sizes(session).ok_or_else(|| (Status::UnknownSession, format!("no session {session} on this server (closed, freed, or never opened)")));
+    let known = || {
+        sizes(session)
+            .ok_or_else(|| (Status::UnknownSession, format!("no session {session} on this server (closed, freed, or never opened)")))
+    };
     match header.command {
         command::OPEN => {
             let num_envs = header.num_envs as usize;
@@ -192,7 +200,10 @@ pub fn decode(header: &RequestHeader, payload: &[f32], max_envs: usize, sizes: i
                 return Err((Status::BadRequest, format!("num_envs: expected 1 to {max_envs} (the server's --max-envs), got {num_envs}")));
             }
             if header.seed.checked_add(num_envs as u64 - 1).is_none() {
-                return Err((Status::Rejected, format!("seed: expected a seed <= 2**64 - {num_envs} for {num_envs} envs, got {}", header.seed)));
+                return Err((
+                    Status::Rejected,
+                    format!("seed: expected a seed <= 2**64 - {num_envs} for {num_envs} envs, got {}", header.seed),
+                ));
             }
             let Some(config) = unpack_text(payload, header.text_bytes as usize) else {
                 return Err((Status::BadRequest, "open payload: the config is not UTF-8 text of the stated length".to_owned()));

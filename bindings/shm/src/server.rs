@@ -25,8 +25,8 @@ use serde::{Deserialize, Serialize};
 
 use crate::ShmError;
 use crate::protocol::{
-    Ipc, PROTOCOL_VERSION, Request as Decoded, RequestHeader, ResponseHeader, Rpc, ServiceNames, Status, create_node, decode,
-    open_events, open_rpc, pack_text, split_f64, step_response_len,
+    Ipc, PROTOCOL_VERSION, Request as Decoded, RequestHeader, ResponseHeader, Rpc, ServiceNames, Status, create_node, decode, open_events,
+    open_rpc, pack_text, split_f64, step_response_len,
 };
 
 /// Most sessions a server holds (`max_sessions`): each session is at least
@@ -386,7 +386,10 @@ impl Sessions {
 
     fn open_session(&mut self, num_envs: usize, seed: u64, autoreset: AutoReset, text: &str, origin: UniqueClientId) -> Reply {
         if self.open.len() >= self.config.max_sessions {
-            return Reply::Error(Status::BadRequest, format!("the server has its maximum of {} sessions (--max-sessions)", self.config.max_sessions));
+            return Reply::Error(
+                Status::BadRequest,
+                format!("the server has its maximum of {} sessions (--max-sessions)", self.config.max_sessions),
+            );
         }
         let config = match EnvConfig::from_toml_str(text) {
             Ok(config) => config,
@@ -452,5 +455,9 @@ fn respond(request: &Request, header: &RequestHeader, reply: Reply) -> Result<()
 }
 
 fn panic_message(panic: &Box<dyn std::any::Any + Send>) -> String {
-    panic.downcast_ref::<&str>().map(|s| (*s).to_owned()).or_else(|| panic.downcast_ref::<String>().cloned()).unwrap_or_else(|| "unknown panic".to_owned())
+    panic
+        .downcast_ref::<&str>()
+        .map(|s| (*s).to_owned())
+        .or_else(|| panic.downcast_ref::<String>().cloned())
+        .unwrap_or_else(|| "unknown panic".to_owned())
 }

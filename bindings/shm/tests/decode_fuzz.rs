@@ -39,10 +39,7 @@ fn header() -> impl Strategy<Value = RequestHeader> {
 }
 
 fn payload() -> impl Strategy<Value = Vec<f32>> {
-    prop_oneof![
-        prop::collection::vec(any::<u32>().prop_map(f32::from_bits), 0..16),
-        prop::collection::vec(-1.0f32..1.0, 8..=8),
-    ]
+    prop_oneof![prop::collection::vec(any::<u32>().prop_map(f32::from_bits), 0..16), prop::collection::vec(-1.0f32..1.0, 8..=8),]
 }
 
 /// A valid config text with some bytes replaced.

@@ -142,6 +142,14 @@ fn malformed_and_mismatched_requests_get_an_error_status() {
         (RequestHeader { command: command::RESET, session, flags: flag::HAS_MASK, ..RequestHeader::default() }, vec![1.0; 3], Status::BadRequest, "expected 4 words"),
         (RequestHeader { command: command::OPEN, num_envs: 100_000, text_bytes: 0, ..RequestHeader::default() }, vec![], Status::BadRequest, "num_envs: expected 1 to 1000"),
         (RequestHeader { command: command::OPEN, num_envs: 2, text_bytes: 40, ..RequestHeader::default() }, vec![0.0; 2], Status::BadRequest, "not UTF-8 text"),
+        (RequestHeader { command: command::OPEN, num_envs: u32::MAX, text_bytes: 0, ..RequestHeader::default() }, vec![], Status::BadRequest, "num_envs: expected 1 to 1000"),
+        (RequestHeader { command: command::OPEN, num_envs: 3, seed: u64::MAX - 1, ..RequestHeader::default() }, vec![], Status::Rejected, "seed"),
+        (
+            RequestHeader { command: command::RESET, session, flags: flag::HAS_SEED, seed: u64::MAX, ..RequestHeader::default() },
+            vec![],
+            Status::Rejected,
+            "seed: expected a seed <= 2**64 - 4",
+        ),
         (
             RequestHeader { command: command::OPEN, num_envs: 2, text_bytes: 13, ..RequestHeader::default() },
             pack_text("[crane]\nm = 1"),
@@ -207,4 +215,25 @@ fn the_server_preset_file_equals_the_defaults() {
     assert_eq!(ServerConfig::from_toml_str(&text).expect("parse"), ServerConfig::default());
     let err = ServerConfig::from_toml_str("threads = 2\nspinning = true").expect_err("unknown key");
     assert!(err.to_string().contains("unknown field `spinning`"), "{err}");
+}
+
+#[test]
+fn server_limits_are_checked_at_start_up() {
+    let config = |f: fn(&mut ServerConfig)| {
+        let mut c = ServerConfig { service: unique("limits"), ..ServerConfig::default() };
+        f(&mut c);
+        c
+    };
+    for (bad, name) in [
+        (config(|c| c.max_envs = 0), "max_envs"),
+        (config(|c| c.max_envs = usize::MAX), "max_envs"),
+        (config(|c| c.max_sessions = 0), "max_sessions"),
+        (config(|c| c.threads = 20_000), "threads"),
+        (config(|c| c.spin_us = u64::MAX), "spin_us"),
+    ] {
+        let e = Server::new(bad).expect_err("must be refused").to_string();
+        assert!(e.contains(&format!("`{name}`")), "{e}");
+    }
+    let e = ServerConfig::from_toml_str("max_envs = 0").expect_err("must be refused").to_string();
+    assert!(e.contains("`max_envs`"), "{e}");
 }
