@@ -107,15 +107,17 @@ class RemoteVectorEnv(CraneVectorEnv):
 
 
 @contextmanager
-def server(service: str | None = None, threads: int = 0, spin_us: int = 0, timeout: float = 30.0) -> Iterator[str]:
+def server(service: str | None = None, threads: int = 0, spin_us: int | None = None, timeout: float = 30.0) -> Iterator[str]:
     """Starts a private ``cranegym serve`` process; yields its service name; stops it on exit.
 
-    ``spin_us``: the server busy-polls this long for the next request before
-    blocking (lower latency, at the cost of a core while it spins).
+    ``spin_us``: the server always busy-polls this long after each answer
+    before blocking (0: always blocks); by default it spins up to 100 µs,
+    adaptively, only while the client keeps up.
     """
     name = service or f"cranegym-{os.getpid()}-{uuid.uuid4().hex[:8]}"
+    spin = [] if spin_us is None else ["--spin-us", str(spin_us)]
     process = subprocess.Popen(
-        [sys.executable, "-m", "cranegym", "serve", "--service", name, "--threads", str(threads), "--spin-us", str(spin_us)],
+        [sys.executable, "-m", "cranegym", "serve", "--service", name, "--threads", str(threads), *spin],
         stdout=subprocess.PIPE,
         text=True,
     )
