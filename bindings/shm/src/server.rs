@@ -221,7 +221,10 @@ impl Server {
                 // loop before blocking; waking from the WaitSet costs more.
                 if !spin.is_zero() && (quick || !adaptive) {
                     let mut until = Instant::now() + spin;
-                    while Instant::now() < until {
+                    // A client that never pauses must not hold off the
+                    // housekeeping or the stop check: end the spin when
+                    // housekeeping is due.
+                    while Instant::now() < until.min(*next_housekeeping) {
                         if sessions.serve_pending(ports)? > 0 {
                             quick = true;
                             answered = Some(Instant::now());
