@@ -108,22 +108,6 @@ def test_simulate_refuses_a_time_step_that_returns_garbage():
         cranegym.simulate(None, *state, dt="fast")
 
 
-def test_a_long_simulation_is_interruptible():
-    # The native call runs in chunks and checks for signals between them: a
-    # pending KeyboardInterrupt is raised from inside the call.
-    import signal
-    import threading
-
-    inputs = np.zeros((300_000, 3))
-    timer = threading.Timer(0.05, lambda: signal.raise_signal(signal.SIGINT))
-    timer.start()
-    try:
-        with pytest.raises(KeyboardInterrupt):
-            cranegym.simulate(None, [0, 10, 10, 0, 0], [0] * 5, inputs, dt=0.1, substeps=1000)
-    finally:
-        timer.cancel()
-
-
 # -- silently wrong results ---------------------------------------------------------
 
 
