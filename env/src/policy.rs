@@ -81,6 +81,25 @@ impl Mlp {
                 got: format!("({},)", doc.observation_var.len()),
             });
         }
+        // JSON carries no NaN or infinity (serde_json refuses numbers out of
+        // range), so weights and means are finite here; weights large enough
+        // to overflow in `act` are caught where the action is used (the
+        // evaluation reports the scenario and step).
+        if let Some(i) = doc.observation_var.iter().position(|v| !(*v >= 0.0 && v.is_finite())) {
+            return Err(CraneError::invalid(format!("policy.observation_var[{i}]"), doc.observation_var[i], "a finite variance >= 0"));
+        }
+        if !(doc.epsilon > 0.0 && doc.epsilon.is_finite()) {
+            return Err(CraneError::invalid(
+                "policy.epsilon",
+                doc.epsilon,
+                "a finite number > 0 (it keeps 1 / sqrt(var + epsilon) finite)",
+            ));
+        }
+        if let Some(clip) = doc.clip_observation
+            && (clip.is_nan() || clip <= 0.0)
+        {
+            return Err(CraneError::invalid("policy.clip_observation", clip, "a bound > 0 (or null for no clipping)"));
+        }
         let mut width = inputs;
         let mut layers = Vec::with_capacity(doc.layers.len());
         for layer in doc.layers {

@@ -24,8 +24,14 @@ use numpy::{IntoPyArray, PyArray1, PyArray2, PyReadonlyArray1, PyReadonlyArray2,
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
-use crate::convert::{crane_params, dict_to_toml, drive_kinds, slice, slice_mut, step_output};
-use crate::errors::{Result, ShapeError, StateError};
+use cranegym_env::limits::{MAX_ENVS, MAX_EPISODES, MAX_SUBSTEPS, MAX_THREADS};
+
+use crate::convert::{Seeds, count, crane_params, dict_to_toml, drive_kinds, seeds, slice, slice_mut, step_output};
+use crate::errors::{Result, ShapeError, StateError, exclusive, guard};
+
+/// Steps of `simulate` and scenarios of an evaluation run per native call
+/// between two checks for Ctrl-C (each chunk takes well under a second).
+const CHUNK: usize = 4096;
 
 fn load(config: &str, overrides: Option<&Bound<'_, PyDict>>) -> Result<EnvConfig> {
     let overrides = overrides.map(dict_to_toml).transpose()?;
@@ -71,7 +77,7 @@ fn parameter_names() -> Vec<&'static str> {
 
 /// Open-loop simulation (`cranegym.simulate` validates and calls this).
 #[pyfunction]
-#[pyo3(signature = (params, q0, qd0, inputs, dt, drive, substeps = DEFAULT_SUBSTEPS))]
+#[pyo3(signature = (params, q0, qd0, inputs, dt, drive, substeps = None))]
 #[allow(clippy::too_many_arguments)]
 fn simulate<'py>(
     py: Python<'py>,
@@ -81,8 +87,9 @@ fn simulate<'py>(
     inputs: PyReadonlyArray2<'py, f64>,
     dt: f64,
     drive: &Bound<'py, PyAny>,
-    substeps: usize,
+    substeps: Option<&Bound<'py, PyAny>>,
 ) -> Result<Bound<'py, PyArray2<f64>>> {
+    let substeps = substeps.map_or(Ok(DEFAULT_SUBSTEPS), |s| count(s, "substeps", 1, MAX_SUBSTEPS))?;
     let params = crane_params(params)?;
     let kinds = drive_kinds(drive)?;
     let q0 = five("q0", slice("q0", &q0)?)?;
@@ -98,7 +105,14 @@ fn simulate<'py>(
     let flat = slice("inputs", &inputs)?;
     let rows: Vec<[f64; 3]> = flat.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect();
     let initial = CraneState { q: Vec5::from(q0), qd: Vec5::from(qd0) };
-    let states = py.detach(|| cranegym_env::simulate(&params, kinds, initial, &rows, dt, substeps))?;
+    let mut simulation = cranegym_env::simulate::Simulation::new(&params, kinds, initial, dt, substeps)?;
+    let mut states = cranegym_env::limits::try_vec("inputs", rows.len() + 1)?;
+    states.push(initial.to_array());
+    // In chunks, so that Ctrl-C interrupts a long simulation.
+    for chunk in rows.chunks(CHUNK) {
+        py.detach(|| guard(|| simulation.run(chunk, &mut states)))?;
+        py.check_signals()?;
+    }
     let n = states.len();
     let array = Array2::from_shape_vec((n, 10), states.into_iter().flatten().collect())
         .map_err(|e| pyo3::exceptions::PyRuntimeError::new_err(e.to_string()))?;
@@ -151,17 +165,21 @@ impl Batch {
 #[pymethods]
 impl Batch {
     #[new]
-    #[pyo3(signature = (config = "polar_crane", num_envs = 1, seed = 0, num_threads = None, autoreset = "same_step", overrides = None))]
+    #[pyo3(signature = (config = "polar_crane", num_envs = None, seed = None, num_threads = None, autoreset = "same_step", overrides = None))]
     fn new(
         config: &str,
-        num_envs: usize,
-        seed: u64,
-        num_threads: Option<usize>,
+        num_envs: Option<&Bound<'_, PyAny>>,
+        seed: Option<&Bound<'_, PyAny>>,
+        num_threads: Option<&Bound<'_, PyAny>>,
         autoreset: &str,
         overrides: Option<&Bound<'_, PyDict>>,
     ) -> Result<Self> {
+        let num_envs = num_envs.map_or(Ok(1), |n| count(n, "num_envs", 1, MAX_ENVS))?;
+        let seed = seed.map_or(Ok(0), |s| convert::seed(s, "seed", num_envs - 1))?;
+        let num_threads = threads(num_threads)?;
         let config = load(config, overrides)?;
-        let batch = CoreBatch::new(config, num_envs, seed, num_threads, autoreset_mode(autoreset)?)?;
+        let mode = autoreset_mode(autoreset)?;
+        let batch = guard(|| CoreBatch::new(config, num_envs, seed, num_threads, mode))?;
         Ok(Self { inner: Some(batch) })
     }
 
@@ -214,27 +232,35 @@ impl Batch {
     }
 
     /// Resets all envs (or those where `mask` is true) and writes their
-    /// observations; env `i` is reseeded `seed + i` when a seed is given.
+    /// observations; env `i` is reseeded `seed + i` when a seed is given, or
+    /// `seed[i]` when a list of seeds (or `None`s) is.
     #[pyo3(signature = (observations, seed = None, mask = None))]
     fn reset(
-        &mut self,
+        slf: &Bound<'_, Self>,
         py: Python<'_>,
         mut observations: PyReadwriteArray2<'_, f32>,
-        seed: Option<u64>,
+        seed: Option<&Bound<'_, PyAny>>,
         mask: Option<PyReadonlyArray1<'_, bool>>,
     ) -> Result<()> {
-        let batch = self.get_mut()?;
+        let mut this = exclusive(slf, "environment")?;
+        let batch = this.get_mut()?;
+        let seeds = seeds(seed, batch.len())?;
         let obs = slice_mut("observations", &mut observations)?;
         let mask = mask.as_ref().map(|m| slice("mask", m)).transpose()?;
-        py.detach(|| batch.reset(seed, mask, obs))?;
-        Ok(())
+        py.detach(|| {
+            guard(|| match &seeds {
+                Seeds::Stream => batch.reset(None, mask, obs),
+                Seeds::Base(seed) => batch.reset(Some(*seed), mask, obs),
+                Seeds::Each(each) => batch.reset_each(each, mask, obs),
+            })
+        })
     }
 
     /// Steps every env; see `cranegym_env::batch::StepOutput` for the
     /// buffers.
     #[allow(clippy::too_many_arguments)]
     fn step(
-        &mut self,
+        slf: &Bound<'_, Self>,
         py: Python<'_>,
         actions: PyReadonlyArray2<'_, f32>,
         mut observations: PyReadwriteArray2<'_, f32>,
@@ -244,11 +270,11 @@ impl Batch {
         mut final_observations: PyReadwriteArray2<'_, f32>,
         mut infos: PyReadwriteArray2<'_, f64>,
     ) -> Result<()> {
-        let batch = self.get_mut()?;
+        let mut this = exclusive(slf, "environment")?;
+        let batch = this.get_mut()?;
         let actions = slice("actions", &actions)?;
         let out = step_output(&mut observations, &mut rewards, &mut terminated, &mut truncated, &mut final_observations, &mut infos)?;
-        py.detach(|| batch.step(actions, out))?;
-        Ok(())
+        py.detach(|| guard(|| batch.step(actions, out)))
     }
 
     /// Mechanical states `(φ, r, l, α, β, φ̇, ṙ, l̇, α̇, β̇)`, shape `(n, 10)`.
@@ -278,11 +304,16 @@ impl Batch {
 
     /// Env `index`'s episode: its sampled crane parameters, target, time and
     /// step count.
-    fn episode<'py>(&self, py: Python<'py>, index: usize) -> Result<Bound<'py, PyDict>> {
+    fn episode<'py>(&self, py: Python<'py>, index: &Bound<'py, PyAny>) -> Result<Bound<'py, PyDict>> {
         let batch = self.get()?;
-        let env = batch.envs().get(index).ok_or_else(|| {
-            pyo3::exceptions::PyIndexError::new_err(format!("env index {index} out of range for {} envs", batch.len()))
-        })?;
+        let n = batch.len();
+        let out_of_range =
+            || pyo3::exceptions::PyIndexError::new_err(format!("env index {index}: expected an integer in [0, {}] for {n} envs", n - 1));
+        let index = match count(index, "index", 0, n - 1) {
+            Err(errors::Error::Py(e)) if e.is_instance_of::<errors::ConfigError>(py) => return Err(out_of_range().into()),
+            other => other?,
+        };
+        let env = batch.envs().get(index).ok_or_else(out_of_range)?;
         let episode = env.episode();
         let out = PyDict::new(py);
         let params = PyDict::new(py);
@@ -298,8 +329,9 @@ impl Batch {
     }
 
     /// Releases the envs and threads; later calls raise `StateError`.
-    fn close(&mut self) {
-        self.inner = None;
+    fn close(slf: &Bound<'_, Self>) -> Result<()> {
+        exclusive(slf, "environment")?.inner = None;
+        Ok(())
     }
 
     fn __repr__(&self) -> String {
@@ -326,16 +358,21 @@ struct Evaluation {
 #[pymethods]
 impl Evaluation {
     #[new]
-    #[pyo3(signature = (config = "polar_crane", episodes = 100, seed = 0, num_threads = None, traced = 1, overrides = None))]
+    #[pyo3(signature = (config = "polar_crane", episodes = None, seed = None, num_threads = None, traced = None, overrides = None))]
     fn new(
         config: &str,
-        episodes: usize,
-        seed: u64,
-        num_threads: Option<usize>,
-        traced: usize,
+        episodes: Option<&Bound<'_, PyAny>>,
+        seed: Option<&Bound<'_, PyAny>>,
+        num_threads: Option<&Bound<'_, PyAny>>,
+        traced: Option<&Bound<'_, PyAny>>,
         overrides: Option<&Bound<'_, PyDict>>,
     ) -> Result<Self> {
-        Ok(Self { inner: CoreEvaluation::new(load(config, overrides)?, episodes, seed, num_threads, traced)? })
+        let episodes = episodes.map_or(Ok(100), |n| count(n, "episodes", 1, MAX_EPISODES))?;
+        let seed = seed.map_or(Ok(0), |s| convert::seed(s, "seed", episodes - 1))?;
+        let num_threads = threads(num_threads)?;
+        let traced = traced.map_or(Ok(1), |n| count(n, "traced", 0, MAX_EPISODES))?;
+        let config = load(config, overrides)?;
+        Ok(Self { inner: guard(|| CoreEvaluation::new(config, episodes, seed, num_threads, traced))? })
     }
 
     /// Number of scenarios.
@@ -354,23 +391,21 @@ impl Evaluation {
     /// shaped by `shaper` (`None`, `"zv"`, `"zvd"`, `"zvdd"`, `"ei"`,
     /// `"ei2"`) designed from the rope length the controllers are told.
     #[pyo3(signature = (shaper))]
-    fn run_operator(&mut self, py: Python<'_>, shaper: Option<&str>) -> Result<()> {
+    fn run_operator(slf: &Bound<'_, Self>, py: Python<'_>, shaper: Option<&str>) -> Result<()> {
+        let mut this = exclusive(slf, "evaluation")?;
         let kind = shaper.map(ShaperKind::parse).transpose()?;
-        let config = self.inner.config().clone();
-        let mut controllers: Vec<Box<dyn Controller>> = Vec::with_capacity(self.inner.len());
-        for _ in 0..self.inner.len() {
-            controllers.push(Box::new(Operator::new(&config, kind)?));
-        }
-        let inner = &mut self.inner;
-        py.detach(|| inner.run(&mut controllers))?;
-        Ok(())
+        let config = this.inner.config().clone();
+        // Checks the config once, before any scenario runs.
+        let controller = Operator::new(&config, kind)?;
+        this.run_chunked(py, |_| Ok(Box::new(controller.clone())))
     }
 
     /// Runs every scenario to its end under the gain-scheduled LQR:
     /// `ropes` (increasing, shape `(k,)`) and `gains` (shape `(k, 2, 4)`:
     /// slew and trolley axis, gains on position, speed, swing angle and
     /// swing rate).
-    fn run_lqr(&mut self, py: Python<'_>, ropes: PyReadonlyArray1<'_, f64>, gains: PyReadonlyArray3<'_, f64>) -> Result<()> {
+    fn run_lqr(slf: &Bound<'_, Self>, py: Python<'_>, ropes: PyReadonlyArray1<'_, f64>, gains: PyReadonlyArray3<'_, f64>) -> Result<()> {
+        let mut this = exclusive(slf, "evaluation")?;
         let ropes = slice("ropes", &ropes)?;
         let k = ropes.len();
         if gains.shape() != [k, 2, 4] {
@@ -382,26 +417,20 @@ impl Evaluation {
             .zip(flat.chunks_exact(8))
             .map(|(rope, g)| LqrGains { rope: *rope, gains: [[g[0], g[1], g[2], g[3]], [g[4], g[5], g[6], g[7]]] })
             .collect::<Vec<_>>();
-        let config = self.inner.config().clone();
+        let config = this.inner.config().clone();
         let controller = Lqr::new(&config, schedule)?;
-        let mut controllers: Vec<Box<dyn Controller>> = (0..self.inner.len()).map(|_| Box::new(controller.clone()) as Box<dyn Controller>).collect();
-        let inner = &mut self.inner;
-        py.detach(|| inner.run(&mut controllers))?;
-        Ok(())
+        this.run_chunked(py, |_| Ok(Box::new(controller.clone())))
     }
 
     /// Runs every scenario to its end under an exported policy MLP (the JSON
     /// text `agents/train.py` writes).
-    fn run_policy(&mut self, py: Python<'_>, policy_json: &str) -> Result<()> {
+    fn run_policy(slf: &Bound<'_, Self>, py: Python<'_>, policy_json: &str) -> Result<()> {
+        let mut this = exclusive(slf, "evaluation")?;
         let network = Mlp::from_json(policy_json)?;
-        let config = self.inner.config().clone();
-        let mut controllers: Vec<Box<dyn Controller>> = Vec::with_capacity(self.inner.len());
-        for _ in 0..self.inner.len() {
-            controllers.push(Box::new(PolicyController::new(&config, network.clone())?));
-        }
-        let inner = &mut self.inner;
-        py.detach(|| inner.run(&mut controllers))?;
-        Ok(())
+        let config = this.inner.config().clone();
+        // Checks the sizes once, before any scenario runs.
+        let controller = PolicyController::new(&config, network)?;
+        this.run_chunked(py, |_| Ok(Box::new(controller.clone())))
     }
 
     /// Current observations, shape `(episodes, obs_size)`.
@@ -415,11 +444,11 @@ impl Evaluation {
     }
 
     /// Steps every unfinished scenario with its row of `actions`.
-    fn step(&mut self, py: Python<'_>, actions: PyReadonlyArray2<'_, f32>) -> Result<()> {
+    fn step(slf: &Bound<'_, Self>, py: Python<'_>, actions: PyReadonlyArray2<'_, f32>) -> Result<()> {
+        let mut this = exclusive(slf, "evaluation")?;
         let actions = slice("actions", &actions)?;
-        let inner = &mut self.inner;
-        py.detach(|| inner.step(actions))?;
-        Ok(())
+        let inner = &mut this.inner;
+        py.detach(|| guard(|| inner.step(actions)))
     }
 
     /// Which scenarios have ended, shape `(episodes,)`.
@@ -454,6 +483,41 @@ impl Evaluation {
             .map_err(|e| pyo3::exceptions::PyRuntimeError::new_err(e.to_string()))?;
         Ok(array.into_pyarray(py))
     }
+}
+
+impl Evaluation {
+    /// Runs the scenarios in chunks of [`CHUNK`] with the controllers
+    /// `make(i)` builds for scenario `i`, checking for Ctrl-C between chunks.
+    fn run_chunked(&mut self, py: Python<'_>, make: impl Fn(usize) -> Result<Box<dyn Controller>>) -> Result<()> {
+        let n = self.inner.len();
+        for first in (0..n).step_by(CHUNK) {
+            let mut controllers = (first..(first + CHUNK).min(n)).map(&make).collect::<Result<Vec<_>>>()?;
+            let inner = &mut self.inner;
+            py.detach(|| guard(|| inner.run_range(first, &mut controllers)))?;
+            py.check_signals()?;
+        }
+        Ok(())
+    }
+}
+
+/// Whether `num_threads` is `None` (all cores) or a thread count.
+fn threads(num_threads: Option<&Bound<'_, PyAny>>) -> Result<Option<usize>> {
+    num_threads.filter(|n| !n.is_none()).map(|n| count(n, "num_threads", 1, MAX_THREADS)).transpose()
+}
+
+/// Checks a seed by the rule of every front end (gymnasium's: a
+/// non-negative integer, here below 2**64 - offset); returns it.
+#[pyfunction]
+#[pyo3(signature = (value, offset = 0))]
+fn check_seed(value: &Bound<'_, PyAny>, offset: usize) -> Result<u64> {
+    convert::seed(value, "seed", offset)
+}
+
+/// Checks an integer argument `name` against `[min, max]` with the message
+/// of every native front end; returns it.
+#[pyfunction]
+fn check_count(value: &Bound<'_, PyAny>, name: &str, min: usize, max: usize) -> Result<usize> {
+    count(value, name, min, max)
 }
 
 /// The shaper's impulse amplitudes and times [s] for natural frequency
@@ -492,8 +556,8 @@ mod native {
     use super::remote::{RemoteBatch, serve, server_status};
     #[pymodule_export]
     use super::{
-        Batch, Evaluation, cause_names, design_shaper, load_config, merge_overrides, parameter_names, preset_text, presets, residual_vibration, simulate,
-        suites_text,
+        Batch, Evaluation, cause_names, check_count, check_seed, design_shaper, load_config, merge_overrides, parameter_names,
+        preset_text, presets, residual_vibration, simulate, suites_text,
     };
 
     #[pymodule_init]
@@ -504,6 +568,10 @@ mod native {
         m.add("METRIC_NAMES", super::EpisodeMetrics::NAMES.to_vec())?;
         m.add("TRACE_FIELDS", super::TRACE_FIELDS.to_vec())?;
         m.add("SHAPERS", super::ShaperKind::ALL.map(super::ShaperKind::name).to_vec())?;
+        m.add("MAX_ENVS", super::MAX_ENVS)?;
+        m.add("MAX_EPISODES", super::MAX_EPISODES)?;
+        m.add("MAX_THREADS", super::MAX_THREADS)?;
+        m.add("MAX_SUBSTEPS", super::MAX_SUBSTEPS)?;
         m.add("__version__", env!("CARGO_PKG_VERSION"))?;
         Ok(())
     }

@@ -46,7 +46,7 @@ from typing import Any
 import numpy as np
 
 from cranegym import _native
-from cranegym._config import as_actions
+from cranegym._config import as_actions, check_seed
 
 METRIC_NAMES: list[str] = list(_native.METRIC_NAMES)
 TRACE_FIELDS: list[str] = list(_native.TRACE_FIELDS)
@@ -148,13 +148,19 @@ def _resolve(spec: Any) -> tuple[str, Any, dict[str, Any]]:
         return "operator", None if spec == "unshaped" else spec, {}
     if spec == "lqr":
         return "lqr", None, {}
+    if not isinstance(spec, (str, Path)):
+        raise TypeError(f"controller: expected a name, a path or a callable, got {type(spec).__name__} {spec!r:.80}")
     path = Path(spec)
+    if path.suffix == ".json" and not path.is_file():
+        raise FileNotFoundError(f"controller {str(spec)!r}: no policy file at {path.resolve()}")
     if path.is_dir() and (path / "policy.json").is_file():
         path = path / "policy.json"
     if path.is_file() and path.suffix == ".json":
         return ("mlp", *_policy_document(path))
     if path.is_dir() and (path / "model.zip").is_file():
         return "python", _sb3_policy(path), {}
+    if path.is_dir():
+        raise FileNotFoundError(f"controller {str(spec)!r}: the folder holds neither policy.json nor model.zip (a training run's outputs)")
     raise ValueError(
         f"unknown controller {spec!r}: expected one of {BASELINES}, a policy.json, a training run folder, or a callable"
     )
@@ -183,7 +189,7 @@ def run_controller(
     ``overrides`` are merged into the suite's own (e.g. a fixed
     ``task.rope_estimate_error`` for a sensitivity study).
     """
-    definition = suites()[suite]
+    definition = suite_definition(suite)
     kind, payload, controller_overrides = _resolve(spec)
     merged = tomllib.loads(_native.merge_overrides(definition.get("overrides") or {}, dict(overrides or {}), controller_overrides))
     evaluation = _native.Evaluation(definition["config"], episodes, seed, num_threads, traced, merged)
@@ -203,6 +209,14 @@ def run_controller(
     return metrics, causes, evaluation.trace(0), evaluation.scenarios()
 
 
+def suite_definition(suite: str) -> dict[str, Any]:
+    """One suite's definition; an unknown name is a :class:`cranegym.ConfigError` listing the suites."""
+    known = suites()
+    if suite not in known:
+        raise _native.ConfigError(f"unknown suite {suite!r}; expected one of: {', '.join(known)}")
+    return known[suite]
+
+
 def evaluate(
     controllers: Sequence[Any] | Mapping[str, Any] = tuple(RUST_OPERATORS),
     suites_: Sequence[str] = ("nominal",),
@@ -211,6 +225,8 @@ def evaluate(
     num_threads: int | None = None,
 ) -> Results:
     """Runs every controller on the same seeded scenarios of every suite."""
+    episodes = _native.check_count(episodes, "episodes", 1, _native.MAX_EPISODES)
+    seed = check_seed(seed, episodes - 1)
     known = suites()
     unknown = [s for s in suites_ if s not in known]
     if unknown:
