@@ -13,7 +13,8 @@ writes into ``--out`` (default ``results/training/``):
 
 ``--baseline`` adds the training setup of the first release (16 envs,
 4096 steps per update, 20 epochs over minibatches of 256) on the same
-preset, measured in the same run, for the throughput comparison.
+preset, with the first seed, measured in the same run, for the throughput
+comparison.
 
 Run: ``python -m agents.curves [--presets polar_residual ...] [--seeds 0 1 2] [--timesteps N] [--baseline ppo]``.
 """
@@ -133,12 +134,13 @@ def main() -> None:
     args = parser.parse_args()
     args.out.mkdir(parents=True, exist_ok=True)
 
-    jobs = [(name, train.load_preset(name), args.timesteps) for name in args.presets]
+    jobs = [(name, train.load_preset(name), args.timesteps, args.seeds) for name in args.presets]
     if args.baseline:
-        jobs.append(("first_release", first_release(train.load_preset(args.baseline)), args.baseline_timesteps or args.timesteps))
+        # One seed: the baseline is there for its throughput.
+        jobs.append(("first_release", first_release(train.load_preset(args.baseline)), args.baseline_timesteps or args.timesteps, args.seeds[:1]))
     rows, curves = [], {}
-    for name, preset, timesteps in jobs:
-        for seed in args.seeds:
+    for name, preset, timesteps, seeds in jobs:
+        for seed in seeds:
             result = train.train(preset, ROOT / "runs" / "curves" / name / f"seed{seed}", timesteps, progress=False, seed=seed)
             suite = preset["selection"]["suites"][0]
             rows.append(summarize(preset["name"], suite, seed, result))

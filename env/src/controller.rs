@@ -163,10 +163,10 @@ impl Lqr {
         if schedule.is_empty() {
             return Err(CraneError::invalid("lqr schedule", "[]", "at least one rope length"));
         }
-        if schedule.windows(2).any(|w| !(w[1].rope > w[0].rope)) {
+        check_finite("lqr schedule", schedule.iter().flat_map(|g| std::iter::once(g.rope).chain(g.gains.iter().flatten().copied())))?;
+        if schedule.windows(2).any(|w| w[1].rope <= w[0].rope) {
             return Err(CraneError::invalid("lqr schedule", "unsorted rope lengths", "strictly increasing rope lengths"));
         }
-        check_finite("lqr schedule", schedule.iter().flat_map(|g| std::iter::once(g.rope).chain(g.gains.iter().flatten().copied())))?;
         Ok(Self { schedule, plans: [None; 3], start: [0.0; 3], steps: 0 })
     }
 

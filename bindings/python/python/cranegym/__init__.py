@@ -16,6 +16,7 @@ stable-baselines3 interfaces:
 
 from __future__ import annotations
 
+import importlib
 from typing import Any
 
 import gymnasium
@@ -60,6 +61,7 @@ __all__ = [
     "simulate",
 ]
 
+SUBMODULES = ("evaluation", "lqr", "plots", "render", "rollout")
 ENV_IDS = {"cranegym/PolarCrane-v0": "polar_crane", "cranegym/TowerCrane-v0": "tower_crane"}
 
 
@@ -88,4 +90,8 @@ def __getattr__(name: str) -> Any:
         from cranegym import remote
 
         return getattr(remote, name)
+    if name in SUBMODULES:
+        # `cranegym.evaluation.evaluate(...)` after `import cranegym`, as the
+        # README shows, without importing the reports' dependencies upfront.
+        return importlib.import_module(f"cranegym.{name}")
     raise AttributeError(f"module 'cranegym' has no attribute {name!r}")
