@@ -10,7 +10,7 @@ export PYO3_PYTHON := $(abspath $(PY))
 export VIRTUAL_ENV := $(abspath $(VENV))
 export PATH := $(abspath $(BIN)):$(PATH)
 
-.PHONY: all install demo test test-rust test-python bench bench-remote soak reproduce clean
+.PHONY: all install demo curves test test-rust test-python bench bench-remote soak reproduce clean
 
 all: demo
 
@@ -27,6 +27,11 @@ install: $(BIN)/activate
 # the default agent, evaluate it against input shaping, print, plot.
 demo: install
 	$(PY) -m agents.demo
+
+# Learning curves over three training seeds of the default presets, and the
+# training throughput beside the first release's batching (results/training/).
+curves: install
+	$(PY) -m agents.curves --presets polar_residual tower_residual --seeds 0 1 2 --baseline polar_residual --baseline-timesteps 400000
 
 reproduce: install
 	$(PY) -m agents.reproduce_paper --out results/paper

@@ -55,22 +55,31 @@ def time_to_success(rows: list[dict[str, Any]], suite: str) -> tuple[float, floa
     return math.nan, math.nan
 
 
-def summarize(label: str, suite: str, seed: int, result: dict[str, Any]) -> dict[str, Any]:
-    rows = result["selection"]
+def summarize(label: str, suite: str, seed: int, rows: list[dict[str, Any]]) -> dict[str, Any]:
+    """One run's figures from its selection rows (the last row is the end of training)."""
     steps, seconds = time_to_success(rows, suite)
     kept = [r for r in rows if r["kept"]][-1]  # the last improvement is the policy the run keeps
     summary: dict[str, Any] = {
         "preset": label,
         "suite": suite,
         "seed": seed,
-        "steps": result["timesteps"],
-        "seconds": result["seconds"],
-        "steps_per_second": result["timesteps"] / result["seconds"],
+        "steps": int(rows[-1]["timesteps"]),
+        "seconds": float(rows[-1]["seconds"]),
+        "steps_per_second": int(rows[-1]["timesteps"]) / float(rows[-1]["seconds"]),
         "steps_to_99": steps,
         "seconds_to_99": seconds,
+        "seconds_to_kept": float(kept["seconds"]),
+        "start_success_rate": float(rows[0][f"{suite}_success_rate"]),
+        "start_settle_time": float(rows[0][f"{suite}_settle_time"]),
     }
     summary["kept_success_rate"], summary["kept_settle_time"] = kept[f"{suite}_success_rate"], kept[f"{suite}_settle_time"]
     return summary
+
+
+def read_selection(path: Path) -> list[dict[str, Any]]:
+    """A run's ``selection.csv`` as rows of numbers (``kept`` as a bool)."""
+    with path.open() as f:
+        return [{k: v == "True" if k == "kept" else float(v) for k, v in row.items()} for row in csv.DictReader(f)]
 
 
 def plot(curves: dict[tuple[str, str], list[list[dict[str, Any]]]], path: Path) -> Path:
@@ -104,13 +113,14 @@ def markdown(rows: list[dict[str, Any]]) -> str:
         return "not reached" if isinstance(value, float) and math.isnan(value) else f"{value:.{digits}f}" if isinstance(value, float) else str(value)
 
     lines = [
-        "| preset | suite | seed | steps | wall time [s] | steps/s | steps to 99 % success | wall time to 99 % [s] | kept: success | kept: settle [s] |",
+        "| preset | suite | seed | steps | wall time [s] | steps/s | wall time to 99 % success [s] | at step 0: success / settle [s] | kept: success / settle [s] | wall time to the kept policy [s] |",
         "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|",
     ]
     for r in rows:
         lines.append(
-            f"| {r['preset']} | {r['suite']} | {r['seed']} | {r['steps']} | {fmt(r['seconds'], 0)} | {fmt(r['steps_per_second'], 0)} | {fmt(r['steps_to_99'], 0)} | "
-            f"{fmt(r['seconds_to_99'], 0)} | {fmt(r['kept_success_rate'], 3)} | {fmt(r['kept_settle_time'])} |"
+            f"| {r['preset']} | {r['suite']} | {r['seed']} | {r['steps']} | {fmt(r['seconds'], 0)} | {fmt(r['steps_per_second'], 0)} | "
+            f"{fmt(r['seconds_to_99'], 0)} | {fmt(r['start_success_rate'], 3)} / {fmt(r['start_settle_time'], 2)} | "
+            f"{fmt(r['kept_success_rate'], 3)} / {fmt(r['kept_settle_time'], 2)} | {fmt(r['seconds_to_kept'], 0)} |"
         )
     lines += ["", "| preset | seeds | steps/s mean [min, max] | wall time to 99 % success, mean [min, max] (seeds reaching it) | kept settle time [s], mean [min, max] |", "|---|---:|---|---|---|"]
     for label in dict.fromkeys(r["preset"] for r in rows):
@@ -119,7 +129,7 @@ def markdown(rows: list[dict[str, Any]]) -> str:
         reached = np.array([r["seconds_to_99"] for r in group if not math.isnan(r["seconds_to_99"])])
         to_99 = f"{reached.mean():.0f} [{reached.min():.0f}, {reached.max():.0f}] ({len(reached)}/{len(group)})" if reached.size else f"not reached (0/{len(group)})"
         settle = np.array([r["kept_settle_time"] for r in group])
-        lines.append(f"| {label} | {len(group)} | {rate.mean():.0f} [{rate.min():.0f}, {rate.max():.0f}] | {to_99} | {settle.mean():.1f} [{settle.min():.1f}, {settle.max():.1f}] |")
+        lines.append(f"| {label} | {len(group)} | {rate.mean():.0f} [{rate.min():.0f}, {rate.max():.0f}] | {to_99} | {settle.mean():.2f} [{settle.min():.2f}, {settle.max():.2f}] |")
     return "\n".join(lines) + "\n"
 
 
@@ -131,6 +141,7 @@ def main() -> None:
     parser.add_argument("--baseline", default=None, help="also train this preset with the first release's batching")
     parser.add_argument("--baseline-timesteps", type=int, default=None, help="steps of the baseline runs (default: --timesteps)")
     parser.add_argument("--out", type=Path, default=ROOT / "results" / "training")
+    parser.add_argument("--report-only", action="store_true", help="write the report from the run folders of an earlier call, without training")
     args = parser.parse_args()
     args.out.mkdir(parents=True, exist_ok=True)
 
@@ -141,10 +152,13 @@ def main() -> None:
     rows, curves = [], {}
     for name, preset, timesteps, seeds in jobs:
         for seed in seeds:
-            result = train.train(preset, ROOT / "runs" / "curves" / name / f"seed{seed}", timesteps, progress=False, seed=seed)
+            run = ROOT / "runs" / "curves" / name / f"seed{seed}"
+            if not args.report_only:
+                train.train(preset, run, timesteps, progress=False, seed=seed)
+            selection = read_selection(run / "selection.csv")
             suite = preset["selection"]["suites"][0]
-            rows.append(summarize(preset["name"], suite, seed, result))
-            curves.setdefault((preset["name"], suite), []).append(result["selection"])
+            rows.append(summarize(preset["name"], suite, seed, selection))
+            curves.setdefault((preset["name"], suite), []).append(selection)
             print(markdown(rows[-1:]).splitlines()[2], flush=True)
     with (args.out / "summary.csv").open("w", newline="") as f:
         writer = csv.DictWriter(f, fieldnames=list(rows[0]))
