@@ -30,7 +30,8 @@ use crate::convert::{Seeds, count, crane_params, dict_to_toml, drive_kinds, seed
 use crate::errors::{Result, ShapeError, StateError, exclusive, guard};
 
 /// Steps of `simulate` and scenarios of an evaluation run per native call
-/// between two checks for Ctrl-C (each chunk takes well under a second).
+/// between two checks for Ctrl-C (a chunk takes about a second or less at
+/// the default settings; 0.4 s of `simulate` at 1000 substeps).
 const CHUNK: usize = 4096;
 
 fn load(config: &str, overrides: Option<&Bound<'_, PyDict>>) -> Result<EnvConfig> {

@@ -3,10 +3,13 @@
 //!
 //! One thread receives requests and answers them in arrival order, so no
 //! client starves another; each session's batch steps on `threads` threads.
-//! The server blocks in a WaitSet on the request event and a housekeeping
-//! interval (never busy-polls, unless `spin_us` asks for a short spin before
-//! blocking). On each housekeeping tick it removes the stale resources of
-//! dead nodes and frees the sessions whose client is gone.
+//! After an answer the server spins up to `spin_us` for the next request
+//! while the client keeps up (`adaptive_spin`), and otherwise blocks in a
+//! WaitSet on the request event and a housekeeping interval. On each
+//! housekeeping tick it removes the stale resources of dead nodes and frees
+//! the sessions whose client is gone. Requests are decoded and checked by
+//! [`crate::protocol::decode`]; a request that fails or panics costs only
+//! its own answer (and a panicking session), never the server.
 
 use std::collections::HashMap;
 use std::panic::AssertUnwindSafe;
