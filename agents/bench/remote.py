@@ -66,6 +66,7 @@ def cpu_seconds(pid: int) -> float:
 
 def idle_cpu(pids: dict[str, int], seconds: float) -> dict[str, float]:
     """Each process's CPU use [% of a core] over ``seconds`` of idling."""
+    time.sleep(1.0)  # let the last session's close and housekeeping pass
     before = {name: cpu_seconds(pid) for name, pid in pids.items()}
     time.sleep(seconds)
     return {name: 100.0 * (cpu_seconds(pid) - before[name]) / seconds for name, pid in pids.items()}
@@ -119,7 +120,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--sizes", type=int, nargs="+", default=[1, 16, 256])
     parser.add_argument("--seconds", type=float, default=1.0)
-    parser.add_argument("--idle-seconds", type=float, default=5.0)
+    parser.add_argument("--idle-seconds", type=float, default=10.0)
     parser.add_argument("--threads", type=int, default=2, help="threads of the in-process batch and of the server")
     args = parser.parse_args()
     print(f"machine: {platform.machine()}, {os.cpu_count()} cores; preset polar_crane (force drives), {args.threads} threads")

@@ -100,7 +100,8 @@ impl Client {
             if let Some(reply) = receive()? {
                 return self.consumed(reply);
             }
-            std::hint::spin_loop();
+            // As the server's spin: let the server have the core if it needs it.
+            std::thread::yield_now();
         }
         loop {
             if let Some(reply) = receive()? {

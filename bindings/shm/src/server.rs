@@ -233,7 +233,11 @@ impl Server {
                             answered = Some(Instant::now());
                             until = Instant::now() + spin;
                         } else {
-                            std::hint::spin_loop();
+                            // Yield rather than burn: on a loaded machine
+                            // (2 cores, a trainer) the client needs this core
+                            // to send the next request; on an idle one the
+                            // yield returns at once.
+                            std::thread::yield_now();
                         }
                     }
                 }
