@@ -23,8 +23,9 @@ $(BIN)/activate:
 install: $(BIN)/activate
 	cd bindings/python && $(abspath $(BIN))/maturin develop --release --quiet --extras train,plot
 
-# The main job on the embedded default preset: reproduce the study, train
-# the default agent, evaluate it against input shaping, print, plot.
+# The main job on the embedded default presets: reproduce the study, train
+# the default agents (runs/demo/), evaluate them against input shaping and
+# LQR, print the verdict, write results/.
 demo: install
 	$(PY) -m agents.demo
 

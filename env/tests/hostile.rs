@@ -127,7 +127,7 @@ fn policy(clip: &str, var: &str, epsilon: &str, layers: &str) -> String {
     )
 }
 
-const LINEAR: &str = r#"[{"weight": [[0.1, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0], [0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0]], "bias": [0, 0], "activation": "tanh"}]"#;
+const LINEAR: &str = r#"[{"weight": [[0.1, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0], [0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0]], "bias": [0, 0], "activation": "tanh"}]"#;
 
 #[test]
 fn policy_files_are_validated_on_load() {
