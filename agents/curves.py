@@ -3,9 +3,10 @@
 Trains every preset with every seed (``runs/curves/<preset>/seed<k>/``) and
 writes into ``--out`` (default ``results/training/``):
 
-- ``curves.png``: success rate and mean settle time of the periodic
-  selection (native paired evaluation on held-out scenarios) against steps
-  and against wall time, the mean over the seeds with their range;
+- ``curves_<preset>.png``: success rate and mean settle time of the
+  periodic selection (native paired evaluation on held-out scenarios)
+  against steps and against wall time, the mean over the seeds with their
+  range;
 - ``summary.md`` and ``summary.csv``: per preset and seed, end-to-end
   throughput (env steps/s), wall time to 99 % success on the held-out
   nominal scenarios, and the kept policy's selection scores; then the mean
@@ -82,26 +83,25 @@ def read_selection(path: Path) -> list[dict[str, Any]]:
         return [{k: v == "True" if k == "kept" else float(v) for k, v in row.items()} for row in csv.DictReader(f)]
 
 
-def plot(curves: dict[tuple[str, str], list[list[dict[str, Any]]]], path: Path) -> Path:
-    """Success rate and settle time on each preset's first selection suite, against steps and wall time."""
+def plot(label: str, suite: str, runs: list[list[dict[str, Any]]], path: Path) -> Path:
+    """Success rate and settle time on the preset's first selection suite against steps and wall time: mean and range over seeds."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(2, 2, figsize=(11, 7), sharey="row")
-    for (label, suite), runs in curves.items():
-        for column, x_key, x_label in ((0, "timesteps", "env steps"), (1, "seconds", "wall time [s]")):
-            for row_index, (metric, y_label) in enumerate(((f"{suite}_success_rate", "success rate"), (f"{suite}_settle_time", "mean settle time [s]"))):
-                n = min(len(r) for r in runs)
-                x = np.mean([[row[x_key] for row in r[:n]] for r in runs], axis=0)
-                y = np.array([[row[metric] for row in r[:n]] for r in runs], dtype=float)
-                ax = axes[row_index, column]
-                line = ax.plot(x, np.nanmean(y, axis=0), label=f"{label} on {suite} ({len(runs)} seeds)")[0]
-                ax.fill_between(x, np.nanmin(y, axis=0), np.nanmax(y, axis=0), color=line.get_color(), alpha=0.2)
-                ax.set(xlabel=x_label, ylabel=y_label)
+    fig, axes = plt.subplots(2, 2, figsize=(11, 6.5), sharey="row")
+    n = min(len(r) for r in runs)
+    for column, (x_key, x_label) in enumerate((("timesteps", "agent steps"), ("seconds", "wall time [s]"))):
+        x = np.mean([[row[x_key] for row in r[:n]] for r in runs], axis=0)
+        for row_index, (metric, y_label) in enumerate(((f"{suite}_success_rate", "success rate"), (f"{suite}_settle_time", "mean settle time [s]"))):
+            y = np.array([[row[metric] for row in r[:n]] for r in runs], dtype=float)
+            ax = axes[row_index, column]
+            line = ax.plot(x, np.nanmean(y, axis=0), marker="o", ms=3, label=f"mean of {len(runs)} seeds")[0]
+            ax.fill_between(x, np.nanmin(y, axis=0), np.nanmax(y, axis=0), color=line.get_color(), alpha=0.25, label="range")
+            ax.set(xlabel=x_label, ylabel=y_label)
     axes[0, 0].legend(fontsize=8)
-    fig.suptitle("Held-out scenarios during training (the selection): mean and range over seeds")
+    fig.suptitle(f"{label}: held-out {suite} scenarios of the selection during training (step 0 = the untrained correction)")
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
@@ -165,9 +165,9 @@ def main() -> None:
         writer.writeheader()
         writer.writerows(rows)
     (args.out / "summary.md").write_text(markdown(rows))
-    plot(curves, args.out / "curves.png")
+    paths = [plot(label, suite, runs, args.out / f"curves_{label.split()[0]}{'_first_release' if '(' in label else ''}.png") for (label, suite), runs in curves.items()]
     print(markdown(rows))
-    print(f"Wrote {args.out}/summary.md, summary.csv, curves.png")
+    print(f"Wrote {args.out}/summary.md, summary.csv, " + ", ".join(p.name for p in paths))
 
 
 if __name__ == "__main__":

@@ -57,7 +57,7 @@ class Score:
         return as_often or self.success >= other.success + SUCCESS_LEAD
 
     def __str__(self) -> str:
-        return f"{self.success:.1%} settled, {self.settle:.1f} s"
+        return f"{self.success:.1%} settled, {self.settle:.2f} s"
 
 
 def best_shaper(results: evaluation.Results, suite: str) -> str:

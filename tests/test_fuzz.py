@@ -10,7 +10,6 @@ first call of a property also pays for imports and thread pools).
 """
 
 import json
-import math
 
 import numpy as np
 import pytest

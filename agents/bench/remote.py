@@ -32,7 +32,6 @@ from contextlib import ExitStack, contextmanager
 
 import numpy as np
 
-import cranegym
 from cranegym import CraneEnv, CraneVecEnv, RemoteVecEnv, _native
 from cranegym._config import StepBuffers
 from cranegym.remote import _read_line
