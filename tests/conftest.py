@@ -13,6 +13,20 @@ AT_TARGET = {
 SHORT = {"task": {"time_limit": 3.0}}
 
 
+def policy_document(weight: float = 0.0, **fields):
+    """A valid policy document for the default preset (22 inputs, 2 outputs, one tanh layer of ``weight``) with ``fields`` replaced."""
+    doc = {
+        "format": "cranegym-mlp-v1",
+        "observation_mean": [0.0] * 22,
+        "observation_var": [1.0] * 22,
+        "epsilon": 1e-8,
+        "clip_observation": 10.0,
+        "layers": [{"weight": [[weight] * 22] * 2, "bias": [0.0, 0.0], "activation": "tanh"}],
+    }
+    doc.update(fields)
+    return doc
+
+
 @pytest.fixture
 def at_target():
     return AT_TARGET

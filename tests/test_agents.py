@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from agents import train
+from conftest import policy_document
 from cranegym import _native, evaluation, lqr
 
 
@@ -72,9 +73,7 @@ def test_lqr_is_a_controller_of_the_evaluation():
 
 
 def test_policy_env_overrides_are_limited_to_controller_settings(tmp_path):
-    document = {"format": "cranegym-mlp-v1", "observation_mean": [0.0] * 22, "observation_var": [1.0] * 22, "epsilon": 1e-8,
-                "clip_observation": 10.0, "layers": [{"weight": [[0.0] * 22] * 2, "bias": [0.0, 0.0], "activation": "identity"}],
-                "env_overrides": {"task": {"action_mode": "residual"}}}
+    document = policy_document(env_overrides={"task": {"action_mode": "residual"}})
     path = tmp_path / "policy.json"
     path.write_text(json.dumps(document))
     # A zero network in residual mode is the ZV operator.

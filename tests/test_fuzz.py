@@ -19,6 +19,7 @@ from hypothesis import strategies as st
 import cranegym
 from cranegym import CraneEnv, CraneVectorEnv, _native
 from cranegym.cli import main
+from conftest import policy_document
 
 PACKAGE_ERRORS = (
     cranegym.ConfigError,
@@ -164,19 +165,6 @@ def test_seeds(seed, num_envs):
     usable(env)
 
 
-def policy_document(draw_fields):
-    doc = {
-        "format": "cranegym-mlp-v1",
-        "observation_mean": [0.0] * 22,
-        "observation_var": [1.0] * 22,
-        "epsilon": 1e-8,
-        "clip_observation": 10.0,
-        "layers": [{"weight": [[0.01] * 22] * 2, "bias": [0.0, 0.0], "activation": "tanh"}],
-    }
-    doc.update(draw_fields)
-    return doc
-
-
 json_numbers = st.one_of(st.floats(allow_nan=False, allow_infinity=False), st.integers(-(2**70), 2**70), st.sampled_from([1e308, -1e308, 0, -1]))
 policy_fields = st.fixed_dictionaries(
     {},
@@ -216,7 +204,7 @@ policy_fields = st.fixed_dictionaries(
 @given(fields=policy_fields, garbage=st.one_of(st.none(), st.text(max_size=20)))
 def test_policy_files(fields, garbage):
     evaluation = _native.Evaluation("polar_crane", 2, 0, 1, 0, {"task": {"time_limit": 3.0}})
-    text = json.dumps(policy_document(fields)) if garbage is None else garbage
+    text = json.dumps(policy_document(0.01, **fields)) if garbage is None else garbage
     try:
         evaluation.run_policy(text)
         event("ran")
@@ -240,7 +228,7 @@ def test_policy_weights(hidden, weights, activation):
     ]
     evaluation = _native.Evaluation("polar_crane", 2, 0, 1, 0, {"task": {"time_limit": 3.0}})
     try:
-        evaluation.run_policy(json.dumps(policy_document({"layers": layers})))
+        evaluation.run_policy(json.dumps(policy_document(0.01, layers=layers)))
         event("ran")
     except cranegym.NonFiniteError as e:
         assert "at step" in str(e) and "scenario" in str(e)

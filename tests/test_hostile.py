@@ -13,6 +13,7 @@ import pytest
 import cranegym
 from cranegym import CraneEnv, CraneVecEnv, CraneVectorEnv, _native, evaluation
 from cranegym.cli import main
+from conftest import policy_document
 
 
 def cli(*args):
@@ -26,17 +27,8 @@ def zeros(n):
 
 
 def policy(**fields):
-    """A valid policy document for the default preset (22 inputs, 2 outputs) with ``fields`` replaced."""
-    doc = {
-        "format": "cranegym-mlp-v1",
-        "observation_mean": [0.0] * 22,
-        "observation_var": [1.0] * 22,
-        "epsilon": 1e-8,
-        "clip_observation": 10.0,
-        "layers": [{"weight": [[0.0] * 22] * 2, "bias": [0.0, 0.0], "activation": "tanh"}],
-    }
-    doc.update(fields)
-    return doc
+    """A valid policy document for the default preset with ``fields`` replaced."""
+    return policy_document(**fields)
 
 
 # -- sizes ---------------------------------------------------------------------

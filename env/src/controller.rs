@@ -42,13 +42,7 @@ impl Operator {
     /// unshaped); its actions are speed references, so the config's
     /// `action_mode` must be `speed`.
     pub fn new(config: &EnvConfig, shaper: Option<ShaperKind>) -> Result<Self> {
-        if config.task.action_mode != ActionMode::Speed {
-            return Err(CraneError::invalid(
-                "task.action_mode",
-                format!("{:?}", config.task.action_mode).to_lowercase(),
-                "speed references for the operator profiles (\"speed\")",
-            ));
-        }
+        require_speed_mode(config, "the operator profiles")?;
         Ok(Self::embedded(config, shaper))
     }
 
@@ -99,6 +93,19 @@ impl Controller for Operator {
     fn act(&mut self, env: &CraneEnv, _observation: &[f32], action: &mut [f32]) {
         self.command(env.config(), env.episode(), &env.state().crane, action);
     }
+}
+
+/// Controllers that write speed references need a config whose actions are
+/// speed references.
+fn require_speed_mode(config: &EnvConfig, who: &str) -> Result<()> {
+    if config.task.action_mode == ActionMode::Speed {
+        return Ok(());
+    }
+    Err(CraneError::invalid(
+        "task.action_mode",
+        format!("{:?}", config.task.action_mode).to_lowercase(),
+        format!("speed references for {who} (\"speed\")"),
+    ))
 }
 
 /// The rope length the controllers are told, `l (1 + e)` [m].
@@ -153,13 +160,7 @@ impl Lqr {
     /// An LQR controller with `schedule` (at least one entry, rope lengths
     /// increasing, finite gains) for a speed-mode `config`.
     pub fn new(config: &EnvConfig, schedule: Vec<LqrGains>) -> Result<Self> {
-        if config.task.action_mode != ActionMode::Speed {
-            return Err(CraneError::invalid(
-                "task.action_mode",
-                format!("{:?}", config.task.action_mode).to_lowercase(),
-                "speed references for the LQR (\"speed\")",
-            ));
-        }
+        require_speed_mode(config, "the LQR")?;
         if schedule.is_empty() {
             return Err(CraneError::invalid("lqr schedule", "[]", "at least one rope length"));
         }
