@@ -37,7 +37,10 @@ curves: install
 reproduce: install
 	$(PY) -m agents.reproduce_paper --out results/paper
 
+# The style gates first: rustfmt (rustfmt.toml) and clippy, warnings as errors.
 test-rust: $(BIN)/activate
+	cargo fmt --all --check
+	cargo clippy --workspace --all-targets --release -- -D warnings
 	cargo test --workspace --release
 
 # The fuzz suite (tests/test_fuzz.py, hypothesis) runs with the other tests;

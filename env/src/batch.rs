@@ -362,9 +362,5 @@ pub fn env_seed(name: &str, seed: u64, offset: usize) -> Result<u64> {
 }
 
 fn expect_len(what: &'static str, got: usize, expected: usize, shape: impl Fn() -> String) -> Result<()> {
-    if got == expected {
-        Ok(())
-    } else {
-        Err(CraneError::Shape { what, expected: shape(), got: format!("{got} elements") })
-    }
+    if got == expected { Ok(()) } else { Err(CraneError::Shape { what, expected: shape(), got: format!("{got} elements") }) }
 }

@@ -422,11 +422,9 @@ impl EnvConfig {
                 let mut params = self.crane;
                 params.set(name, value)?;
                 params.validate().map_err(|e| match e {
-                    CraneError::InvalidValue { field: f, value: v, expected } => CraneError::InvalidValue {
-                        field: format!("{field} (as {f})"),
-                        value: v,
-                        expected,
-                    },
+                    CraneError::InvalidValue { field: f, value: v, expected } => {
+                        CraneError::InvalidValue { field: format!("{field} (as {f})"), value: v, expected }
+                    }
                     other => other,
                 })?;
             }
@@ -489,11 +487,7 @@ impl EnvConfig {
             return Err(CraneError::invalid("task.reward", "all weights 0", "at least one weight > 0"));
         }
         if !(t.swing_limit > t.swing_tolerance && t.swing_limit < BETA_LIMIT) {
-            return Err(CraneError::invalid(
-                "task.swing_limit",
-                t.swing_limit,
-                format!("a limit in (swing_tolerance, {BETA_LIMIT}) rad"),
-            ));
+            return Err(CraneError::invalid("task.swing_limit", t.swing_limit, format!("a limit in (swing_tolerance, {BETA_LIMIT}) rad")));
         }
         if t.action_delay > 100 {
             return Err(CraneError::invalid("task.action_delay", t.action_delay, "at most 100 control periods"));
@@ -579,8 +573,7 @@ pub fn preset_names() -> Vec<&'static str> {
 }
 
 fn parse(text: &str, source: &str) -> Result<toml::Table> {
-    text.parse::<toml::Table>()
-        .map_err(|e| CraneError::Config { source_name: format!(" in {source}"), message: e.to_string() })
+    text.parse::<toml::Table>().map_err(|e| CraneError::Config { source_name: format!(" in {source}"), message: e.to_string() })
 }
 
 fn take_base(table: &mut toml::Table) -> Result<Option<String>> {
@@ -599,8 +592,7 @@ fn resolve(spec: &str, depth: usize) -> Result<toml::Table> {
     let (text, source) = match preset_text(spec) {
         Some(text) => (text.to_owned(), format!("preset `{spec}`")),
         None if spec.ends_with(".toml") || std::path::Path::new(spec).is_file() => {
-            let text = std::fs::read_to_string(spec)
-                .map_err(|e| CraneError::Io { path: spec.to_owned(), message: e.to_string() })?;
+            let text = std::fs::read_to_string(spec).map_err(|e| CraneError::Io { path: spec.to_owned(), message: e.to_string() })?;
             (text, format!("`{spec}`"))
         }
         None => {

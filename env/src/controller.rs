@@ -213,7 +213,13 @@ impl Controller for Lqr {
         let (slew_position, slew_speed) = plan(PHI);
         let (trolley_position, trolley_speed) = plan(R);
         let states = [
-            (radius * wrap_angle(q[PHI] - self.start[PHI] - slew_position), radius * (qd[PHI] - slew_speed), q[BETA], qd[BETA], radius * slew_speed),
+            (
+                radius * wrap_angle(q[PHI] - self.start[PHI] - slew_position),
+                radius * (qd[PHI] - slew_speed),
+                q[BETA],
+                qd[BETA],
+                radius * slew_speed,
+            ),
             (q[R] - self.start[R] - trolley_position, qd[R] - trolley_speed, q[ALPHA], qd[ALPHA], trolley_speed),
         ];
         for (axis, slot) in action.iter_mut().take(2).enumerate() {

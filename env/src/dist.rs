@@ -106,8 +106,7 @@ fn one_key<S: Serializer>(serializer: S, key: &str, values: &[f64]) -> std::resu
     map.end()
 }
 
-const EXPECTED: &str =
-    "a number, or a table with one key: `uniform = [low, high]`, `loguniform = [low, high]` or `choice = [values...]`";
+const EXPECTED: &str = "a number, or a table with one key: `uniform = [low, high]`, `loguniform = [low, high]` or `choice = [values...]`";
 
 struct DistVisitor;
 

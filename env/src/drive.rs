@@ -35,11 +35,7 @@ impl DriveGains {
     /// hoist `m2 + m_h`.
     pub fn design(drives: &DriveSet, params: &CraneParams, radius: f64) -> Self {
         let m12 = params.trolley_mass + params.payload_mass;
-        let inertia = [
-            params.bridge_inertia + m12 * radius * radius,
-            m12,
-            params.payload_mass + params.hoist_mass,
-        ];
+        let inertia = [params.bridge_inertia + m12 * radius * radius, m12, params.payload_mass + params.hoist_mass];
         let mut gains = Self::default();
         for (axis, drive) in drives.axes().iter().enumerate() {
             let w = drive.bandwidth;
@@ -108,9 +104,7 @@ pub fn axis_output(
     state: &DriveState,
 ) -> AxisOutput {
     match drive.kind {
-        DriveKind::Kinematic => {
-            AxisOutput { input: shaped_rate(drive, mode, command, speed), setpoint_rate: 0.0, integral_rate: 0.0 }
-        }
+        DriveKind::Kinematic => AxisOutput { input: shaped_rate(drive, mode, command, speed), setpoint_rate: 0.0, integral_rate: 0.0 },
         DriveKind::Force => {
             let (kp, ki) = (gains.kp[axis], gains.ki[axis]);
             let setpoint = state.setpoint[axis];

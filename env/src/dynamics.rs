@@ -150,18 +150,11 @@ pub fn payload_kinematics(state: &CraneState) -> PointKinematics {
     );
 
     // Relative convective acceleration Σ ∂²ρ/∂qi∂qj q̇i q̇j over (r, l, α, β).
-    let xdd = 2.0 * ld * ad * ca * cb - 2.0 * ld * bd * sa * sb
-        - l * (ad * ad + bd * bd) * sa * cb
-        - 2.0 * l * ad * bd * ca * sb;
+    let xdd = 2.0 * ld * ad * ca * cb - 2.0 * ld * bd * sa * sb - l * (ad * ad + bd * bd) * sa * cb - 2.0 * l * ad * bd * ca * sb;
     let ydd = 2.0 * ld * bd * cb - l * bd * bd * sb;
-    let zdd = 2.0 * ld * ad * sa * cb + 2.0 * ld * bd * ca * sb + l * (ad * ad + bd * bd) * ca * cb
-        - 2.0 * l * ad * bd * sa * sb;
+    let zdd = 2.0 * ld * ad * sa * cb + 2.0 * ld * bd * ca * sb + l * (ad * ad + bd * bd) * ca * cb - 2.0 * l * ad * bd * sa * sb;
     // Plus Coriolis 2Ω e_z × ρ̇_rel and centripetal −Ω² (X, Y, 0).
-    let bias = Vector3::new(
-        xdd - 2.0 * om * yd - om * om * x,
-        ydd + 2.0 * om * xd - om * om * y,
-        zdd,
-    );
+    let bias = Vector3::new(xdd - 2.0 * om * yd - om * om * x, ydd + 2.0 * om * xd - om * om * y, zdd);
     PointKinematics { jacobian, bias }
 }
 
@@ -266,12 +259,13 @@ pub fn kinematic_swing(params: &CraneParams, state: &CraneState, u: [f64; 3]) ->
     let g = params.gravity;
     let om2 = om * om;
 
-    let alpha_row = -g * sa + (r * om2 - rdd) * ca + l * om2 * sa * ca * cb + 2.0 * l * ad * bd * sb
-        + 2.0 * l * om * bd * ca * cb
-        + l * omd * ca * sb
-        - 2.0 * ld * ad * cb
-        + 2.0 * ld * om * ca * sb;
-    let beta_row = -g * ca * sb + (rdd - r * om2) * sa * sb - (r * omd + 2.0 * rd * om) * cb - l * omd * sa
+    let alpha_row =
+        -g * sa + (r * om2 - rdd) * ca + l * om2 * sa * ca * cb + 2.0 * l * ad * bd * sb + 2.0 * l * om * bd * ca * cb + l * omd * ca * sb
+            - 2.0 * ld * ad * cb
+            + 2.0 * ld * om * ca * sb;
+    let beta_row = -g * ca * sb + (rdd - r * om2) * sa * sb
+        - (r * omd + 2.0 * rd * om) * cb
+        - l * omd * sa
         - l * ad * ad * sb * cb
         - 2.0 * l * ad * om * ca * cb * cb
         + l * om2 * ca * ca * sb * cb

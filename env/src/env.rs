@@ -19,9 +19,9 @@ use crate::controller::Operator;
 use crate::drive::{DriveGains, DriveState, axis_output, shaped_rate};
 use crate::dynamics::{self, CraneState, Fault, L, Vec5};
 use crate::integrator::{StopEvents, apply_stops, check_domain, rk4};
+use crate::params::CraneParams;
 use crate::params::DriveKind;
 use crate::simulate;
-use crate::params::CraneParams;
 use crate::task::{self, Cause, ObservationScales, Target};
 
 /// Everything fixed for the duration of an episode.

@@ -51,7 +51,8 @@ impl Run {
     fn new(config: &Arc<EnvConfig>, seed: u64, trace_rows: usize) -> Result<Self> {
         let mut env = CraneEnv::new(config.clone(), seed);
         let d = &config.drives;
-        let recorder_scale = [d.slew.max_speed / d.slew.max_accel, d.trolley.max_speed / d.trolley.max_accel, d.hoist.max_speed / d.hoist.max_accel];
+        let recorder_scale =
+            [d.slew.max_speed / d.slew.max_accel, d.trolley.max_speed / d.trolley.max_accel, d.hoist.max_speed / d.hoist.max_accel];
         let mut recorder = Recorder::new(config.sim.dt, recorder_scale);
         let q = env.state().crane.q;
         recorder.start(q[ALPHA].abs().max(q[BETA].abs()));

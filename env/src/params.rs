@@ -133,11 +133,7 @@ impl CraneParams {
                 *slot = value;
                 Ok(())
             }
-            None => Err(CraneError::UnknownName {
-                kind: "crane parameter",
-                name: name.to_owned(),
-                expected: Self::NAMES.join(", "),
-            }),
+            None => Err(CraneError::UnknownName { kind: "crane parameter", name: name.to_owned(), expected: Self::NAMES.join(", ") }),
         }
     }
 
@@ -170,22 +166,14 @@ impl CraneParams {
             ));
         }
         if self.rope_max <= self.rope_min {
-            return Err(CraneError::invalid(
-                "crane.rope_max",
-                self.rope_max,
-                format!("a value > rope_min = {}", self.rope_min),
-            ));
+            return Err(CraneError::invalid("crane.rope_max", self.rope_max, format!("a value > rope_min = {}", self.rope_min)));
         }
         Ok(())
     }
 }
 
 fn positive(field: &str, value: f64) -> Result<()> {
-    if value > 0.0 {
-        Ok(())
-    } else {
-        Err(CraneError::invalid(field, value, "a finite number > 0"))
-    }
+    if value > 0.0 { Ok(()) } else { Err(CraneError::invalid(field, value, "a finite number > 0")) }
 }
 
 /// How a drive acts on its axis.
@@ -207,11 +195,7 @@ impl DriveKind {
         match name {
             "kinematic" => Ok(Self::Kinematic),
             "force" => Ok(Self::Force),
-            other => Err(CraneError::UnknownName {
-                kind: "drive kind",
-                name: other.to_owned(),
-                expected: "kinematic, force".to_owned(),
-            }),
+            other => Err(CraneError::UnknownName { kind: "drive kind", name: other.to_owned(), expected: "kinematic, force".to_owned() }),
         }
     }
 }
@@ -287,38 +271,21 @@ impl DriveParams {
     /// times the force that accelerates trolley and rated load, so that the
     /// swing's reaction `m2 g θ` saturates it only near rated load.
     pub fn default_trolley() -> Self {
-        Self {
-            kind: DriveKind::Force,
-            max_speed: 10.0 / 60.0,
-            max_accel: 0.1,
-            max_force: 4.0e4,
-            time_constant: 0.5,
-            bandwidth: 3.0,
-        }
+        Self { kind: DriveKind::Force, max_speed: 10.0 / 60.0, max_accel: 0.1, max_force: 4.0e4, time_constant: 0.5, bandwidth: 3.0 }
     }
 
     /// Default hoist drive: 10 m/min (Table 1), 0.1 m/s², kinematic; 2.5 MN
     /// holds the rated 217 t if it is switched to a force drive.
     pub fn default_hoist() -> Self {
-        Self {
-            kind: DriveKind::Kinematic,
-            max_speed: 10.0 / 60.0,
-            max_accel: 0.1,
-            max_force: 2.5e6,
-            time_constant: 0.5,
-            bandwidth: 3.0,
-        }
+        Self { kind: DriveKind::Kinematic, max_speed: 10.0 / 60.0, max_accel: 0.1, max_force: 2.5e6, time_constant: 0.5, bandwidth: 3.0 }
     }
 
     /// Checks the drive; `axis` names it in errors.
     pub fn validate(&self, axis: Axis, substep: f64) -> Result<()> {
         let name = axis.name();
-        for (field, value) in [
-            ("max_speed", self.max_speed),
-            ("max_accel", self.max_accel),
-            ("max_force", self.max_force),
-            ("bandwidth", self.bandwidth),
-        ] {
+        for (field, value) in
+            [("max_speed", self.max_speed), ("max_accel", self.max_accel), ("max_force", self.max_force), ("bandwidth", self.bandwidth)]
+        {
             positive(&format!("drives.{name}.{field}"), value)?;
         }
         if !(self.time_constant >= substep && self.time_constant.is_finite()) {
@@ -358,11 +325,7 @@ pub struct DriveSet {
 
 impl Default for DriveSet {
     fn default() -> Self {
-        Self {
-            slew: DriveParams::default_slew(),
-            trolley: DriveParams::default_trolley(),
-            hoist: DriveParams::default_hoist(),
-        }
+        Self { slew: DriveParams::default_slew(), trolley: DriveParams::default_trolley(), hoist: DriveParams::default_hoist() }
     }
 }
 

@@ -119,10 +119,7 @@ impl Shaper {
                 let v = v_tol;
                 let x = (v * v * ((1.0 - v * v).sqrt() + 1.0)).cbrt();
                 let a = (3.0 * x * x + 2.0 * x + 3.0 * v * v) / (16.0 * x);
-                (
-                    vec![a, 0.5 - a, 0.5 - a, a],
-                    vec![0.0, half_undamped, 2.0 * half_undamped, 3.0 * half_undamped],
-                )
+                (vec![a, 0.5 - a, 0.5 - a, a], vec![0.0, half_undamped, 2.0 * half_undamped, 3.0 * half_undamped])
             }
         };
         let total: f64 = amplitudes.iter().sum();

@@ -100,8 +100,7 @@ pub enum Cause {
 
 impl Cause {
     /// All causes, indexed by their code.
-    pub const ALL: [Cause; 6] =
-        [Cause::Running, Cause::Success, Cause::TimeLimit, Cause::EndStop, Cause::SwingLimit, Cause::InvalidState];
+    pub const ALL: [Cause; 6] = [Cause::Running, Cause::Success, Cause::TimeLimit, Cause::EndStop, Cause::SwingLimit, Cause::InvalidState];
 
     /// The name used in infos and reports.
     pub fn name(self) -> &'static str {
@@ -262,11 +261,7 @@ impl ObservationScales {
             position,
             position,
         ];
-        Self {
-            inverse: scales.map(f64::recip),
-            inverse_fine: t.fine_scale.recip(),
-            inverse_episode_steps: episode_steps(config).recip(),
-        }
+        Self { inverse: scales.map(f64::recip), inverse_fine: t.fine_scale.recip(), inverse_episode_steps: episode_steps(config).recip() }
     }
 }
 

@@ -34,12 +34,7 @@ fn state(q: [f64; 5], qd: [f64; 5]) -> CraneState {
 /// Times at which `signal` crosses zero downward, by linear interpolation
 /// (accurate near a pendulum's zero crossing, where the curvature vanishes).
 fn downward_crossings(signal: &[f64], dt: f64) -> Vec<f64> {
-    signal
-        .windows(2)
-        .enumerate()
-        .filter(|(_, w)| w[0] > 0.0 && w[1] <= 0.0)
-        .map(|(k, w)| (k as f64 + w[0] / (w[0] - w[1])) * dt)
-        .collect()
+    signal.windows(2).enumerate().filter(|(_, w)| w[0] > 0.0 && w[1] <= 0.0).map(|(k, w)| (k as f64 + w[0] / (w[0] - w[1])) * dt).collect()
 }
 
 fn mean_period(signal: &[f64], dt: f64) -> f64 {
@@ -63,8 +58,8 @@ fn elliptic_k(k: f64) -> f64 {
 }
 
 fn free_swing_period(l: f64, amplitude: f64, dt: f64, steps: usize) -> f64 {
-    let rows = simulate(&params(), [K; 3], state([0.0, 10.0, l, amplitude, 0.0], [0.0; 5]), &vec![[0.0; 3]; steps], dt, 8)
-        .expect("simulate");
+    let rows =
+        simulate(&params(), [K; 3], state([0.0, 10.0, l, amplitude, 0.0], [0.0; 5]), &vec![[0.0; 3]; steps], dt, 8).expect("simulate");
     mean_period(&column(&rows, ALPHA), dt)
 }
 
@@ -185,15 +180,9 @@ fn conical_pendulum_under_constant_slew_rate() {
             let df = 1.0 / alpha.cos().powi(2) - omega * omega * l * alpha.cos() / g;
             alpha -= f / df;
         }
-        let rows = simulate(
-            &params(),
-            [K; 3],
-            state([0.0, r, l, alpha, 0.0], [omega, 0.0, 0.0, 0.0, 0.0]),
-            &vec![[0.0; 3]; 1200],
-            0.1,
-            SUBSTEPS,
-        )
-        .expect("simulate");
+        let rows =
+            simulate(&params(), [K; 3], state([0.0, r, l, alpha, 0.0], [omega, 0.0, 0.0, 0.0, 0.0]), &vec![[0.0; 3]; 1200], 0.1, SUBSTEPS)
+                .expect("simulate");
         for row in &rows {
             assert!((row[ALPHA] - alpha).abs() < 1e-9 * (1.0 + alpha), "Ω = {omega}: α {} vs {alpha}", row[ALPHA]);
             assert!(row[BETA].abs() < 1e-9, "Ω = {omega}: β {}", row[BETA]);
@@ -211,22 +200,19 @@ fn force_drives_give_the_coupled_frequencies() {
 
     // Free trolley (force drive, zero force): radial swing at
     // ω² = (g/l)(1 + m2/m1).
-    let rows = simulate(&p, [K, F, K], state([0.0, r, l, 1e-3, 0.0], [0.0; 5]), &vec![[0.0; 3]; steps], dt, 4)
-        .expect("simulate");
+    let rows = simulate(&p, [K, F, K], state([0.0, r, l, 1e-3, 0.0], [0.0; 5]), &vec![[0.0; 3]; steps], dt, 4).expect("simulate");
     let radial = 2.0 * PI / mean_period(&column(&rows, ALPHA), dt);
     let expected = (g / l * (1.0 + p.payload_mass / p.trolley_mass)).sqrt();
     assert!((radial / expected - 1.0).abs() < 1e-5, "radial {radial} vs {expected}");
 
     // Free bridge: tangential swing at ω² = (g/l)(1 + m2 r² / (J + m1 r²)).
-    let rows = simulate(&p, [F, K, K], state([0.0, r, l, 0.0, 1e-3], [0.0; 5]), &vec![[0.0; 3]; steps], dt, 4)
-        .expect("simulate");
+    let rows = simulate(&p, [F, K, K], state([0.0, r, l, 0.0, 1e-3], [0.0; 5]), &vec![[0.0; 3]; steps], dt, 4).expect("simulate");
     let tangential = 2.0 * PI / mean_period(&column(&rows, BETA), dt);
     let expected = (g / l * (1.0 + p.payload_mass * r * r / (p.bridge_inertia + p.trolley_mass * r * r))).sqrt();
     assert!((tangential / expected - 1.0).abs() < 1e-5, "tangential {tangential} vs {expected}");
 
     // Kinematic drives: the uncoupled frequency √(g/l) in both planes.
-    let rows = simulate(&p, [K; 3], state([0.0, r, l, 1e-3, 1e-3], [0.0; 5]), &vec![[0.0; 3]; steps], dt, 4)
-        .expect("simulate");
+    let rows = simulate(&p, [K; 3], state([0.0, r, l, 1e-3, 1e-3], [0.0; 5]), &vec![[0.0; 3]; steps], dt, 4).expect("simulate");
     for index in [ALPHA, BETA] {
         let omega = 2.0 * PI / mean_period(&column(&rows, index), dt);
         assert!((omega / (g / l).sqrt() - 1.0).abs() < 1e-5);
@@ -282,8 +268,9 @@ fn slow_hoisting_scales_the_swing_as_l_to_the_minus_three_quarters() {
     for (l0, l1) in [(10.0, 20.0), (30.0, 8.0)] {
         let speed = (l1 - l0) / 2000.0;
         let amplitude0 = 0.02;
-        let rows = simulate(&p, [K; 3], state([0.0, 10.0, l0, amplitude0, 0.0], [0.0, 0.0, speed, 0.0, 0.0]), &vec![[0.0; 3]; 20000], 0.1, 4)
-            .expect("simulate");
+        let rows =
+            simulate(&p, [K; 3], state([0.0, 10.0, l0, amplitude0, 0.0], [0.0, 0.0, speed, 0.0, 0.0]), &vec![[0.0; 3]; 20000], 0.1, 4)
+                .expect("simulate");
         let last = rows.last().expect("rows");
         assert!((last[L] - l1).abs() < 1e-6);
         let omega = (g / l1).sqrt();

@@ -70,7 +70,8 @@ fn a_residual_action_changes_the_command_by_its_scale() {
 
 #[test]
 fn an_unknown_residual_shaper_is_rejected_by_name() {
-    let error = EnvConfig::load("polar_crane", Some("[task.residual]\nshaper = \"zz\"".parse().expect("toml"))).expect_err("unknown shaper");
+    let error =
+        EnvConfig::load("polar_crane", Some("[task.residual]\nshaper = \"zz\"".parse().expect("toml"))).expect_err("unknown shaper");
     let text = error.to_string();
     assert!(text.contains("task.residual.shaper") && text.contains("zz") && text.contains("ei2"), "{text}");
 }

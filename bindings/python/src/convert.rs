@@ -2,8 +2,8 @@
 
 use cranegym_env::batch::StepOutput;
 use cranegym_env::params::{CraneParams, DriveKind};
-use numpy::{Element, PyReadonlyArray, PyReadwriteArray, PyReadwriteArray1, PyReadwriteArray2, PyUntypedArrayMethods};
 use numpy::ndarray::Dimension;
+use numpy::{Element, PyReadonlyArray, PyReadwriteArray, PyReadwriteArray1, PyReadwriteArray2, PyUntypedArrayMethods};
 use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::{PyBool, PyDict, PyFloat, PyInt, PyList, PyString, PyTuple};
@@ -33,10 +33,7 @@ pub fn to_toml(obj: &Bound<'_, PyAny>) -> PyResult<toml::Value> {
     } else if obj.hasattr("__float__")? {
         Ok(toml::Value::Float(obj.call_method0("__float__")?.extract()?))
     } else {
-        Err(PyTypeError::new_err(format!(
-            "expected a bool, number, str, dict or list, got {}",
-            obj.get_type().name()?
-        )))
+        Err(PyTypeError::new_err(format!("expected a bool, number, str, dict or list, got {}", obj.get_type().name()?)))
     }
 }
 
@@ -54,9 +51,9 @@ fn toml_integer(obj: &Bound<'_, PyAny>) -> PyResult<toml::Value> {
 pub fn dict_to_toml(d: &Bound<'_, PyDict>) -> PyResult<toml::Table> {
     let mut table = toml::Table::new();
     for (k, v) in d.iter() {
-        let key: String = k
-            .extract()
-            .map_err(|_| PyTypeError::new_err(format!("config keys must be str, got {}", k.repr().map(|r| r.to_string()).unwrap_or_default())))?;
+        let key: String = k.extract().map_err(|_| {
+            PyTypeError::new_err(format!("config keys must be str, got {}", k.repr().map(|r| r.to_string()).unwrap_or_default()))
+        })?;
         let value = to_toml(&v).map_err(|e| {
             let py = d.py();
             PyErr::from_type(e.get_type(py), format!("{key}: {}", e.value(py)))
@@ -101,15 +98,11 @@ pub fn drive_kinds(drive: &Bound<'_, PyAny>) -> Result<[DriveKind; 3]> {
     if let Ok(name) = drive.extract::<String>() {
         return Ok([DriveKind::parse(&name)?; 3]);
     }
-    let names: Vec<String> = drive.extract().map_err(|_| {
-        PyTypeError::new_err("drive: expected \"kinematic\", \"force\" or a sequence of 3 of those (slew, trolley, hoist)")
-    })?;
+    let names: Vec<String> = drive
+        .extract()
+        .map_err(|_| PyTypeError::new_err("drive: expected \"kinematic\", \"force\" or a sequence of 3 of those (slew, trolley, hoist)"))?;
     if names.len() != 3 {
-        return Err(ConfigError::new_err(format!(
-            "drive: expected 3 drive kinds (slew, trolley, hoist), got {}",
-            names.len()
-        ))
-        .into());
+        return Err(ConfigError::new_err(format!("drive: expected 3 drive kinds (slew, trolley, hoist), got {}", names.len())).into());
     }
     Ok([DriveKind::parse(&names[0])?, DriveKind::parse(&names[1])?, DriveKind::parse(&names[2])?])
 }

@@ -29,7 +29,6 @@ create_exception!(cranegym, StateError, PyRuntimeError, "An operation that is no
 create_exception!(cranegym, RemoteError, PyConnectionError, "The environment server is missing, died, or speaks another protocol.");
 create_exception!(cranegym, InternalError, PyRuntimeError, "A bug in cranegym's native code (a caught panic); please report it.");
 
-
 /// A core error or a Python error, so that bindings can use `?` on both.
 #[derive(Debug)]
 pub enum Error {
@@ -68,7 +67,9 @@ impl From<Error> for PyErr {
                 match e {
                     ShmError::Timeout(..) => PyTimeoutError::new_err(message),
                     ShmError::Rejected { status: Status::UnknownSession, .. } => StateError::new_err(message),
-                    ShmError::Rejected { status: Status::Rejected, message: ref m } if m.starts_with("non-finite") => NonFiniteError::new_err(message),
+                    ShmError::Rejected { status: Status::Rejected, message: ref m } if m.starts_with("non-finite") => {
+                        NonFiniteError::new_err(message)
+                    }
                     ShmError::Rejected { status: Status::Rejected | Status::BadRequest, .. } => ConfigError::new_err(message),
                     _ => RemoteError::new_err(message),
                 }
@@ -83,9 +84,7 @@ impl From<Error> for PyErr {
                     CraneError::NonFinite { .. } | CraneError::ControllerOutput { .. } => NonFiniteError::new_err(message),
                     CraneError::Simulation { .. } => SimulationError::new_err(message),
                     CraneError::State(_) => StateError::new_err(message),
-                    CraneError::Io { message: ref os, .. } if os.contains("No such file") => {
-                        PyFileNotFoundError::new_err(message)
-                    }
+                    CraneError::Io { message: ref os, .. } if os.contains("No such file") => PyFileNotFoundError::new_err(message),
                     CraneError::Io { .. } => PyOSError::new_err(message),
                 }
             }

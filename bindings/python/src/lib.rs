@@ -10,17 +10,20 @@ mod remote;
 
 use cranegym_env::batch::{AutoReset, Batch as CoreBatch, INFO_FIELDS};
 use cranegym_env::config::{self, EnvConfig};
-use cranegym_env::dynamics::{CraneState, Vec5};
-use cranegym_env::params::CraneParams;
-use cranegym_env::simulate::DEFAULT_SUBSTEPS;
 use cranegym_env::controller::{Controller, Lqr, LqrGains, Operator, PolicyController};
+use cranegym_env::dynamics::{CraneState, Vec5};
 use cranegym_env::evaluation::{Evaluation as CoreEvaluation, TRACE_FIELDS};
 use cranegym_env::metrics::EpisodeMetrics;
+use cranegym_env::params::CraneParams;
 use cranegym_env::policy::Mlp;
 use cranegym_env::shaper::{DEFAULT_V_TOL, Shaper, ShaperKind};
+use cranegym_env::simulate::DEFAULT_SUBSTEPS;
 use cranegym_env::task::{Cause, observation_names, observation_size};
 use numpy::ndarray::Array2;
-use numpy::{IntoPyArray, PyArray1, PyArray2, PyReadonlyArray1, PyReadonlyArray2, PyReadonlyArray3, PyReadwriteArray1, PyReadwriteArray2, PyUntypedArrayMethods};
+use numpy::{
+    IntoPyArray, PyArray1, PyArray2, PyReadonlyArray1, PyReadonlyArray2, PyReadonlyArray3, PyReadwriteArray1, PyReadwriteArray2,
+    PyUntypedArrayMethods,
+};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
@@ -52,7 +55,8 @@ fn load_config(config: &str, overrides: Option<&Bound<'_, PyDict>>) -> Result<St
 #[pyo3(signature = (*layers))]
 fn merge_overrides(layers: Vec<Bound<'_, PyDict>>) -> Result<String> {
     let tables = layers.iter().map(dict_to_toml).collect::<PyResult<Vec<_>>>()?;
-    toml::to_string(&config::merge_overrides(tables)).map_err(|e| cranegym_env::CraneError::invalid("overrides", e, "TOML-representable values").into())
+    toml::to_string(&config::merge_overrides(tables))
+        .map_err(|e| cranegym_env::CraneError::invalid("overrides", e, "TOML-representable values").into())
 }
 
 /// Names of the compiled-in presets.
@@ -65,8 +69,7 @@ fn presets() -> Vec<&'static str> {
 #[pyfunction]
 fn preset_text(name: &str) -> Result<&'static str> {
     config::preset_text(name).ok_or_else(|| {
-        cranegym_env::CraneError::UnknownName { kind: "preset", name: name.to_owned(), expected: config::preset_names().join(", ") }
-            .into()
+        cranegym_env::CraneError::UnknownName { kind: "preset", name: name.to_owned(), expected: config::preset_names().join(", ") }.into()
     })
 }
 
@@ -122,11 +125,7 @@ fn simulate<'py>(
 
 fn five(what: &'static str, values: &[f64]) -> Result<[f64; 5]> {
     values.try_into().map_err(|_| {
-        ShapeError::new_err(format!(
-            "wrong shape for `{what}`: expected (5,) for (phi, r, l, alpha, beta), got ({},)",
-            values.len()
-        ))
-        .into()
+        ShapeError::new_err(format!("wrong shape for `{what}`: expected (5,) for (phi, r, l, alpha, beta), got ({},)", values.len())).into()
     })
 }
 
@@ -282,8 +281,8 @@ impl Batch {
     fn states<'py>(&self, py: Python<'py>) -> Result<Bound<'py, PyArray2<f64>>> {
         let batch = self.get()?;
         let flat: Vec<f64> = batch.envs().iter().flat_map(|e| e.state().crane.to_array()).collect();
-        let array = Array2::from_shape_vec((batch.len(), 10), flat)
-            .map_err(|e| pyo3::exceptions::PyRuntimeError::new_err(e.to_string()))?;
+        let array =
+            Array2::from_shape_vec((batch.len(), 10), flat).map_err(|e| pyo3::exceptions::PyRuntimeError::new_err(e.to_string()))?;
         Ok(array.into_pyarray(py))
     }
 
@@ -298,8 +297,7 @@ impl Batch {
                 [t.slew, t.trolley, t.rope]
             })
             .collect();
-        let array = Array2::from_shape_vec((batch.len(), 3), flat)
-            .map_err(|e| pyo3::exceptions::PyRuntimeError::new_err(e.to_string()))?;
+        let array = Array2::from_shape_vec((batch.len(), 3), flat).map_err(|e| pyo3::exceptions::PyRuntimeError::new_err(e.to_string()))?;
         Ok(array.into_pyarray(py))
     }
 
@@ -439,8 +437,8 @@ impl Evaluation {
         let size = observation_size(self.inner.config());
         let mut out = vec![0.0f32; self.inner.len() * size];
         self.inner.observations(&mut out)?;
-        let array = Array2::from_shape_vec((self.inner.len(), size), out)
-            .map_err(|e| pyo3::exceptions::PyRuntimeError::new_err(e.to_string()))?;
+        let array =
+            Array2::from_shape_vec((self.inner.len(), size), out).map_err(|e| pyo3::exceptions::PyRuntimeError::new_err(e.to_string()))?;
         Ok(array.into_pyarray(py))
     }
 
@@ -480,8 +478,8 @@ impl Evaluation {
     /// (identical for every controller of the same config and seed).
     fn scenarios<'py>(&self, py: Python<'py>) -> Result<Bound<'py, PyArray2<f64>>> {
         let flat: Vec<f64> = self.inner.scenarios().into_iter().flatten().collect();
-        let array = Array2::from_shape_vec((self.inner.len(), 11), flat)
-            .map_err(|e| pyo3::exceptions::PyRuntimeError::new_err(e.to_string()))?;
+        let array =
+            Array2::from_shape_vec((self.inner.len(), 11), flat).map_err(|e| pyo3::exceptions::PyRuntimeError::new_err(e.to_string()))?;
         Ok(array.into_pyarray(py))
     }
 }
@@ -557,8 +555,8 @@ mod native {
     use super::remote::{RemoteBatch, serve, server_status};
     #[pymodule_export]
     use super::{
-        Batch, Evaluation, cause_names, check_count, check_seed, design_shaper, load_config, merge_overrides, parameter_names,
-        preset_text, presets, residual_vibration, simulate, suites_text,
+        Batch, Evaluation, cause_names, check_count, check_seed, design_shaper, load_config, merge_overrides, parameter_names, preset_text,
+        presets, residual_vibration, simulate, suites_text,
     };
 
     #[pymodule_init]

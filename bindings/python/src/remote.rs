@@ -48,7 +48,13 @@ impl RemoteBatch {
 
     /// Sends a request and waits for its response in slices, checking for
     /// Ctrl-C between them; `read` consumes the payload.
-    fn call<T>(&mut self, py: Python<'_>, header: RequestHeader, payload: &[f32], read: impl FnOnce(&ResponseHeader, &[f32]) -> Result<T>) -> Result<T> {
+    fn call<T>(
+        &mut self,
+        py: Python<'_>,
+        header: RequestHeader,
+        payload: &[f32],
+        read: impl FnOnce(&ResponseHeader, &[f32]) -> Result<T>,
+    ) -> Result<T> {
         let (timeout, spin) = (self.timeout, self.spin);
         let client = self.client()?;
         let mut pending: Pending = client.send(header, payload)?;
@@ -58,11 +64,10 @@ impl RemoteBatch {
         loop {
             let slice_spin = if first { spin } else { Duration::ZERO };
             first = false;
-            let (back, reply): (Pending, std::result::Result<Option<Reply>, ShmError>) =
-                py.detach(move || {
-                    let reply = client.wait(&pending, WAIT_SLICE, slice_spin);
-                    (pending, reply)
-                });
+            let (back, reply): (Pending, std::result::Result<Option<Reply>, ShmError>) = py.detach(move || {
+                let reply = client.wait(&pending, WAIT_SLICE, slice_spin);
+                (pending, reply)
+            });
             pending = back;
             if let Some(reply) = reply? {
                 let h = *reply.user_header();
@@ -127,7 +132,8 @@ impl RemoteBatch {
             flags: mode << flag::AUTORESET_SHIFT,
             ..RequestHeader::default()
         };
-        let (session, d, k) = batch.call(py, header, &pack_text(&text), |h, _| Ok((h.session, h.observation_size as usize, h.action_size as usize)))?;
+        let (session, d, k) =
+            batch.call(py, header, &pack_text(&text), |h, _| Ok((h.session, h.observation_size as usize, h.action_size as usize)))?;
         batch.session = session;
         batch.observation_size = d;
         batch.action_size = k;

@@ -41,7 +41,10 @@ struct Args {
 fn main() -> ExitCode {
     let args = Args::parse();
     let mut config = match &args.config {
-        Some(path) => match std::fs::read_to_string(path).map_err(|e| e.to_string()).and_then(|t| ServerConfig::from_toml_str(&t).map_err(|e| e.to_string())) {
+        Some(path) => match std::fs::read_to_string(path)
+            .map_err(|e| e.to_string())
+            .and_then(|t| ServerConfig::from_toml_str(&t).map_err(|e| e.to_string()))
+        {
             Ok(config) => config,
             Err(e) => {
                 eprintln!("cranegym-server: {}: {e}", path.display());

@@ -319,7 +319,8 @@ impl ServiceNames {
     /// The names for `service` (ASCII, at most 240 bytes).
     pub fn new(service: &str) -> Result<Self, crate::ShmError> {
         let name = |suffix: &str| {
-            ServiceName::new(&format!("{service}/{suffix}")).map_err(|e| crate::ShmError::Setup(format!("invalid service name {service:?}: {e:?}")))
+            ServiceName::new(&format!("{service}/{suffix}"))
+                .map_err(|e| crate::ShmError::Setup(format!("invalid service name {service:?}: {e:?}")))
         };
         Ok(Self { rpc: name("rpc")?, requests: name("requests")?, responses: name("responses")? })
     }

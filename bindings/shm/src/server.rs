@@ -177,12 +177,10 @@ impl Server {
         let node = create_node("cranegym-server")?;
         let names = ServiceNames::new(&config.service)?;
         let rpc = open_rpc(&node, &names)?;
-        let port = rpc
-            .server_builder()
-            .initial_max_slice_len(4096)
-            .allocation_strategy(AllocationStrategy::PowerOfTwo)
-            .create()
-            .map_err(|e| ShmError::Setup(format!("cannot create the server port (is another server running on {:?}?): {e:?}", config.service)))?;
+        let port =
+            rpc.server_builder().initial_max_slice_len(4096).allocation_strategy(AllocationStrategy::PowerOfTwo).create().map_err(|e| {
+                ShmError::Setup(format!("cannot create the server port (is another server running on {:?}?): {e:?}", config.service))
+            })?;
         let requests = open_events(&node, &names.requests)?
             .listener_builder()
             .create()
@@ -263,7 +261,6 @@ impl Server {
         }
         Ok(())
     }
-
 }
 
 impl Sessions {

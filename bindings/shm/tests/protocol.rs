@@ -81,7 +81,8 @@ fn remote_steps_equal_in_process_steps() {
     let mut client = Client::connect(&service, TIMEOUT).expect("connect");
     let n = 8;
     let (session, d, k) = open(&mut client, n, 42);
-    let reset = RequestHeader { command: command::RESET, session, num_envs: n, flags: flag::HAS_SEED, seed: 42, ..RequestHeader::default() };
+    let reset =
+        RequestHeader { command: command::RESET, session, num_envs: n, flags: flag::HAS_SEED, seed: 42, ..RequestHeader::default() };
     let remote_obs = client.call(reset, &[], TIMEOUT).expect("reset").payload().to_vec();
 
     let config = EnvConfig::from_toml_str(&config_text()).expect("config");
@@ -134,16 +135,61 @@ fn malformed_and_mismatched_requests_get_an_error_status() {
     let (session, _, k) = open(&mut client, 4, 0);
 
     let cases: Vec<(RequestHeader, Vec<f32>, Status, &str)> = vec![
-        (RequestHeader { version: PROTOCOL_VERSION + 1, command: command::STATUS, ..RequestHeader::default() }, vec![], Status::VersionMismatch, "protocol version mismatch"),
+        (
+            RequestHeader { version: PROTOCOL_VERSION + 1, command: command::STATUS, ..RequestHeader::default() },
+            vec![],
+            Status::VersionMismatch,
+            "protocol version mismatch",
+        ),
         (RequestHeader { command: 77, ..RequestHeader::default() }, vec![], Status::BadRequest, "unknown command 77"),
-        (RequestHeader { command: command::STEP, session: 999, ..RequestHeader::default() }, vec![0.0; 8], Status::UnknownSession, "no session 999"),
-        (RequestHeader { command: command::STEP, session, ..RequestHeader::default() }, vec![0.0; 4 * k + 1], Status::BadRequest, "expected 4 x 2 actions"),
-        (RequestHeader { command: command::STEP, session, ..RequestHeader::default() }, vec![f32::NAN; 4 * k], Status::Rejected, "non-finite"),
-        (RequestHeader { command: command::RESET, session, flags: flag::HAS_MASK, ..RequestHeader::default() }, vec![1.0; 3], Status::BadRequest, "expected 4 words"),
-        (RequestHeader { command: command::OPEN, num_envs: 100_000, text_bytes: 0, ..RequestHeader::default() }, vec![], Status::BadRequest, "num_envs: expected 1 to 1000"),
-        (RequestHeader { command: command::OPEN, num_envs: 2, text_bytes: 40, ..RequestHeader::default() }, vec![0.0; 2], Status::BadRequest, "not UTF-8 text"),
-        (RequestHeader { command: command::OPEN, num_envs: u32::MAX, text_bytes: 0, ..RequestHeader::default() }, vec![], Status::BadRequest, "num_envs: expected 1 to 1000"),
-        (RequestHeader { command: command::OPEN, num_envs: 3, seed: u64::MAX - 1, ..RequestHeader::default() }, vec![], Status::Rejected, "seed"),
+        (
+            RequestHeader { command: command::STEP, session: 999, ..RequestHeader::default() },
+            vec![0.0; 8],
+            Status::UnknownSession,
+            "no session 999",
+        ),
+        (
+            RequestHeader { command: command::STEP, session, ..RequestHeader::default() },
+            vec![0.0; 4 * k + 1],
+            Status::BadRequest,
+            "expected 4 x 2 actions",
+        ),
+        (
+            RequestHeader { command: command::STEP, session, ..RequestHeader::default() },
+            vec![f32::NAN; 4 * k],
+            Status::Rejected,
+            "non-finite",
+        ),
+        (
+            RequestHeader { command: command::RESET, session, flags: flag::HAS_MASK, ..RequestHeader::default() },
+            vec![1.0; 3],
+            Status::BadRequest,
+            "expected 4 words",
+        ),
+        (
+            RequestHeader { command: command::OPEN, num_envs: 100_000, text_bytes: 0, ..RequestHeader::default() },
+            vec![],
+            Status::BadRequest,
+            "num_envs: expected 1 to 1000",
+        ),
+        (
+            RequestHeader { command: command::OPEN, num_envs: 2, text_bytes: 40, ..RequestHeader::default() },
+            vec![0.0; 2],
+            Status::BadRequest,
+            "not UTF-8 text",
+        ),
+        (
+            RequestHeader { command: command::OPEN, num_envs: u32::MAX, text_bytes: 0, ..RequestHeader::default() },
+            vec![],
+            Status::BadRequest,
+            "num_envs: expected 1 to 1000",
+        ),
+        (
+            RequestHeader { command: command::OPEN, num_envs: 3, seed: u64::MAX - 1, ..RequestHeader::default() },
+            vec![],
+            Status::Rejected,
+            "seed",
+        ),
         (
             RequestHeader { command: command::RESET, session, flags: flag::HAS_SEED, seed: u64::MAX, ..RequestHeader::default() },
             vec![],
@@ -178,7 +224,8 @@ fn sessions_are_isolated_per_client_and_freed_on_close() {
     let (session_b, _, _) = open(&mut b, 2, 0);
     assert_ne!(session_a, session_b);
     // B cannot drive A's session.
-    let (status, text) = error_of(&mut b, RequestHeader { command: command::STEP, session: session_a, ..RequestHeader::default() }, &vec![0.0; 2 * k]);
+    let (status, text) =
+        error_of(&mut b, RequestHeader { command: command::STEP, session: session_a, ..RequestHeader::default() }, &vec![0.0; 2 * k]);
     assert_eq!(status, Status::UnknownSession, "{text}");
     let status_reply = a.call(RequestHeader { command: command::STATUS, ..RequestHeader::default() }, &[], TIMEOUT).expect("status");
     assert_eq!((status_reply.user_header().sessions, status_reply.user_header().clients), (2, 2));
@@ -194,7 +241,11 @@ fn sessions_are_isolated_per_client_and_freed_on_close() {
     let mut sessions = u32::MAX;
     for _ in 0..100 {
         std::thread::sleep(Duration::from_millis(20));
-        sessions = c.call(RequestHeader { command: command::STATUS, ..RequestHeader::default() }, &[], TIMEOUT).expect("status").user_header().sessions;
+        sessions = c
+            .call(RequestHeader { command: command::STATUS, ..RequestHeader::default() }, &[], TIMEOUT)
+            .expect("status")
+            .user_header()
+            .sessions;
         if sessions == 0 {
             break;
         }
