@@ -94,7 +94,9 @@ def plot(label: str, suite: str, runs: list[list[dict[str, Any]]], path: Path) -
     n = min(len(r) for r in runs)
     for column, (x_key, x_label) in enumerate((("timesteps", "agent steps"), ("seconds", "wall time [s]"))):
         x = np.mean([[row[x_key] for row in r[:n]] for r in runs], axis=0)
-        for row_index, (metric, y_label) in enumerate(((f"{suite}_success_rate", "success rate"), (f"{suite}_settle_time", "mean settle time [s]"))):
+        for row_index, (metric, y_label) in enumerate(
+            ((f"{suite}_success_rate", "success rate"), (f"{suite}_settle_time", "mean settle time [s]"))
+        ):
             y = np.array([[row[metric] for row in r[:n]] for r in runs], dtype=float)
             ax = axes[row_index, column]
             line = ax.plot(x, np.nanmean(y, axis=0), marker="o", ms=3, label=f"mean of {len(runs)} seeds")[0]
@@ -110,10 +112,17 @@ def plot(label: str, suite: str, runs: list[list[dict[str, Any]]], path: Path) -
 
 def markdown(rows: list[dict[str, Any]]) -> str:
     def fmt(value: Any, digits: int = 1) -> str:
-        return "not reached" if isinstance(value, float) and math.isnan(value) else f"{value:.{digits}f}" if isinstance(value, float) else str(value)
+        return (
+            "not reached"
+            if isinstance(value, float) and math.isnan(value)
+            else f"{value:.{digits}f}"
+            if isinstance(value, float)
+            else str(value)
+        )
 
     lines = [
-        "| preset | suite | seed | steps | wall time [s] | steps/s | wall time to 99 % success [s] | at step 0: success / settle [s] | kept: success / settle [s] | wall time to the kept policy [s] |",
+        "| preset | suite | seed | steps | wall time [s] | steps/s | wall time to 99 % success [s] "
+        "| at step 0: success / settle [s] | kept: success / settle [s] | wall time to the kept policy [s] |",
         "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|",
     ]
     for r in rows:
@@ -122,14 +131,26 @@ def markdown(rows: list[dict[str, Any]]) -> str:
             f"{fmt(r['seconds_to_99'], 0)} | {fmt(r['start_success_rate'], 3)} / {fmt(r['start_settle_time'], 2)} | "
             f"{fmt(r['kept_success_rate'], 3)} / {fmt(r['kept_settle_time'], 2)} | {fmt(r['seconds_to_kept'], 0)} |"
         )
-    lines += ["", "| preset | seeds | steps/s mean [min, max] | wall time to 99 % success, mean [min, max] (seeds reaching it) | kept settle time [s], mean [min, max] |", "|---|---:|---|---|---|"]
+    lines += [
+        "",
+        "| preset | seeds | steps/s mean [min, max] | wall time to 99 % success, mean [min, max] (seeds reaching it) "
+        "| kept settle time [s], mean [min, max] |",
+        "|---|---:|---|---|---|",
+    ]
     for label in dict.fromkeys(r["preset"] for r in rows):
         group = [r for r in rows if r["preset"] == label]
         rate = np.array([r["steps_per_second"] for r in group])
         reached = np.array([r["seconds_to_99"] for r in group if not math.isnan(r["seconds_to_99"])])
-        to_99 = f"{reached.mean():.0f} [{reached.min():.0f}, {reached.max():.0f}] ({len(reached)}/{len(group)})" if reached.size else f"not reached (0/{len(group)})"
+        to_99 = (
+            f"{reached.mean():.0f} [{reached.min():.0f}, {reached.max():.0f}] ({len(reached)}/{len(group)})"
+            if reached.size
+            else f"not reached (0/{len(group)})"
+        )
         settle = np.array([r["kept_settle_time"] for r in group])
-        lines.append(f"| {label} | {len(group)} | {rate.mean():.0f} [{rate.min():.0f}, {rate.max():.0f}] | {to_99} | {settle.mean():.2f} [{settle.min():.2f}, {settle.max():.2f}] |")
+        lines.append(
+            f"| {label} | {len(group)} | {rate.mean():.0f} [{rate.min():.0f}, {rate.max():.0f}] | {to_99} "
+            f"| {settle.mean():.2f} [{settle.min():.2f}, {settle.max():.2f}] |"
+        )
     return "\n".join(lines) + "\n"
 
 
@@ -141,14 +162,18 @@ def main() -> None:
     parser.add_argument("--baseline", default=None, help="also train this preset with the first release's batching")
     parser.add_argument("--baseline-timesteps", type=int, default=None, help="steps of the baseline runs (default: --timesteps)")
     parser.add_argument("--out", type=Path, default=ROOT / "results" / "training")
-    parser.add_argument("--report-only", action="store_true", help="write the report from the run folders of an earlier call, without training")
+    parser.add_argument(
+        "--report-only", action="store_true", help="write the report from the run folders of an earlier call, without training"
+    )
     args = parser.parse_args()
     args.out.mkdir(parents=True, exist_ok=True)
 
     jobs = [(name, train.load_preset(name), args.timesteps, args.seeds) for name in args.presets]
     if args.baseline:
         # One seed: the baseline is there for its throughput.
-        jobs.append(("first_release", first_release(train.load_preset(args.baseline)), args.baseline_timesteps or args.timesteps, args.seeds[:1]))
+        jobs.append(
+            ("first_release", first_release(train.load_preset(args.baseline)), args.baseline_timesteps or args.timesteps, args.seeds[:1])
+        )
     rows, curves = [], {}
     for name, preset, timesteps, seeds in jobs:
         for seed in seeds:
@@ -165,7 +190,10 @@ def main() -> None:
         writer.writeheader()
         writer.writerows(rows)
     (args.out / "summary.md").write_text(markdown(rows))
-    paths = [plot(label, suite, runs, args.out / f"curves_{label.split()[0]}{'_first_release' if '(' in label else ''}.png") for (label, suite), runs in curves.items()]
+    paths = [
+        plot(label, suite, runs, args.out / f"curves_{label.split()[0]}{'_first_release' if '(' in label else ''}.png")
+        for (label, suite), runs in curves.items()
+    ]
     print(markdown(rows))
     print(f"Wrote {args.out}/summary.md, summary.csv, " + ", ".join(p.name for p in paths))
 

@@ -95,7 +95,9 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--timesteps", type=int, default=None, help="training steps per agent (default: the presets')")
     parser.add_argument("--episodes", type=int, default=500, help="scenarios per suite")
-    parser.add_argument("--seed", type=int, default=0, help="evaluation seed: scenarios seed..seed+episodes-1 (training uses none below 10000)")
+    parser.add_argument(
+        "--seed", type=int, default=0, help="evaluation seed: scenarios seed..seed+episodes-1 (training uses none below 10000)"
+    )
     args = parser.parse_args()
     start = time.perf_counter()
 
@@ -111,7 +113,9 @@ def main() -> None:
 
     print("\n## 3. Evaluation against input shaping and LQR\n")
     results = evaluate_agents(runs, args.episodes, args.seed)
-    curves = evaluation.sensitivity({name: name for name in evaluation.BASELINES} | {AGENT: str(runs["polar_crane"])}, episodes=100, seed=args.seed)
+    curves = evaluation.sensitivity(
+        {name: name for name in evaluation.BASELINES} | {AGENT: str(runs["polar_crane"])}, episodes=100, seed=args.seed
+    )
     out = ROOT / "results" / "evaluation"
     paths = evaluation.write_report(results, out, curves)
     print(evaluation.markdown(results))

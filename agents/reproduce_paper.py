@@ -1,5 +1,6 @@
-"""Reproduces the study's trolley simulations (Li et al., references/
-circular-crane-antisway-study.md) with cranegym's exact model.
+"""Reproduces the study's trolley simulations (Li et al., *Nonlinear Dynamic
+Modeling and Simulation of Circular Crane Anti-sway Payload*) with
+cranegym's exact model.
 
 The study simulates a trolley on a 42 m bridge carrying a payload on a 10 m
 rope (Adams): accelerations of 0.2, 0.4 and 0.6 m/s² for 10 s followed by
@@ -33,10 +34,16 @@ STUDY_TABLE2 = {0.2: 0.05, 0.4: 0.10, 0.6: 0.15}
 STUDY_OPTIMIZED = (1.21, 0.03)
 STUDY_OPTIMIZED_TIME = 62.8
 STUDY_PERIOD = 6.396
+# The bounds the comparison's claims are judged by, each stated here only:
+# the simulation against the small-angle closed form, and the study's
+# Table 2 read as radians against the simulation.
+CLOSED_FORM_TOLERANCE = 0.003
+RADIANS_TOLERANCE = 0.30
 
 
 def run(acceleration: float, duration: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
-    """Times, swing angle α [rad], its rate, and the number of acceleration steps for a trolley accelerating for ``duration`` s, then coasting."""
+    """Times, swing angle α [rad], its rate, and the number of acceleration steps
+    for a trolley accelerating for ``duration`` s, then coasting."""
     steps = round(duration / DT)
     dt = duration / steps
     inputs = np.zeros((steps + round(COAST / dt), 3))
@@ -60,6 +67,11 @@ def summary(acceleration: float, duration: float) -> dict[str, float]:
     }
 
 
+def within(gap: float, tolerance: float, form: str) -> str:
+    """ "within ``tolerance``" or "not within" it, as the largest relative ``gap`` found is, with that gap."""
+    return f"{'' if gap <= tolerance else 'not '}within {tolerance:{form}} (largest gap {gap:.2%})"
+
+
 def run_and_report(out: Path) -> None:
     """Runs the scenarios, prints the comparison and writes the CSV and the plot into ``out``."""
     out.mkdir(parents=True, exist_ok=True)
@@ -70,7 +82,10 @@ def run_and_report(out: Path) -> None:
     rows += [summary(optimized_a, STUDY_OPTIMIZED_TIME), summary(optimized_a, 10.0 * period)]
 
     print(f"Rope {ROPE} m: small-angle period 2π√(l/g) = {period:.3f} s (the study states {STUDY_PERIOD} s).\n")
-    header = "| acceleration [m/s²] | phase [s] | peak swing during [°] | analytic 2·atan(a/g) [°] | residual swing [°] | analytic (2a/g)·|sin(ωT/2)| [°] | study [°] |"
+    header = (
+        "| acceleration [m/s²] | phase [s] | peak swing during [°] | analytic 2·atan(a/g) [°] | residual swing [°] "
+        "| analytic (2a/g)·|sin(ωT/2)| [°] | study [°] |"
+    )
     print(header)
     print("|" + "---|" * 7)
     for row in rows:
@@ -84,7 +99,14 @@ def run_and_report(out: Path) -> None:
             f"| {row['acceleration']:.1f} | {row['duration']:.2f} | {row['peak_during_deg']:.3f} | "
             f"{row['analytic_peak_deg']:.3f} | {row['residual_deg']:.4f} | {row['analytic_residual_deg']:.4f} | {study} |"
         )
+    table2 = rows[:3]
     ratio = rows[0]["residual_deg"] / STUDY_TABLE2[0.2]
+    closed_form_gap = max(abs(r["residual_deg"] / r["analytic_residual_deg"] - 1.0) for r in table2)
+    radians_gap = max(abs(math.degrees(STUDY_TABLE2[r["acceleration"]]) / r["residual_deg"] - 1.0) for r in table2)
+    # The residual swing is linear in the acceleration (small angles): the
+    # acceleration whose 10 s phase leaves the study's 1.21°, and a check.
+    optimized_guess = optimized_a * STUDY_OPTIMIZED[0] / rows[0]["residual_deg"]
+    optimized_check = summary(optimized_guess, 10.0)["residual_deg"]
     print(
         "\nWhere they agree: the swing is proportional to the acceleration (0.2 : 0.4 : 0.6 gives "
         f"{rows[0]['residual_deg']:.2f} : {rows[1]['residual_deg']:.2f} : {rows[2]['residual_deg']:.2f}°, as the study's "
@@ -93,12 +115,14 @@ def run_and_report(out: Path) -> None:
     )
     print(
         f"Where they differ: the study's Table 2 angles are {ratio:.0f} times smaller than the physical swing of a "
-        "10 m pendulum under these accelerations (the simulation and the small-angle closed form agree within 0.3 %); read "
-        "as radians they would be within 30 % of it, which suggests a unit slip in the table. Its 62.8 s "
+        f"10 m pendulum under these accelerations (the simulation and the small-angle closed form are "
+        f"{within(closed_form_gap, CLOSED_FORM_TOLERANCE, '.1%')} of each other); read as radians they are "
+        f"{within(radians_gap, RADIANS_TOLERANCE, '.0%')} of it"
+        f"{', which suggests a unit slip in the table' if radians_gap <= RADIANS_TOLERANCE else ''}. Its 62.8 s "
         f"phase is 10 × 2π s, ten periods only for l = g; on a 10 m rope it leaves {rows[3]['residual_deg']:.2f}°, "
         f"and the study's own stated period ({STUDY_PERIOD} s, which would need l = {GRAVITY * (STUDY_PERIOD / (2 * math.pi)) ** 2:.2f} m) "
-        "gives yet another phase. The study does not give the acceleration of its optimized case; 1.21° is the "
-        "residual of a 10 s phase at about 0.107 m/s²."
+        f"gives yet another phase. The study does not give the acceleration of its optimized case; {STUDY_OPTIMIZED[0]}° is the "
+        f"residual of a 10 s phase at {optimized_guess:.3f} m/s² (simulated: {optimized_check:.3f}°)."
     )
 
     csv_path = out / "paper_reproduction.csv"

@@ -29,6 +29,7 @@ import csv
 import json
 import time
 import tomllib
+from itertools import pairwise
 from pathlib import Path
 from typing import Any
 
@@ -166,7 +167,7 @@ class Selection(BaseCallback):
             )
         score = selection_score(results)
         row: dict[str, Any] = {"timesteps": self.num_timesteps, "seconds": time.perf_counter() - self._start}
-        for suite, result in zip(self.suites, results):
+        for suite, result in zip(self.suites, results, strict=True):
             row[f"{suite}_success_rate"], row[f"{suite}_settle_time"] = result["success_rate"], result["settle_time"]
         row["kept"] = score > self.best
         self.rows.append(row)
@@ -194,18 +195,18 @@ class SuiteMixture(VecEnv):
         super().__init__(int(self.bounds[-1]), parts[0].observation_space, parts[0].action_space)
 
     def _slices(self) -> list[slice]:
-        return [slice(a, b) for a, b in zip(self.bounds[:-1], self.bounds[1:])]
+        return [slice(a, b) for a, b in pairwise(self.bounds)]
 
     def reset(self) -> np.ndarray:
         return np.concatenate([p.reset() for p in self.parts])
 
     def step_async(self, actions: np.ndarray) -> None:
-        for part, rows in zip(self.parts, self._slices()):
+        for part, rows in zip(self.parts, self._slices(), strict=True):
             part.step_async(actions[rows])
 
     def step_wait(self) -> Any:
         results = [p.step_wait() for p in self.parts]
-        observations, rewards, dones, infos = zip(*results)
+        observations, rewards, dones, infos = zip(*results, strict=True)
         return np.concatenate(observations), np.concatenate(rewards), np.concatenate(dones), [i for part in infos for i in part]
 
     def close(self) -> None:
@@ -214,7 +215,7 @@ class SuiteMixture(VecEnv):
 
     def _each(self, indices: Any) -> list[tuple[CraneVecEnv, list[int]]]:
         wanted = list(self._get_indices(indices))
-        return [(p, [i - a for i in wanted if a <= i < b]) for p, a, b in zip(self.parts, self.bounds[:-1], self.bounds[1:])]
+        return [(p, [i - a for i in wanted if a <= i < b]) for p, (a, b) in zip(self.parts, pairwise(self.bounds), strict=True)]
 
     def get_attr(self, attr_name: str, indices: Any = None) -> list[Any]:
         return [v for part, local in self._each(indices) if local for v in part.get_attr(attr_name, local)]
@@ -246,7 +247,7 @@ def training_envs(preset: dict[str, Any], num_envs: int, seed: int) -> VecEnv:
     definitions = evaluation.suites()
     sizes = [num_envs // len(names) + (k < num_envs % len(names)) for k in range(len(names))]
     parts = []
-    for k, (name, size) in enumerate(zip(names, sizes)):
+    for k, (name, size) in enumerate(zip(names, sizes, strict=True)):
         suite = definitions[name]
         overrides = tomllib.loads(_native.merge_overrides(suite.get("overrides") or {}, *layers))
         parts.append(CraneVecEnv(size, config=suite["config"], seed=seed + k * num_envs, **overrides))
@@ -327,7 +328,9 @@ def write_csv(path: Path, rows: list[dict[str, Any]]) -> None:
         writer.writerows(rows)
 
 
-def train(preset: dict[str, Any], out: Path, timesteps: int | None = None, progress: bool = True, seed: int | None = None) -> dict[str, Any]:
+def train(
+    preset: dict[str, Any], out: Path, timesteps: int | None = None, progress: bool = True, seed: int | None = None
+) -> dict[str, Any]:
     """Trains from a preset; returns the learning curve, the selection rows and the paths written."""
     out.mkdir(parents=True, exist_ok=True)
     algorithm = ALGORITHMS[preset["algorithm"]]

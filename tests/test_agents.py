@@ -5,9 +5,9 @@ import tomllib
 
 import numpy as np
 import pytest
+from conftest import policy_document
 
 from agents import train
-from conftest import policy_document
 from cranegym import _native, evaluation, lqr
 
 
@@ -21,7 +21,12 @@ def test_zero_residual_equals_the_shaper_bit_for_bit():
     for shaper in ("zv", "zvd", "ei2"):
         metrics, causes, trace, _ = evaluation.run_controller("hoisting", shaper, 24, 3)
         residual = _native.Evaluation(
-            "polar_crane", 24, 3, None, 1, {**evaluation.suites()["hoisting"]["overrides"], "task.action_mode": "residual", "task.residual.shaper": shaper}
+            "polar_crane",
+            24,
+            3,
+            None,
+            1,
+            {**evaluation.suites()["hoisting"]["overrides"], "task.action_mode": "residual", "task.residual.shaper": shaper},
         )
         residual_metrics, residual_causes = run_to_end(residual, lambda obs: np.zeros((obs.shape[0], 2), np.float32))
         assert residual_causes == causes
@@ -34,8 +39,8 @@ def test_lqr_gains_stabilise_the_linearised_swing_at_every_scheduled_rope(preset
     ropes, gains = lqr.gain_schedule(preset)
     document = tomllib.loads(_native.load_config(preset, {}))
     assert ropes[0] == document["crane"]["rope_min"] and np.isclose(ropes[-1], document["crane"]["rope_max"])
-    for rope, rope_gains in zip(ropes, gains):
-        for model, gain in zip(lqr.axis_models(document), rope_gains):
+    for rope, rope_gains in zip(ropes, gains, strict=True):
+        for model, gain in zip(lqr.axis_models(document), rope_gains, strict=True):
             a, b = lqr.linear_model(model, rope)
             # Open loop: an undamped pendulum on a drifting axis (poles on the imaginary axis).
             assert np.max(np.linalg.eigvals(a).real) == pytest.approx(0.0, abs=1e-9)
@@ -93,7 +98,12 @@ def test_selection_keeps_the_best_evaluated_policy(tmp_path):
     result = train.train(preset, tmp_path, progress=False)
     rows = result["selection"]
     assert len(rows) >= 6
-    scores = [train.selection_score([{"success_rate": r[f"{s}_success_rate"], "settle_time": r[f"{s}_settle_time"]} for s in ("nominal", "initial_sway")]) for r in rows]
+    scores = [
+        train.selection_score(
+            [{"success_rate": r[f"{s}_success_rate"], "settle_time": r[f"{s}_settle_time"]} for s in ("nominal", "initial_sway")]
+        )
+        for r in rows
+    ]
     best = max(range(len(rows)), key=lambda i: scores[i])
     assert rows[best]["kept"] and sum(r["kept"] for r in rows[best + 1 :]) == 0
     # The run folder's policy is the best one: evaluated again, it scores the best row's score.

@@ -58,8 +58,8 @@ def test_same_seed_same_trajectory(short):
     a = rollout(CraneEnv(**short), 3, 100)
     b = rollout(CraneEnv(**short), 3, 100)
     c = rollout(CraneEnv(**short), 4, 100)
-    assert all(np.array_equal(x, y) for x, y in zip(a, b))
-    assert not all(np.array_equal(x, y) for x, y in zip(a, c))
+    assert all(np.array_equal(x, y) for x, y in zip(a, b, strict=True))
+    assert not all(np.array_equal(x, y) for x, y in zip(a, c, strict=True))
 
 
 def test_vector_env_i_is_a_single_env_seeded_seed_plus_i_for_any_thread_count(short):
@@ -97,7 +97,7 @@ def test_per_env_seed_list_matches_single_envs():
 def test_single_env_episode_end_and_info(at_target):
     env = CraneEnv(**at_target)
     env.reset(seed=0)
-    for k in range(100):
+    for k in range(100):  # noqa: B007 - k counts the steps, read after the loop
         obs, reward, terminated, truncated, info = env.step(np.zeros(2, np.float32))
         if terminated:
             break
@@ -205,10 +205,23 @@ def test_bad_actions_raise_and_lose_nothing(action, error, match):
 
 
 def test_float64_and_integer_actions_are_accepted():
-    env = CraneEnv()
+    # They act as the float32 actions of the same values: the same trajectory.
+    given = [np.array([0.5, -0.5]), [1, 0], np.array([0, -1], np.int64), np.array([0.25, 0.75], np.float16)]
+    env, reference = CraneEnv(), CraneEnv()
     env.reset(seed=0)
-    env.step(np.array([0.5, -0.5]))
-    env.step([1, 0])
+    reference.reset(seed=0)
+    for action in given:
+        observation, reward, *_ = env.step(action)
+        expected, expected_reward, *_ = reference.step(np.asarray(action, dtype=np.float32))
+        np.testing.assert_array_equal(observation, expected)
+        assert reward == expected_reward
+    np.testing.assert_array_equal(env.crane_state, reference.crane_state)
+    # ... and they did move the crane: the second env stood still.
+    still = CraneEnv()
+    still.reset(seed=0)
+    for _ in given:
+        still.step(np.zeros(2, np.float32))
+    assert not np.array_equal(env.crane_state, still.crane_state)
 
 
 def test_step_before_reset_and_after_close():
@@ -287,3 +300,19 @@ def test_rgb_array_rendering():
     frame = env.render()
     assert frame.shape == (400, 800, 3) and frame.dtype == np.uint8
     assert frame.std() > 10  # something was drawn
+    # The frame shows the state: the same state draws the same frame, a
+    # moved crane another, and both views change (top: the bridge slews and
+    # the trolley runs; side: the rope swings).
+    np.testing.assert_array_equal(env.render(), frame)
+    for _ in range(30):
+        env.step(np.ones(2, np.float32))
+    moved = env.render()
+    changed = np.any(moved != frame, axis=2)
+    assert changed[:, :400].sum() > 500 and changed[:, 400:].sum() > 500
+    # The trolley's marker (tab:orange) moved in the top view.
+    orange = np.array([255, 127, 14])
+
+    def trolley(image):
+        return np.argwhere(np.all(image[:, :400] == orange, axis=2)).mean(axis=0)
+
+    assert np.abs(trolley(moved) - trolley(frame)).max() > 2.0

@@ -2,6 +2,7 @@
 
 import csv
 import json
+from itertools import pairwise
 
 import numpy as np
 import pytest
@@ -63,27 +64,54 @@ def test_bootstrap_interval_covers_the_mean():
 
 def test_cli_writes_results_csv_md_and_plots(tmp_path, capsys):
     out = tmp_path / "report"
-    code = cli(["evaluate", "--suites", "nominal", "length_error", "--controllers", "unshaped", "zv", "ei",
-                "--episodes", "8", "--seed", "1", "--out", str(out), "--sensitivity"])
+    suites, controllers = ("nominal", "length_error"), ("unshaped", "zv", "ei")
+    code = cli(
+        [
+            "evaluate",
+            "--suites",
+            *suites,
+            "--controllers",
+            *controllers,
+            "--episodes",
+            "8",
+            "--seed",
+            "1",
+            "--out",
+            str(out),
+            "--sensitivity",
+        ]
+    )
     assert code == 0
     with (out / "results.csv").open() as f:
         rows = list(csv.DictReader(f))
-    assert [(r["suite"], r["controller"]) for r in rows] == [
-        (s, c) for s in ("nominal", "length_error") for c in ("unshaped", "zv", "ei")
-    ]
-    for column in ["success_rate", "settle_time", "move_time", "peak_swing_deg", "residual_swing_deg", "residual_swing_mm",
-                   "final_pos_error_m", "ise", "effort", "ctv"]:
-        assert column in rows[0]
-    assert "### length_error" in (out / "results.md").read_text()
-    for name in ("swing_nominal.png", "settle_times_nominal.png", "sensitivity.png"):
-        assert (out / name).stat().st_size > 10_000
-    assert "| zv |" in capsys.readouterr().out
+    assert [(r["suite"], r["controller"]) for r in rows] == [(s, c) for s in suites for c in controllers]
+    # The figures are those of the same evaluation run directly.
+    direct = evaluation.evaluate(list(controllers), list(suites), episodes=8, seed=1)
+    expected = evaluation.summary(direct)
+    for column in evaluation.METRIC_NAMES + [f"{n}_ci_{b}" for n in evaluation.METRIC_NAMES for b in ("low", "high")]:
+        np.testing.assert_array_equal([float(r[column]) for r in rows], [e[column] for e in expected], err_msg=column)
+    assert [int(r["episodes"]) for r in rows] == [8] * len(rows)
+    report = (out / "results.md").read_text()
+    assert report == evaluation.markdown(direct)
+    assert all(f"### {s}" in report for s in suites) and all(f"| {c} |" in report for c in controllers)
+    assert report in capsys.readouterr().out
+    # The swing plot draws one line per controller, in matplotlib's first colours.
+    from PIL import Image
+
+    swing = np.asarray(Image.open(out / "swing_nominal.png").convert("RGB"))
+    for colour in ([31, 119, 180], [255, 127, 14], [44, 160, 44]):
+        assert np.all(swing == colour, axis=2).sum() > 100, colour
+    for name in ("settle_times_nominal.png", "sensitivity.png"):
+        image = np.asarray(Image.open(out / name).convert("RGB"))
+        assert image.std() > 10, name
 
 
 def test_length_error_suite_degrades_zv_more_than_ei():
     results = evaluation.evaluate(["zv", "ei"], ["nominal", "length_error"], episodes=64, seed=0)
+
     def residual(suite, name):
         return np.nanmean(results.get(suite, name).column("residual_swing_deg"))
+
     assert residual("length_error", "zv") > 2 * residual("nominal", "zv")
     assert residual("length_error", "ei") < 1.5 * residual("nominal", "ei")
 
@@ -124,9 +152,18 @@ def test_exported_policy_in_rust_matches_sb3(tmp_path):
 
 def test_malformed_policy_documents_are_rejected(tmp_path):
     path = tmp_path / "policy.json"
-    path.write_text(json.dumps({"format": "cranegym-mlp-v1", "observation_mean": [0.0] * 22, "observation_var": [1.0] * 22,
-                                "epsilon": 1e-8, "clip_observation": 10.0,
-                                "layers": [{"weight": [[0.0] * 17] * 2, "bias": [0.0, 0.0], "activation": "tanh"}]}))
+    path.write_text(
+        json.dumps(
+            {
+                "format": "cranegym-mlp-v1",
+                "observation_mean": [0.0] * 22,
+                "observation_var": [1.0] * 22,
+                "epsilon": 1e-8,
+                "clip_observation": 10.0,
+                "layers": [{"weight": [[0.0] * 17] * 2, "bias": [0.0, 0.0], "activation": "tanh"}],
+            }
+        )
+    )
     with pytest.raises(cranegym.ShapeError, match=r"expected \(2, 22\)"):
         evaluation.evaluate({"bad": str(path)}, ["nominal"], episodes=1)
     path.write_text("{}")
@@ -135,10 +172,18 @@ def test_malformed_policy_documents_are_rejected(tmp_path):
 
 
 def test_render_rollout_writes_a_gif(tmp_path):
+    from PIL import Image, ImageSequence
+
     from cranegym.rollout import render_rollout
 
     path = render_rollout("zv", tmp_path / "rollout.gif", every=60)
-    assert path.stat().st_size > 5_000
+    # One frame per 60 control steps of the episode's trace, each a moment of it.
+    _, _, trace, _ = evaluation.run_controller("nominal", "zv", 1, 0, num_threads=1, traced=1)
+    with Image.open(path) as gif:
+        frames = [np.asarray(frame.convert("RGB")) for frame in ImageSequence.Iterator(gif)]
+    assert len(frames) == len(range(0, len(trace), 60)) > 2
+    assert frames[0].shape == (400, 800, 3)
+    assert all(np.any(a != b) for a, b in pairwise(frames))
     with pytest.raises(ValueError, match="GIF"):
         render_rollout("zv", tmp_path / "rollout.mp4")
 

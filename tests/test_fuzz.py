@@ -13,13 +13,13 @@ import json
 
 import numpy as np
 import pytest
+from conftest import policy_document
 from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
 
 import cranegym
 from cranegym import CraneEnv, CraneVectorEnv, _native
 from cranegym.cli import main
-from conftest import policy_document
 
 PACKAGE_ERRORS = (
     cranegym.ConfigError,
@@ -29,7 +29,9 @@ PACKAGE_ERRORS = (
     cranegym.StateError,
 )
 EXPECTED = (*PACKAGE_ERRORS, TypeError)
-FUZZ = settings(max_examples=1000, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture], database=None)
+FUZZ = settings(
+    max_examples=1000, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture], database=None
+)
 
 numbers = st.one_of(
     st.floats(allow_nan=True, allow_infinity=True),
@@ -37,7 +39,9 @@ numbers = st.one_of(
     st.sampled_from([0, 1, -1, 0.1, 1e-9, 1e9, 2**64, 5.0e4, 1000, 10**9]),
 )
 scalars = st.one_of(numbers, st.booleans(), st.text(max_size=8), st.none())
-values = st.recursive(scalars, lambda inner: st.one_of(st.lists(inner, max_size=3), st.dictionaries(st.text(max_size=6), inner, max_size=3)), max_leaves=6)
+values = st.recursive(
+    scalars, lambda inner: st.one_of(st.lists(inner, max_size=3), st.dictionaries(st.text(max_size=6), inner, max_size=3)), max_leaves=6
+)
 distributions = st.one_of(
     numbers,
     st.fixed_dictionaries({"uniform": st.lists(numbers, min_size=0, max_size=3)}),
@@ -49,14 +53,20 @@ SECTIONS = {
     "crane": st.dictionaries(st.sampled_from(list(cranegym.parameter_names()) + ["bogus"]), numbers, max_size=3),
     "sim": st.dictionaries(st.sampled_from(["dt", "substeps", "bogus"]), numbers, max_size=2),
     "task": st.dictionaries(
-        st.sampled_from(["time_limit", "action_delay", "swing_limit", "hold_time", "observation_noise", "axes", "action_mode", "privileged"]),
+        st.sampled_from(
+            ["time_limit", "action_delay", "swing_limit", "hold_time", "observation_noise", "axes", "action_mode", "privileged"]
+        ),
         st.one_of(numbers, st.sampled_from(["all", "slew_trolley", "speed", "acceleration", "x"]), st.booleans()),
         max_size=3,
     ),
     "randomize": st.dictionaries(st.sampled_from(list(cranegym.parameter_names()) + ["bogus"]), distributions, max_size=2),
     "drives": st.dictionaries(
         st.sampled_from(["slew", "trolley", "hoist"]),
-        st.dictionaries(st.sampled_from(["kind", "max_speed", "max_accel", "max_force", "time_constant", "bandwidth"]), st.one_of(numbers, st.sampled_from(["force", "kinematic", "x"])), max_size=2),
+        st.dictionaries(
+            st.sampled_from(["kind", "max_speed", "max_accel", "max_force", "time_constant", "bandwidth"]),
+            st.one_of(numbers, st.sampled_from(["force", "kinematic", "x"])),
+            max_size=2,
+        ),
         max_size=2,
     ),
 }
@@ -97,7 +107,7 @@ def test_config_files(tmp_path, text, at, tmp_name):
     preset = cranegym.preset_text("polar_crane")
     at = min(at, len(preset))
     path = tmp_path / tmp_name
-    path.write_text(preset[:at] + text + preset[at + len(text):])
+    path.write_text(preset[:at] + text + preset[at + len(text) :])
     try:
         cranegym.load_config(str(path), {})
     except (*PACKAGE_ERRORS, OSError):
@@ -165,7 +175,9 @@ def test_seeds(seed, num_envs):
     usable(env)
 
 
-json_numbers = st.one_of(st.floats(allow_nan=False, allow_infinity=False), st.integers(-(2**70), 2**70), st.sampled_from([1e308, -1e308, 0, -1]))
+json_numbers = st.one_of(
+    st.floats(allow_nan=False, allow_infinity=False), st.integers(-(2**70), 2**70), st.sampled_from([1e308, -1e308, 0, -1])
+)
 policy_fields = st.fixed_dictionaries(
     {},
     optional={
@@ -183,17 +195,17 @@ policy_fields = st.fixed_dictionaries(
                 ]
             ),
             st.lists(
-            st.fixed_dictionaries(
-                {
-                    "weight": st.one_of(
-                        st.lists(st.lists(json_numbers, min_size=22, max_size=22), min_size=2, max_size=2),
-                        st.lists(st.lists(json_numbers, max_size=3), max_size=3),
-                    ),
-                    "bias": st.lists(json_numbers, max_size=3),
-                    "activation": st.sampled_from(["tanh", "relu", "identity", "sigmoid"]),
-                }
-            ),
-            max_size=3,
+                st.fixed_dictionaries(
+                    {
+                        "weight": st.one_of(
+                            st.lists(st.lists(json_numbers, min_size=22, max_size=22), min_size=2, max_size=2),
+                            st.lists(st.lists(json_numbers, max_size=3), max_size=3),
+                        ),
+                        "bias": st.lists(json_numbers, max_size=3),
+                        "activation": st.sampled_from(["tanh", "relu", "identity", "sigmoid"]),
+                    }
+                ),
+                max_size=3,
             ),
         ),
     },
@@ -239,7 +251,11 @@ def test_policy_weights(hidden, weights, activation):
 
 @FUZZ
 @given(
-    params=st.one_of(st.none(), st.sampled_from(["polar_crane", "nope"]), st.dictionaries(st.sampled_from(list(cranegym.parameter_names()) + ["x"]), numbers, max_size=2)),
+    params=st.one_of(
+        st.none(),
+        st.sampled_from(["polar_crane", "nope"]),
+        st.dictionaries(st.sampled_from(list(cranegym.parameter_names()) + ["x"]), numbers, max_size=2),
+    ),
     q0=st.lists(numbers, min_size=4, max_size=6),
     steps=st.integers(0, 20),
     dt=st.one_of(numbers, st.text(max_size=3)),
@@ -261,9 +277,24 @@ ints = st.sampled_from(["-1", "0", "1", "2", "1000000000", "x", "1.5", "18446744
 @settings(FUZZ, max_examples=300)
 @given(
     argv=st.one_of(
-        st.tuples(st.just("evaluate"), st.sampled_from(["--episodes", "--seed", "--threads"]), ints, st.sampled_from([["--controllers", "zv"], ["--controllers", "nope.json"], ["--suites", "nope"]])),
-        st.tuples(st.just("render"), st.sampled_from(["--fps", "--every", "--seed"]), ints, st.sampled_from([["--suite", "nope"], ["--out", "x.mp4"], ["--controller", "nope.json"]])),
-        st.tuples(st.just("serve"), st.sampled_from(["--max-envs", "--max-sessions", "--threads", "--spin-us"]), st.sampled_from(["-1", "0x", "1.5", "4294967296"]), st.just([])),
+        st.tuples(
+            st.just("evaluate"),
+            st.sampled_from(["--episodes", "--seed", "--threads"]),
+            ints,
+            st.sampled_from([["--controllers", "zv"], ["--controllers", "nope.json"], ["--suites", "nope"]]),
+        ),
+        st.tuples(
+            st.just("render"),
+            st.sampled_from(["--fps", "--every", "--seed"]),
+            ints,
+            st.sampled_from([["--suite", "nope"], ["--out", "x.mp4"], ["--controller", "nope.json"]]),
+        ),
+        st.tuples(
+            st.just("serve"),
+            st.sampled_from(["--max-envs", "--max-sessions", "--threads", "--spin-us"]),
+            st.sampled_from(["-1", "0x", "1.5", "4294967296"]),
+            st.just([]),
+        ),
         st.tuples(st.sampled_from(["presets", "nope", "--help-me"]), st.just("--x"), ints, st.just([])),
     )
 )

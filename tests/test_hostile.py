@@ -9,11 +9,11 @@ import uuid
 
 import numpy as np
 import pytest
+from conftest import policy_document
 
 import cranegym
 from cranegym import CraneEnv, CraneVecEnv, CraneVectorEnv, _native, evaluation
 from cranegym.cli import main
-from conftest import policy_document
 
 
 def cli(*args):
@@ -34,7 +34,9 @@ def policy(**fields):
 # -- sizes ---------------------------------------------------------------------
 
 
-@pytest.mark.parametrize("make", [lambda: CraneVectorEnv(10**9), lambda: CraneVecEnv(10**9), lambda: _native.Evaluation("polar_crane", 10**9)])
+@pytest.mark.parametrize(
+    "make", [lambda: CraneVectorEnv(10**9), lambda: CraneVecEnv(10**9), lambda: _native.Evaluation("polar_crane", 10**9)]
+)
 def test_oversized_requests_are_errors_not_aborts(make):
     with pytest.raises(cranegym.ConfigError, match=r"expected an integer in \[1, 1048576\], got 1000000000"):
         make()

@@ -51,7 +51,7 @@ def test_remote_vec_env_equals_the_in_process_one(service, short):
         np.testing.assert_array_equal(ro, lo)
         np.testing.assert_array_equal(rr, lr)
         np.testing.assert_array_equal(rd, ld)
-        for x, y in zip(ri, li):
+        for x, y in zip(ri, li, strict=True):
             assert x.keys() == y.keys()
             if "terminal_observation" in y:
                 np.testing.assert_array_equal(x["terminal_observation"], y["terminal_observation"])
@@ -68,7 +68,7 @@ def test_remote_vector_env_equals_the_in_process_one(service, short):
     mask = np.array([True, False, True, False])
     for a in actions(4, 35, 1):
         r, l = remote.step(a), local.step(a)
-        for x, y in zip(r[:4], l[:4]):
+        for x, y in zip(r[:4], l[:4], strict=True):
             np.testing.assert_array_equal(x, y)
     np.testing.assert_array_equal(remote.reset(options={"reset_mask": mask})[0], local.reset(options={"reset_mask": mask})[0])
     remote.close()
@@ -142,7 +142,12 @@ def test_a_killed_client_frees_its_pool_for_the_next_client():
     server = start_server(name, "--max-sessions", "1")
     try:
         client = subprocess.Popen(
-            [sys.executable, "-c", f"import cranegym, time; v = cranegym.RemoteVecEnv(2, service={name!r}); v.reset(); print('open', flush=True); time.sleep(60)"],
+            [
+                sys.executable,
+                "-c",
+                f"import cranegym, time; v = cranegym.RemoteVecEnv(2, service={name!r}); v.reset(); "
+                "print('open', flush=True); time.sleep(60)",
+            ],
             stdout=subprocess.PIPE,
             text=True,
         )

@@ -53,7 +53,7 @@ def test_matches_dummy_vec_env_of_single_envs(short):
         np.testing.assert_array_equal(a[0], b[0])
         np.testing.assert_array_equal(a[1], b[1])
         np.testing.assert_array_equal(a[2], b[2])
-        for ia, ib in zip(a[3], b[3]):
+        for ia, ib in zip(a[3], b[3], strict=True):
             if "terminal_observation" in ib:
                 np.testing.assert_array_equal(ia["terminal_observation"], ib["terminal_observation"])
                 assert ia["TimeLimit.truncated"] == ib.get("TimeLimit.truncated", False)

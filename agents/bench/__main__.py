@@ -113,7 +113,10 @@ def main() -> None:
     for preset in args.presets:
         drives = "kinematic drives" if "kinematic" in preset else "force drives (slew, trolley) + kinematic hoist"
         print(f"### {preset} ({drives}), dt = 0.1 s, default substeps; memory {memory_per_env(preset):.0f} B/env\n")
-        print("| n | threads | raw Rust | CraneVecEnv | CraneVectorEnv | numpy same model | CartPoleVectorEnv | VecEnv / raw | raw / numpy | raw 2T / 1T |")
+        print(
+            "| n | threads | raw Rust | CraneVecEnv | CraneVectorEnv | numpy same model | CartPoleVectorEnv "
+            "| VecEnv / raw | raw / numpy | raw 2T / 1T |"
+        )
         print("|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
         for n in args.sizes:
             numpy_steps = numpy_rate(preset, n, args.seconds)

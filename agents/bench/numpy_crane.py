@@ -25,7 +25,7 @@ CAUSE = {"running": 0, "success": 1, "time_limit": 2, "end_stop": 3, "swing_limi
 def _sample(dist: Any, rng: np.random.Generator, n: int) -> np.ndarray:
     if isinstance(dist, (int, float)):
         return np.full(n, float(dist))
-    (kind, values), = dist.items()
+    ((kind, values),) = dist.items()
     if kind == "uniform":
         return rng.uniform(values[0], values[1], n)
     if kind == "loguniform":
@@ -160,12 +160,25 @@ class NumpyCraneBatch:
         g = p["gravity"]
         om2 = om * om
         alpha_row = (
-            -g * sa + (r * om2 - rdd) * ca + l * om2 * sa * ca * cb + 2 * l * ad * bd * sb + 2 * l * om * bd * ca * cb
-            + l * omd * ca * sb - 2 * ld * ad * cb + 2 * ld * om * ca * sb
+            -g * sa
+            + (r * om2 - rdd) * ca
+            + l * om2 * sa * ca * cb
+            + 2 * l * ad * bd * sb
+            + 2 * l * om * bd * ca * cb
+            + l * omd * ca * sb
+            - 2 * ld * ad * cb
+            + 2 * ld * om * ca * sb
         )
         beta_row = (
-            -g * ca * sb + (rdd - r * om2) * sa * sb - (r * omd + 2 * rd * om) * cb - l * omd * sa - l * ad * ad * sb * cb
-            - 2 * l * ad * om * ca * cb * cb + l * om2 * ca * ca * sb * cb - 2 * ld * bd - 2 * ld * om * sa
+            -g * ca * sb
+            + (rdd - r * om2) * sa * sb
+            - (r * omd + 2 * rd * om) * cb
+            - l * omd * sa
+            - l * ad * ad * sb * cb
+            - 2 * l * ad * om * ca * cb * cb
+            + l * om2 * ca * ca * sb * cb
+            - 2 * ld * bd
+            - 2 * ld * om * sa
         )
         damping = p["swing_damping"] / (p["payload_mass"] * l * l)
         return alpha_row / (l * cb) - damping * ad / (cb * cb), beta_row / l - damping * bd
@@ -296,7 +309,10 @@ class NumpyCraneBatch:
         if self.axes == 2:
             hoist = self.drives[2]
             error = self.target[:, 2] - self.q[:, L]
-            speed = np.minimum(np.minimum(hoist["max_speed"], np.sqrt(2 * hoist["max_accel"] * np.abs(error))), np.abs(error) / (2 * hoist["time_constant"]))
+            speed = np.minimum(
+                np.minimum(hoist["max_speed"], np.sqrt(2 * hoist["max_accel"] * np.abs(error))),
+                np.abs(error) / (2 * hoist["time_constant"]),
+            )
             command[:, 2] = np.sign(error) * speed
         h = self.dt / self.substeps
         y = np.concatenate([self.q, self.qd, self.w, self.z], axis=1)
@@ -321,7 +337,9 @@ class NumpyCraneBatch:
         self.previous = applied
         e_p = np.minimum(distance / w["position_scale"], 1.0)
         crane, drives = self.c["crane"], self.c["drives"]
-        speed_scale = drives["trolley"]["max_speed"] + drives["slew"]["max_speed"] * max(abs(crane["trolley_min"]), abs(crane["trolley_max"]))
+        speed_scale = drives["trolley"]["max_speed"] + drives["slew"]["max_speed"] * max(
+            abs(crane["trolley_min"]), abs(crane["trolley_max"])
+        )
         e_v = np.clip((distance - previous_distance) / (speed_scale * self.dt), -1.0, 1.0)
         e_s = np.minimum((amplitude / w["swing_scale"]) ** 2, 1.0)
         e_a = (change**2).sum(axis=1) / (4.0 * self.axes)

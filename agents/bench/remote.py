@@ -33,7 +33,7 @@ from contextlib import ExitStack, contextmanager
 import numpy as np
 
 from cranegym import CraneEnv, CraneVecEnv, RemoteVecEnv, _native
-from cranegym._config import StepBuffers
+from cranegym._buffers import StepBuffers
 from cranegym.remote import _read_line
 
 # The servers compared: name, extra flags of ``cranegym serve``.
@@ -125,7 +125,11 @@ def main() -> None:
     print(f"machine: {platform.machine()}, {os.cpu_count()} cores; preset polar_crane (force drives), {args.threads} threads")
     print("round trips: one raw batch step into preallocated buffers, median / p99 [µs]\n")
     names = [name for name, _ in SERVERS]
-    print("| n | in-process | " + " | ".join(f"remote, {n} server" for n in names) + " | CraneVecEnv | RemoteVecEnv (default server) | remote / in-process | SubprocVecEnv | remote / subproc |")
+    print(
+        "| n | in-process | "
+        + " | ".join(f"remote, {n} server" for n in names)
+        + " | CraneVecEnv | RemoteVecEnv (default server) | remote / in-process | SubprocVecEnv | remote / subproc |"
+    )
     print("|---:|" + "---:|" * (len(names) + 6))
     with ExitStack() as stack:
         servers = {name: stack.enter_context(serve(args.threads, flags)) for name, flags in SERVERS}

@@ -30,7 +30,7 @@ def client(service: str, num_envs: int) -> None:
     # The raw session, as `RemoteVecEnv` steps it, without importing
     # stable-baselines3 (and torch) into every restarted client.
     from cranegym import _native
-    from cranegym._config import StepBuffers
+    from cranegym._buffers import StepBuffers
 
     stop = threading.Event()
     signal.signal(signal.SIGTERM, lambda *_: stop.set())
@@ -102,8 +102,13 @@ def main() -> None:
 
     from cranegym import _native
 
-    print(f"soak: {args.clients} clients of {args.envs} envs for {args.seconds:.0f} s, client 0 killed (SIGKILL) and restarted every {args.cycle:.0f} s\n")
-    print("| t [s] | steps | errors | kills | sessions | clients (with this probe) | server RSS [MB] |\n|---:|---:|---:|---:|---:|---:|---:|")
+    print(
+        f"soak: {args.clients} clients of {args.envs} envs for {args.seconds:.0f} s, "
+        f"client 0 killed (SIGKILL) and restarted every {args.cycle:.0f} s\n"
+    )
+    print(
+        "| t [s] | steps | errors | kills | sessions | clients (with this probe) | server RSS [MB] |\n|---:|---:|---:|---:|---:|---:|---:|"
+    )
     with serve(1, []) as (service, pid):
         start = time.monotonic()
         rss_start = rss_mb(pid)
@@ -139,7 +144,10 @@ def main() -> None:
         sessions, connected = _native.server_status(service)
         rss_end = rss_mb(pid)
         print(f"| end | {done_steps} | {done_errors} | {kills} | {sessions} | {connected} | {rss_end:.1f} |")
-    print(f"\nsteps {done_steps}, errors {done_errors}, sessions left {sessions} (0 expected: all clients gone), server RSS {rss_start:.1f} -> {rss_end:.1f} MB")
+    print(
+        f"\nsteps {done_steps}, errors {done_errors}, sessions left {sessions} (0 expected: all clients gone), "
+        f"server RSS {rss_start:.1f} -> {rss_end:.1f} MB"
+    )
 
 
 if __name__ == "__main__":

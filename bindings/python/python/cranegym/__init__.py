@@ -21,6 +21,7 @@ from typing import Any
 
 import gymnasium
 
+from cranegym._config import resolve as load_config
 from cranegym._native import (
     ConfigError,
     InternalError,
@@ -34,7 +35,6 @@ from cranegym._native import (
     preset_text,
     presets,
 )
-from cranegym._config import resolve as load_config
 from cranegym.envs import CraneEnv
 from cranegym.simulation import simulate
 from cranegym.vector import CraneVectorEnv

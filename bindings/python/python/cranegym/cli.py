@@ -112,8 +112,12 @@ def main(argv: list[str] | None = None) -> int:
 
     evaluate = commands.add_parser("evaluate", help="paired evaluation of controllers on scenario suites")
     evaluate.add_argument("--suites", nargs="+", default=["nominal"])
-    evaluate.add_argument("--controllers", nargs="+", default=["unshaped", "zv", "zvd", "zvdd", "ei", "ei2"],
-                          help="shaper names, policy.json files or training run folders")
+    evaluate.add_argument(
+        "--controllers",
+        nargs="+",
+        default=["unshaped", "zv", "zvd", "zvdd", "ei", "ei2"],
+        help="shaper names, policy.json files or training run folders",
+    )
     evaluate.add_argument("--episodes", type=_integer(1, _native.MAX_EPISODES), default=100)
     evaluate.add_argument("--seed", type=seed, default=0)
     evaluate.add_argument("--threads", type=_integer(1, _native.MAX_THREADS), default=None)
@@ -135,8 +139,12 @@ def main(argv: list[str] | None = None) -> int:
     serve.add_argument("--threads", type=_integer(0, _native.MAX_THREADS), default=0, help="threads per session (0: all cores)")
     serve.add_argument("--max-sessions", type=_integer(1, 4096), default=64)
     serve.add_argument("--max-envs", type=_integer(1, _native.MAX_ENVS), default=65536)
-    serve.add_argument("--spin-us", type=_integer(0, 1_000_000), default=None,
-                       help="always busy-poll this long after each answer [µs] (default: up to 100 µs, adaptively; 0: always block)")
+    serve.add_argument(
+        "--spin-us",
+        type=_integer(0, 1_000_000),
+        default=None,
+        help="always busy-poll this long after each answer [µs] (default: up to 100 µs, adaptively; 0: always block)",
+    )
     serve.set_defaults(run=_serve)
 
     presets = commands.add_parser("presets", help="list env presets and evaluation suites")

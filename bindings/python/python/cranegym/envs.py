@@ -8,7 +8,10 @@ import gymnasium as gym
 import numpy as np
 
 from cranegym import _native
-from cranegym._config import StepBuffers, action_space, as_actions, check_seed, episode_info, observation_space, reset_options, resolve
+from cranegym._adapter import BatchAdapter, InProcess
+from cranegym._seeding import check_seed, reset_options
+
+__all__ = ["CraneEnv"]
 
 
 class CraneEnv(gym.Env[np.ndarray, np.ndarray]):
@@ -22,7 +25,7 @@ class CraneEnv(gym.Env[np.ndarray, np.ndarray]):
     pendulum. Slewing adds centrifugal and Coriolis coupling that a gantry
     crane does not have. The dynamics are the full nonlinear Lagrangian model
     in five generalised coordinates ``(φ, r, l, α, β)``: slew angle, trolley
-    radius, rope length, radial and tangential swing (DESIGN §2), integrated
+    radius, rope length, radial and tangential swing (``docs/model.md``), integrated
     by fixed-step RK4 in Rust. The drives are speed-controlled: by default
     force drives (a PI speed loop with a saturated torque/force) on slew and
     trolley, so that the payload mass matters, and a kinematic hoist.
@@ -79,7 +82,7 @@ class CraneEnv(gym.Env[np.ndarray, np.ndarray]):
     | 15 | fine trolley error | ``tanh((r* - r) / fine_scale)`` |
     | 16 | fine slew error as arc | ``tanh(r* wrap(φ* - φ) / fine_scale)`` |
     | 17-18 | fine payload errors | ``tanh(e / fine_scale)`` of entries 13 and 14 |
-    | 19-20 | previous command | the speed references applied at the last step, fractions of top speed (3 entries with 3 axes; in residual mode the operator's command plus the correction) |
+    | 19-20 | previous command | last step's speed references / top speed (3 with 3 axes; residual mode: operator's plus correction) |
     | 21 | time left | ``1 - steps / (time_limit / dt)`` |
     | 22 | mass ratio (option ``privileged``) | ``m2 / (m1 + m2)`` |
 
@@ -167,10 +170,10 @@ class CraneEnv(gym.Env[np.ndarray, np.ndarray]):
     def __init__(self, config: str = "polar_crane", render_mode: str | None = None, **overrides: Any) -> None:
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode: expected None or one of {self.metadata['render_modes']}, got {render_mode!r}")
-        self.config: dict[str, Any] = resolve(config, overrides)
-        self._batch = _native.Batch(config, 1, 0, 1, "disabled", overrides or None)
-        self.observation_space = observation_space(self._batch)
-        self.action_space = action_space(self._batch)
+        self._batch = BatchAdapter(InProcess(num_threads=1), config, 1, 0, "disabled", overrides)
+        self.config: dict[str, Any] = self._batch.config
+        self.observation_space = self._batch.observation_space
+        self.action_space = self._batch.action_space
         self.render_mode = render_mode
         self.metadata = {**self.metadata, "render_fps": round(1.0 / self._batch.dt)}
         self._needs_reset = True
@@ -188,10 +191,10 @@ class CraneEnv(gym.Env[np.ndarray, np.ndarray]):
             seed = int(self.np_random.integers(2**63))
         self._seeded = True
         observation = np.empty((1, self._batch.observation_size), dtype=np.float32)
-        self._batch.reset(observation, seed=seed)
+        self._batch.reset(observation, seed)
         self._needs_reset = False
         if self.render_mode is not None:
-            self._trace = [self._batch.states()[0]]
+            self._trace = [self.crane_state]
         return observation[0], {}
 
     def step(self, action: Any) -> tuple[np.ndarray, SupportsFloat, bool, bool, dict[str, Any]]:
@@ -199,15 +202,14 @@ class CraneEnv(gym.Env[np.ndarray, np.ndarray]):
             raise _native.StateError("the environment is closed")
         if self._needs_reset:
             raise _native.StateError("call reset() before step()")
-        buffers = StepBuffers(1, self._batch.observation_size)
-        buffers.step(self._batch, as_actions(action, 1, self._batch.action_size))
+        buffers = self._batch.step(self._batch.actions(action))
         terminated, truncated = bool(buffers.terminated[0]), bool(buffers.truncated[0])
         info: dict[str, Any] = {}
         if terminated or truncated:
-            info = episode_info(buffers.infos[0])
+            info = buffers.episode_info(0)
             self._needs_reset = True
         if self.render_mode is not None:
-            self._trace.append(self._batch.states()[0])
+            self._trace.append(self.crane_state)
         return buffers.observations[0], float(buffers.rewards[0]), terminated, truncated, info
 
     def render(self) -> np.ndarray | None:
@@ -216,7 +218,7 @@ class CraneEnv(gym.Env[np.ndarray, np.ndarray]):
             return None
         from cranegym.render import render_frame
 
-        return render_frame(self.config, self._batch.states()[0], self._batch.targets()[0], self._trace)
+        return render_frame(self.config, self.crane_state, self._batch.targets()[0], self._trace)
 
     def close(self) -> None:
         self._batch.close()

@@ -83,13 +83,13 @@ def lqr_gain(model: AxisModel, rope: float, position_tolerance: float, swing_tol
     return np.linalg.solve(r, b.T @ p).ravel()
 
 
-def gain_schedule(config: str = "polar_crane", overrides: Mapping[str, Any] | None = None, points: int = SCHEDULE_POINTS) -> tuple[np.ndarray, np.ndarray]:
+def gain_schedule(
+    config: str = "polar_crane", overrides: Mapping[str, Any] | None = None, points: int = SCHEDULE_POINTS
+) -> tuple[np.ndarray, np.ndarray]:
     """Rope lengths (geometric over the rope limits) and gains, shape ``(points, 2, 4)``, for a config."""
     document = tomllib.loads(_native.load_config(config, dict(overrides or {})))
     crane, task = document["crane"], document["task"]
     ropes = np.geomspace(crane["rope_min"], crane["rope_max"], points)
     models = axis_models(document)
-    gains = np.array(
-        [[lqr_gain(model, rope, task["position_tolerance"], task["swing_tolerance"]) for model in models] for rope in ropes]
-    )
+    gains = np.array([[lqr_gain(model, rope, task["position_tolerance"], task["swing_tolerance"]) for model in models] for rope in ropes])
     return ropes, gains

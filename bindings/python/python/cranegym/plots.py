@@ -10,7 +10,10 @@ import numpy as np
 if TYPE_CHECKING:
     from cranegym.evaluation import Results
 
-COLUMN = {name: i for i, name in enumerate(["time", "slew", "trolley", "rope", "swing_radial", "swing_tangential", "position_error", "swing_amplitude"])}
+COLUMN = {
+    name: i
+    for i, name in enumerate(["time", "slew", "trolley", "rope", "swing_radial", "swing_tangential", "position_error", "swing_amplitude"])
+}
 
 
 def _pyplot():
@@ -63,8 +66,12 @@ def sensitivity(curves: dict[str, np.ndarray], path: Path) -> Path:
     for name, values in curves.items():
         if name != "error":
             ax.plot(errors, values, marker="o", ms=3, label=name)
-    ax.set(xlabel="rope-length estimate error [%]", ylabel="mean residual swing [°]", yscale="log",
-           title="Sensitivity to the rope-length estimate")
+    ax.set(
+        xlabel="rope-length estimate error [%]",
+        ylabel="mean residual swing [°]",
+        yscale="log",
+        title="Sensitivity to the rope-length estimate",
+    )
     ax.legend(ncol=3, fontsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=110)

@@ -25,15 +25,14 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from typing import Any
 
+from gymnasium.vector import AutoresetMode
+
 from cranegym import _native
+from cranegym._adapter import Served
 from cranegym.sb3 import CraneVecEnv
 from cranegym.vector import CraneVectorEnv
 
-
-def _open_session(remote: tuple[str, float, int], config: str, num_envs: int, seed: int, autoreset: str, overrides: dict[str, Any]) -> Any:
-    """A session on the server ``remote = (service, timeout, spin_us)``; the server's threads step it."""
-    service, timeout, spin_us = remote
-    return _native.RemoteBatch(service, config, num_envs, seed, autoreset, overrides or None, timeout, spin_us)
+__all__ = ["RemoteVecEnv", "RemoteVectorEnv", "server"]
 
 
 class RemoteVecEnv(CraneVecEnv):
@@ -56,23 +55,14 @@ class RemoteVecEnv(CraneVecEnv):
         spin_us: int = 50,
         **overrides: Any,
     ) -> None:
-        self._remote = (service, timeout, spin_us)
-        super().__init__(num_envs, config=config, seed=seed, **overrides)
-
-    def _open_batch(self, config: str, num_envs: int, seed: int, num_threads: int | None, overrides: dict[str, Any]) -> Any:
-        return _open_session(self._remote, config, num_envs, seed, "same_step", overrides)
-
-    def get_attr(self, attr_name: str, indices: Any = None) -> list[Any]:
-        if attr_name in ("episode", "crane_state", "target"):
-            raise AttributeError(f"RemoteVecEnv keeps per-env state ({attr_name!r}) in the server process")
-        return super().get_attr(attr_name, indices)
-
-    def get_images(self) -> list[None]:
-        return [None for _ in range(self.num_envs)]
+        self._open(Served(service, timeout, spin_us), num_envs, config, seed, None, overrides)
 
 
 class RemoteVectorEnv(CraneVectorEnv):
-    """A gymnasium ``VectorEnv`` whose envs run in a ``cranegym serve`` process."""
+    """A gymnasium ``VectorEnv`` whose envs run in a ``cranegym serve`` process.
+
+    Args: as for :class:`RemoteVecEnv`, and ``autoreset_mode`` as for :class:`cranegym.CraneVectorEnv`.
+    """
 
     def __init__(
         self,
@@ -82,28 +72,10 @@ class RemoteVectorEnv(CraneVectorEnv):
         service: str = "cranegym",
         timeout: float = 5.0,
         spin_us: int = 50,
-        autoreset_mode: Any = "NextStep",
+        autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP,
         **overrides: Any,
     ) -> None:
-        self._remote = (service, timeout, spin_us)
-        super().__init__(num_envs, config=config, seed=seed, autoreset_mode=autoreset_mode, **overrides)
-
-    def _open_batch(self, config: str, num_envs: int, seed: int, num_threads: int | None, autoreset: str, overrides: dict[str, Any]) -> Any:
-        return _open_session(self._remote, config, num_envs, seed, autoreset, overrides)
-
-    def render(self) -> None:
-        return None
-
-    def episode(self, index: int) -> dict[str, Any]:
-        """Not available remotely: per-env state stays in the server process."""
-        raise _native.StateError(
-            "RemoteVectorEnv keeps per-env state (episode, crane_states) in the server process; use CraneVectorEnv to inspect it"
-        )
-
-    @property
-    def crane_states(self) -> Any:
-        """Not available remotely (see :meth:`episode`)."""
-        return self.episode(0)
+        self._open(Served(service, timeout, spin_us), num_envs, config, seed, autoreset_mode, None, overrides)
 
 
 @contextmanager

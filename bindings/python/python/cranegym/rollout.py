@@ -5,9 +5,10 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-import tomllib
-
 from cranegym import _native
+from cranegym._adapter import BatchAdapter, InProcess
+
+__all__ = ["render_rollout"]
 
 
 def render_rollout(controller: Any, out: Path, suite: str = "nominal", seed: int = 0, fps: int = 20, every: int = 5) -> Path:
@@ -24,12 +25,10 @@ def render_rollout(controller: Any, out: Path, suite: str = "nominal", seed: int
     every = _native.check_count(every, "every", 1, 1_000_000)
     definition = suite_definition(suite)
     _, _, trace, _ = run_controller(suite, controller, 1, seed, num_threads=1, traced=1)
-    batch = _native.Batch(definition["config"], 1, seed, 1, "disabled", definition.get("overrides"))
-    config = tomllib.loads(batch.config_toml)
+    batch = BatchAdapter(InProcess(num_threads=1), definition["config"], 1, seed, "disabled", definition.get("overrides") or {})
     target = batch.targets()[0]
     states = trace[:, 1:6]
-    frames = [Image.fromarray(render_frame(config, states[k], target, states[: k + 1])) for k in range(0, len(states), every)]
+    frames = [Image.fromarray(render_frame(batch.config, states[k], target, states[: k + 1])) for k in range(0, len(states), every)]
     out.parent.mkdir(parents=True, exist_ok=True)
     frames[0].save(out, save_all=True, append_images=frames[1:], duration=int(1000 / fps), loop=0)
     return out
-

@@ -10,13 +10,17 @@ import numpy as np
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices
 
 from cranegym import _native
-from cranegym._config import StepBuffers, action_space, as_actions, episode_info, observation_space, reset_batch, resolve
+from cranegym._adapter import BatchAdapter, BatchFactory, InProcess
+
+__all__ = ["NO_INFO", "PER_ENV", "CraneVecEnv"]
 
 
 # The info of an env whose episode goes on: one shared, read-only empty
 # mapping instead of a fresh dict per env and step (a fresh dict per env costs
 # ~90 µs per step at 1024 envs, a third of the Rust step itself).
 NO_INFO: Mapping[str, Any] = MappingProxyType({})
+# The per-env values of `get_attr` and `env_method`, read from the batch.
+PER_ENV = ("episode", "crane_state", "target")
 
 
 class CraneVecEnv(VecEnv):
@@ -49,17 +53,19 @@ class CraneVecEnv(VecEnv):
         render_mode: str | None = None,
         **overrides: Any,
     ) -> None:
-        self.config: dict[str, Any] = resolve(config, overrides)
-        self._batch = self._open_batch(config, num_envs, seed, num_threads, overrides)
+        self._open(InProcess(num_threads), num_envs, config, seed, render_mode, overrides)
+
+    def _open(
+        self, factory: BatchFactory, num_envs: int, config: str, seed: int, render_mode: str | None, overrides: dict[str, Any]
+    ) -> None:
+        """The constructor's work, for the batch ``factory`` opens (in process or served)."""
+        self._batch = BatchAdapter(factory, config, num_envs, seed, "same_step", overrides)
+        self.config: dict[str, Any] = self._batch.config
         self.render_mode = render_mode
-        super().__init__(num_envs, observation_space(self._batch), action_space(self._batch))
+        super().__init__(num_envs, self._batch.observation_space, self._batch.action_space)
         self._seed = seed
         self._reset_once = False
         self._actions: np.ndarray | None = None
-
-    @staticmethod
-    def _open_batch(config: str, num_envs: int, seed: int, num_threads: int | None, overrides: dict[str, Any]) -> Any:
-        return _native.Batch(config, num_envs, seed, num_threads, "same_step", overrides or None)
 
     def reset(self) -> np.ndarray:
         seeds: list[int | None] = list(self._seeds)
@@ -67,28 +73,26 @@ class CraneVecEnv(VecEnv):
             seeds = [self._seed + i for i in range(self.num_envs)]
         self._reset_once = True
         observations = np.empty((self.num_envs, self._batch.observation_size), dtype=np.float32)
-        reset_batch(self._batch, observations, seeds)
+        self._batch.reset(observations, seeds)
         self._reset_seeds()
         self._reset_options()
         return observations
 
     def step_async(self, actions: np.ndarray) -> None:
-        self._actions = as_actions(actions, self.num_envs, self._batch.action_size)
+        self._actions = self._batch.actions(actions)
 
     def step_wait(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[Mapping[str, Any]]]:
         if self._actions is None:
             raise _native.StateError("step_wait() without step_async()")
-        buffers = StepBuffers(self.num_envs, self._batch.observation_size)
-        buffers.step(self._batch, self._actions)
+        buffers = self._batch.step(self._actions)
         self._actions = None
-        dones = buffers.terminated | buffers.truncated
         infos: list[Mapping[str, Any]] = [NO_INFO] * self.num_envs
-        for i in np.flatnonzero(dones):
-            info = episode_info(buffers.infos[i])
+        for i in buffers.ended():
+            info = buffers.episode_info(i)
             info["terminal_observation"] = buffers.final_observations[i]
             info["TimeLimit.truncated"] = bool(buffers.truncated[i] and not buffers.terminated[i])
             infos[i] = info
-        return buffers.observations, buffers.rewards, dones, infos
+        return buffers.observations, buffers.rewards, buffers.terminated | buffers.truncated, infos
 
     def close(self) -> None:
         self._batch.close()
@@ -98,22 +102,21 @@ class CraneVecEnv(VecEnv):
 
     def get_attr(self, attr_name: str, indices: VecEnvIndices = None) -> list[Any]:
         idx = self._indices(indices)
-        if attr_name == "episode":
-            return [self._batch.episode(i) for i in idx]
-        if attr_name == "crane_state":
-            states = self._batch.states()
-            return [states[i] for i in idx]
-        if attr_name == "target":
-            targets = self._batch.targets()
-            return [targets[i] for i in idx]
+        if attr_name in PER_ENV:
+            if not self._batch.in_process:
+                raise AttributeError(f"{type(self).__name__} keeps per-env state ({attr_name!r}) in the server process")
+            if attr_name == "episode":
+                return [self._batch.episode(i) for i in idx]
+            values = self._batch.states() if attr_name == "crane_state" else self._batch.targets()
+            return [values[i] for i in idx]
         if hasattr(self, attr_name):
             return [getattr(self, attr_name) for _ in idx]
-        raise AttributeError(f"CraneVecEnv has no per-env attribute {attr_name!r} (per-env: episode, crane_state, target)")
+        raise AttributeError(f"{type(self).__name__} has no per-env attribute {attr_name!r} (per-env: {', '.join(PER_ENV)})")
 
     def set_attr(self, attr_name: str, value: Any, indices: VecEnvIndices = None) -> None:
         if attr_name not in ("render_mode",):
             raise AttributeError(
-                f"CraneVecEnv cannot set {attr_name!r}: its envs live in Rust; change the config instead (settable: render_mode)"
+                f"{type(self).__name__} cannot set {attr_name!r}: its envs live in Rust; change the config instead (settable: render_mode)"
             )
         setattr(self, attr_name, value)
 
@@ -121,18 +124,15 @@ class CraneVecEnv(VecEnv):
         if method_name == "render":
             frames = self.get_images()
             return [frames[i] for i in self._indices(indices)]
-        if method_name in ("episode", "crane_state", "target"):
+        if method_name in PER_ENV:
             return self.get_attr(method_name, indices)
-        raise AttributeError(f"CraneVecEnv has no env method {method_name!r} (available: render, episode, crane_state, target)")
+        raise AttributeError(f"{type(self).__name__} has no env method {method_name!r} (available: render, {', '.join(PER_ENV)})")
 
     def env_is_wrapped(self, wrapper_class: type, indices: VecEnvIndices = None) -> list[bool]:
         # The envs are not gymnasium envs, so no gymnasium wrapper wraps them.
         return [False for _ in self._indices(indices)]
 
     def get_images(self) -> Sequence[np.ndarray | None]:
-        if self.render_mode != "rgb_array":
+        if self.render_mode != "rgb_array" or not self._batch.in_process:
             return [None for _ in range(self.num_envs)]
-        from cranegym.render import render_frame
-
-        states, targets = self._batch.states(), self._batch.targets()
-        return [render_frame(self.config, states[i], targets[i]) for i in range(self.num_envs)]
+        return self._batch.frames()

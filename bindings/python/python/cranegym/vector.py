@@ -9,8 +9,10 @@ import numpy as np
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from cranegym import _native
-from cranegym._config import StepBuffers, action_space, as_actions, episode_info, observation_space, reset_batch, reset_options, resolve
+from cranegym._adapter import BatchAdapter, BatchFactory, InProcess
+from cranegym._seeding import reset_options
+
+__all__ = ["CraneVectorEnv"]
 
 _NATIVE_MODES = {
     AutoresetMode.NEXT_STEP: "next_step",
@@ -52,12 +54,25 @@ class CraneVectorEnv(VectorEnv):
         render_mode: str | None = None,
         **overrides: Any,
     ) -> None:
+        self._open(InProcess(num_threads), num_envs, config, seed, autoreset_mode, render_mode, overrides)
+
+    def _open(
+        self,
+        factory: BatchFactory,
+        num_envs: int,
+        config: str,
+        seed: int,
+        autoreset_mode: AutoresetMode | str,
+        render_mode: str | None,
+        overrides: dict[str, Any],
+    ) -> None:
+        """The constructor's work, for the batch ``factory`` opens (in process or served)."""
         mode = AutoresetMode(autoreset_mode)
-        self.config: dict[str, Any] = resolve(config, overrides)
-        self._batch = self._open_batch(config, num_envs, seed, num_threads, _NATIVE_MODES[mode], overrides)
+        self._batch = BatchAdapter(factory, config, num_envs, seed, _NATIVE_MODES[mode], overrides)
+        self.config: dict[str, Any] = self._batch.config
         self.num_envs = num_envs
-        self.single_observation_space = observation_space(self._batch)
-        self.single_action_space = action_space(self._batch)
+        self.single_observation_space = self._batch.observation_space
+        self.single_action_space = self._batch.action_space
         self.observation_space = batch_space(self.single_observation_space, num_envs)
         self.action_space = batch_space(self.single_action_space, num_envs)
         self.metadata = {**self.metadata, "autoreset_mode": mode, "render_fps": round(1.0 / self._batch.dt)}
@@ -65,10 +80,6 @@ class CraneVectorEnv(VectorEnv):
         self._seed = seed
         self._reset_once = False
         self._observations = np.zeros((num_envs, self._batch.observation_size), dtype=np.float32)
-
-    @staticmethod
-    def _open_batch(config: str, num_envs: int, seed: int, num_threads: int | None, autoreset: str, overrides: dict[str, Any]) -> Any:
-        return _native.Batch(config, num_envs, seed, num_threads, autoreset, overrides or None)
 
     @property
     def autoreset_mode(self) -> AutoresetMode:
@@ -87,16 +98,15 @@ class CraneVectorEnv(VectorEnv):
         self._reset_once = True
         # Envs outside the mask keep their current observation.
         observations = self._observations.copy()
-        reset_batch(self._batch, observations, seed, mask)
+        self._batch.reset(observations, seed, mask)
         self._observations = observations
         return observations, {}
 
     def step(self, actions: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
-        buffers = StepBuffers(self.num_envs, self._batch.observation_size)
-        buffers.step(self._batch, as_actions(actions, self.num_envs, self._batch.action_size))
+        buffers = self._batch.step(self._batch.actions(actions))
         infos: dict[str, Any] = {}
-        for i in np.flatnonzero(buffers.terminated | buffers.truncated):
-            info = episode_info(buffers.infos[i])
+        for i in buffers.ended():
+            info = buffers.episode_info(i)
             if self.autoreset_mode == AutoresetMode.SAME_STEP:
                 infos = self._add_info(infos, {"final_obs": buffers.final_observations[i], "final_info": info}, i)
             else:
@@ -105,13 +115,12 @@ class CraneVectorEnv(VectorEnv):
         return buffers.observations, buffers.rewards, buffers.terminated, buffers.truncated, infos
 
     def render(self) -> tuple[np.ndarray, ...] | None:
+        if not self._batch.in_process:
+            return None  # the server renders nothing
         if self.render_mode is None:
             gym.logger.warn('render() without a render_mode; create the env with render_mode="rgb_array"')
             return None
-        from cranegym.render import render_frame
-
-        states, targets = self._batch.states(), self._batch.targets()
-        return tuple(render_frame(self.config, states[i], targets[i]) for i in range(self.num_envs))
+        return tuple(self._batch.frames())
 
     def close_extras(self, **kwargs: Any) -> None:
         self._batch.close()

@@ -1,0 +1,62 @@
+"""Paired evaluation of controllers on seeded scenario suites, with reports.
+
+Every controller of a suite runs on the *same* scenarios: scenario ``i`` is
+the first episode of an env seeded ``seed + i`` (see
+:class:`cranegym.CraneVectorEnv`). Rust controllers — the operator's
+time-optimal moves, unshaped or input-shaped, and exported policy MLPs —
+run whole episodes in parallel in Rust; Python policies (a stable-baselines3
+model, any callable) step all scenarios of a suite together.
+
+Controllers, by spec:
+
+- ``"unshaped"``, ``"zv"``, ``"zvd"``, ``"zvdd"``, ``"ei"``, ``"ei2"``: the
+  operator's trapezoid, unshaped or shaped (designed from the rope length the
+  controllers are told: the hoist's, or in the ``length_error`` suite a
+  mis-estimated one);
+- ``"lqr"``: the gain-scheduled LQR of :mod:`cranegym.lqr` tracking the
+  unshaped trapezoid, in Rust;
+- a path to a ``policy.json`` written by ``agents/train.py``: its MLP, in
+  Rust (with the document's ``env_overrides``, the controller-side settings
+  it was trained with, such as a residual agent's ``task.action_mode`` and
+  ``task.residual``);
+- a path to a training run folder (``model.zip`` + ``vecnormalize.pkl``): the
+  stable-baselines3 model, in Python;
+- a callable ``f(observations) -> actions`` on ``(n, obs_size)`` float32
+  arrays.
+
+Metrics per episode (``METRIC_NAMES``): ``success_rate``, ``settle_time``,
+``move_time``, ``peak_swing_deg``, ``residual_swing_deg``,
+``residual_swing_mm``, ``final_pos_error_m``, ``ise``, ``effort``, ``ctv`` —
+defined in ``env/src/metrics.rs``. Reports give means with percentile
+bootstrap confidence intervals.
+"""
+
+from cranegym.evaluation.controllers import BASELINES, CONTROLLER_SETTINGS, RUST_OPERATORS, SHAPERS, Policy
+from cranegym.evaluation.report import UNITS, markdown, write_csv, write_report
+from cranegym.evaluation.results import METRIC_NAMES, TRACE_FIELDS, Outcome, Results
+from cranegym.evaluation.running import evaluate, run_controller, sensitivity
+from cranegym.evaluation.scenarios import suite_definition, suites
+from cranegym.evaluation.statistics import bootstrap, summary
+
+__all__ = [
+    "BASELINES",
+    "CONTROLLER_SETTINGS",
+    "METRIC_NAMES",
+    "RUST_OPERATORS",
+    "SHAPERS",
+    "TRACE_FIELDS",
+    "UNITS",
+    "Outcome",
+    "Policy",
+    "Results",
+    "bootstrap",
+    "evaluate",
+    "markdown",
+    "run_controller",
+    "sensitivity",
+    "suite_definition",
+    "suites",
+    "summary",
+    "write_csv",
+    "write_report",
+]

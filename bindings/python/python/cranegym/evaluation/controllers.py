@@ -1,0 +1,106 @@
+"""Controller specs: a baseline's name, a ``policy.json``, a training run folder or a callable."""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Callable, Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from cranegym import _native
+
+__all__ = [
+    "BASELINES",
+    "CONTROLLER_SETTINGS",
+    "RUST_OPERATORS",
+    "SHAPERS",
+    "Policy",
+    "controller_name",
+    "named_controllers",
+    "resolve_controller",
+]
+
+SHAPERS: list[str] = list(_native.SHAPERS)
+RUST_OPERATORS = ["unshaped", *SHAPERS]
+BASELINES = [*RUST_OPERATORS, "lqr"]
+# The settings a controller may bring to a suite's config: how its actions
+# are applied, never the scenarios or the success definition.
+CONTROLLER_SETTINGS = {"action_mode", "residual", "action_repeat"}
+Policy = Callable[[np.ndarray], np.ndarray]
+
+
+def _sb3_policy(run: Path) -> Policy:
+    """A stable-baselines3 run folder as a deterministic policy on raw observations."""
+    from stable_baselines3 import PPO, SAC, TD3
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    from cranegym.sb3 import CraneVecEnv
+
+    model = None
+    for algorithm in (PPO, SAC, TD3):
+        try:
+            model = algorithm.load(run / "model.zip", device="cpu")
+            break
+        except (KeyError, ValueError, TypeError):
+            continue
+    if model is None:
+        raise ValueError(f"{run / 'model.zip'}: not a PPO, SAC or TD3 model")
+    normalization = VecNormalize.load(str(run / "vecnormalize.pkl"), CraneVecEnv(1))
+    normalization.training = False
+
+    def policy(observations: np.ndarray) -> np.ndarray:
+        actions, _ = model.predict(normalization.normalize_obs(observations), deterministic=True)
+        return actions
+
+    return policy
+
+
+def _policy_document(path: Path) -> tuple[str, dict[str, Any]]:
+    """The text of a ``policy.json`` and its controller-side env overrides, checked."""
+    text = path.read_text()
+    overrides = json.loads(text).get("env_overrides") or {}
+    unknown = set(overrides) - {"task"} or set(overrides.get("task", {})) - CONTROLLER_SETTINGS
+    if unknown:
+        raise ValueError(f"{path}: env_overrides may set only task.{sorted(CONTROLLER_SETTINGS)}, got {sorted(unknown)}")
+    return text, overrides
+
+
+def resolve_controller(spec: Any) -> tuple[str, Any, dict[str, Any]]:
+    """(kind, payload, overrides) of a controller spec: ("operator", shaper), ("lqr", None), ("mlp", json), ("python", callable)."""
+    if callable(spec):
+        return "python", spec, {}
+    if isinstance(spec, str) and spec in RUST_OPERATORS:
+        return "operator", None if spec == "unshaped" else spec, {}
+    if spec == "lqr":
+        return "lqr", None, {}
+    if not isinstance(spec, (str, Path)):
+        raise TypeError(f"controller: expected a name, a path or a callable, got {type(spec).__name__} {spec!r:.80}")
+    path = Path(spec)
+    if path.suffix == ".json" and not path.is_file():
+        raise FileNotFoundError(f"controller {str(spec)!r}: no policy file at {path.resolve()}")
+    if path.is_dir() and (path / "policy.json").is_file():
+        path = path / "policy.json"
+    if path.is_file() and path.suffix == ".json":
+        return ("mlp", *_policy_document(path))
+    if path.is_dir() and (path / "model.zip").is_file():
+        return "python", _sb3_policy(path), {}
+    if path.is_dir():
+        raise FileNotFoundError(f"controller {str(spec)!r}: the folder holds neither policy.json nor model.zip (a training run's outputs)")
+    raise ValueError(f"unknown controller {spec!r}: expected one of {BASELINES}, a policy.json, a training run folder, or a callable")
+
+
+def named_controllers(controllers: Sequence[Any] | Mapping[str, Any]) -> dict[str, Any]:
+    """Controller specs by name: a mapping as given, a sequence named by :func:`controller_name`."""
+    return dict(controllers) if isinstance(controllers, Mapping) else {controller_name(spec): spec for spec in controllers}
+
+
+def controller_name(spec: Any) -> str:
+    """The name a report gives an unnamed spec: a baseline's own, a callable's, a run folder's."""
+    if isinstance(spec, str) and spec in BASELINES:
+        return spec
+    if callable(spec):
+        return getattr(spec, "__name__", "policy")
+    path = Path(spec)
+    return path.parent.name if path.name == "policy.json" else path.stem if path.suffix else path.name

@@ -1,0 +1,76 @@
+"""Reports of an evaluation: ``results.csv``, ``results.md`` and the plots."""
+
+from __future__ import annotations
+
+import csv
+import math
+from pathlib import Path
+
+import numpy as np
+
+from cranegym.evaluation.results import METRIC_NAMES, Results
+from cranegym.evaluation.scenarios import suites
+from cranegym.evaluation.statistics import summary
+
+__all__ = ["UNITS", "markdown", "write_csv", "write_report"]
+
+
+UNITS = {
+    "success_rate": "",
+    "settle_time": "s",
+    "move_time": "s",
+    "peak_swing_deg": "°",
+    "residual_swing_deg": "°",
+    "residual_swing_mm": "mm",
+    "final_pos_error_m": "m",
+    "ise": "m²·s",
+    "effort": "s",
+    "ctv": "",
+}
+
+
+def markdown(results: Results) -> str:
+    """Markdown tables, one per suite: mean [95 % CI] of every metric per controller."""
+    rows = summary(results)
+    definitions = suites()
+    lines = [f"Paired evaluation: {results.episodes} scenarios per suite, seed {results.seed}. Mean [95 % bootstrap CI].", ""]
+    for suite in results.suites:
+        lines += [f"### {suite}", "", definitions[suite]["description"], ""]
+        header = ["controller", *[f"{n} [{UNITS[n]}]" if UNITS[n] else n for n in METRIC_NAMES]]
+        lines += ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+        for row in (r for r in rows if r["suite"] == suite):
+            cells = [row["controller"]]
+            for name in METRIC_NAMES:
+                mean, low, high = row[name], row[f"{name}_ci_low"], row[f"{name}_ci_high"]
+                cells.append("—" if math.isnan(mean) else f"{_fmt(mean)} [{_fmt(low)}, {_fmt(high)}]")
+            lines.append("| " + " | ".join(cells) + " |")
+        lines.append("")
+    return "\n".join(lines)
+
+
+def _fmt(value: float) -> str:
+    if value == 0 or 0.01 <= abs(value) < 1000:
+        return f"{value:.3g}" if abs(value) < 10 else f"{value:.1f}"
+    return f"{value:.2e}"
+
+
+def write_csv(results: Results, path: Path) -> None:
+    """``results.csv``: one row per suite and controller, one column per metric mean (and CI bounds)."""
+    rows = summary(results)
+    columns = ["suite", "controller", "episodes", *METRIC_NAMES, *[f"{n}_ci_{b}" for n in METRIC_NAMES for b in ("low", "high")]]
+    with path.open("w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=columns)
+        writer.writeheader()
+        writer.writerows(rows)
+
+
+def write_report(results: Results, out: Path, sensitivity_curves: dict[str, np.ndarray] | None = None) -> list[Path]:
+    """Writes ``results.csv``, ``results.md`` and the plots into ``out``; returns the paths."""
+    from cranegym import plots
+
+    out.mkdir(parents=True, exist_ok=True)
+    write_csv(results, out / "results.csv")
+    (out / "results.md").write_text(markdown(results))
+    paths = [out / "results.csv", out / "results.md"]
+    paths += plots.write_all(results, out, sensitivity_curves)
+    return paths

@@ -1,0 +1,67 @@
+"""Every Python block of the README runs, as written but for the sizes below.
+
+Each block runs in a fresh interpreter in an empty folder, so that it sees
+only what ``import cranegym`` gives (the README's ``cranegym.evaluation``
+after a bare ``import cranegym`` among it). Blocks after the quick start
+continue its session: they get its ``import cranegym`` and nothing else.
+"""
+
+from __future__ import annotations
+
+import re
+import subprocess
+import sys
+from collections.abc import Iterator
+from pathlib import Path
+
+import pytest
+
+import cranegym
+
+README = Path(__file__).resolve().parents[1] / "README.md"
+BLOCKS = re.findall(r"^```python\n(.*?)^```$", README.read_text(), flags=re.MULTILINE | re.DOTALL)
+# The README's sizes are a real run's; the test shrinks only these. Each
+# must stand in exactly one block, exactly once, or the test fails, so that
+# a change of the README is a change of this table.
+SMALLER = {
+    "cranegym.CraneVecEnv(16, seed=0)": "cranegym.CraneVecEnv(2, seed=0)",
+    "learn(200_000)": "learn(4_096)",
+    "episodes=1000": "episodes=8",
+}
+# What each block must have done, checked after it in the same interpreter.
+CHECKS = {
+    0: 'assert states.shape == (101, 10) and states.dtype.name == "float64"\n'
+    'assert [(o.suite, o.controller) for o in results.outcomes][:2] == [("nominal", "unshaped"), ("nominal", "zv")]\n',
+    # Both constructors opened a session (the private server has stopped since).
+    1: "assert venv.num_envs == 64\n",
+    2: "",
+}
+PRELUDE = "import cranegym\n"
+
+
+@pytest.fixture(scope="module")
+def service() -> Iterator[str]:
+    """The server the README's ``cranegym serve --service cranegym`` starts, under a name of this run's own."""
+    with cranegym.server(threads=1) as name:
+        yield name
+
+
+def test_the_readme_has_the_blocks_this_test_knows():
+    assert len(BLOCKS) == len(CHECKS)
+    for old in SMALLER:
+        assert sum(block.count(old) for block in BLOCKS) == 1, old
+
+
+@pytest.mark.parametrize("index", range(len(BLOCKS)))
+def test_readme_block_runs(index: int, service: str, tmp_path: Path) -> None:
+    code = BLOCKS[index]
+    for old, new in SMALLER.items():
+        code = code.replace(old, new)
+    # The README's server is the one `cranegym serve --service cranegym` starts.
+    code = code.replace('service="cranegym"', f"service={service!r}")
+    prelude = "" if index == 0 else PRELUDE
+    done = subprocess.run([sys.executable, "-c", prelude + code + CHECKS[index]], cwd=tmp_path, capture_output=True, text=True, timeout=600)
+    assert done.returncode == 0, done.stderr[-3000:]
+    if index == 0:
+        # `print(cranegym.evaluation.markdown(results))`: a table per suite asked for.
+        assert "### nominal" in done.stdout and "### tower" in done.stdout and "| zvd |" in done.stdout
