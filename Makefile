@@ -10,7 +10,7 @@ export PYO3_PYTHON := $(abspath $(PY))
 export VIRTUAL_ENV := $(abspath $(VENV))
 export PATH := $(abspath $(BIN)):$(PATH)
 
-.PHONY: all install demo curves test test-rust test-python bench bench-remote soak reproduce clean
+.PHONY: all install demo curves test test-rust lint-python test-python bench bench-remote soak reproduce clean
 
 all: demo
 
@@ -43,9 +43,19 @@ test-rust: $(BIN)/activate
 	cargo clippy --workspace --all-targets --release -- -D warnings
 	cargo test --workspace --release
 
-# The fuzz suite (tests/test_fuzz.py, hypothesis) runs with the other tests;
-# venvs made before it existed get hypothesis here.
-test-python: install
+# The Python style gates (configured in pyproject.toml), pinned: ruff's
+# linter and formatter, and mypy, on the package, the agents and the tests.
+PY_SOURCES := bindings/python/python/cranegym agents tests
+lint-python: install
+	$(PY) -m pip install --quiet "ruff==0.17.5" "mypy==2.4.1"
+	$(BIN)/ruff check $(PY_SOURCES)
+	$(BIN)/ruff format --check $(PY_SOURCES)
+	$(BIN)/mypy $(PY_SOURCES)
+
+# The fuzz suite (tests/test_fuzz.py, hypothesis) and the README's Python
+# blocks (tests/test_readme.py) run with the other tests; venvs made before
+# the fuzz suite existed get hypothesis here.
+test-python: install lint-python
 	$(PY) -c "import hypothesis" 2>/dev/null || $(PY) -m pip install --quiet "hypothesis>=6.100"
 	$(PY) -m pytest tests -q
 

@@ -174,7 +174,8 @@ def main() -> None:
         jobs.append(
             ("first_release", first_release(train.load_preset(args.baseline)), args.baseline_timesteps or args.timesteps, args.seeds[:1])
         )
-    rows, curves = [], {}
+    rows: list[dict[str, Any]] = []
+    curves: dict[tuple[str, str], list[Any]] = {}
     for name, preset, timesteps, seeds in jobs:
         for seed in seeds:
             run = ROOT / "runs" / "curves" / name / f"seed{seed}"

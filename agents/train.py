@@ -38,6 +38,8 @@ import torch
 from stable_baselines3 import PPO, SAC, TD3
 from stable_baselines3.common.callbacks import BaseCallback, CallbackList
 from stable_baselines3.common.noise import NormalActionNoise
+from stable_baselines3.common.preprocessing import get_action_dim
+from stable_baselines3.common.running_mean_std import RunningMeanStd
 from stable_baselines3.common.utils import LinearSchedule
 from stable_baselines3.common.vec_env import VecEnv, VecMonitor, VecNormalize
 
@@ -101,10 +103,11 @@ class LearningCurve(BaseCallback):
         self._start = time.perf_counter()
 
     def _on_step(self) -> bool:
-        if self.num_timesteps >= self._next and len(self.model.ep_info_buffer) > 0:
+        episodes, successes = self.model.ep_info_buffer, self.model.ep_success_buffer
+        if self.num_timesteps >= self._next and episodes is not None and len(episodes) > 0:
             self._next = self.num_timesteps + self.every
-            returns = [info["r"] for info in self.model.ep_info_buffer]
-            success = list(self.model.ep_success_buffer)
+            returns = [info["r"] for info in episodes]
+            success = list(successes or ())
             self.rows.append(
                 {
                     "timesteps": self.num_timesteps,
@@ -297,6 +300,7 @@ def export_policy(model: Any, venv: VecNormalize, path: Path, controller: dict[s
     if isinstance(model, SAC):
         layers[-1]["activation"] = "tanh"
     rms = venv.obs_rms
+    assert isinstance(rms, RunningMeanStd)  # a Box observation space: one running mean
     document = {
         "format": "cranegym-mlp-v1",
         "observation_mean": rms.mean.tolist(),
@@ -348,7 +352,7 @@ def train(
         policy_kwargs=policy_kwargs,
         tensorboard_log=str(out / "tb"),
         verbose=0,
-        **hyperparameters(preset, venv.action_space.shape[0]),
+        **hyperparameters(preset, get_action_dim(venv.action_space)),
     )
     curve = LearningCurve(every=preset["selection"]["every"] // 4)
     selection = Selection(preset, out, venv)

@@ -142,5 +142,6 @@ def test_exported_policy_holds_its_action_for_the_repeat_it_was_trained_with(tmp
     sb3.__name__ = "sb3"
     # The callable runs on the suite's config with the same controller settings.
     _, _, trace, _ = evaluation.run_controller("nominal", sb3, 6, 5, overrides=controller)
-    assert rust.outcomes[0].trace.shape[0] > 30
-    np.testing.assert_allclose(rust.outcomes[0].trace[:, 8:10], trace[:, 8:10], atol=1e-5)
+    rust_trace = rust.outcomes[0].trace
+    assert rust_trace is not None and trace is not None and rust_trace.shape[0] > 30
+    np.testing.assert_allclose(rust_trace[:, 8:10], trace[:, 8:10], atol=1e-5)

@@ -25,11 +25,13 @@ def test_sb3_checker_passes():
 
 def test_make_passes_config_and_overrides():
     env = gym.make("cranegym/PolarCrane-v0", config="polar_crane_kinematic", task={"time_limit": 20.0, "axes": "all"})
+    assert isinstance(env.unwrapped, CraneEnv)
     assert env.unwrapped.config["drives"]["trolley"]["kind"] == "kinematic"
     assert env.unwrapped.config["task"]["time_limit"] == 20.0
     assert env.action_space.shape == (3,)
     assert env.observation_space.shape == (23,)
     tower = gym.make("cranegym/TowerCrane-v0")
+    assert isinstance(tower.unwrapped, CraneEnv)
     assert tower.unwrapped.config["crane"]["rail_radius"] == 50.0
 
 
@@ -105,7 +107,7 @@ def test_single_env_episode_end_and_info(at_target):
     assert terminated and not truncated
     assert info["cause"] == "success" and info["is_success"]
     assert info["episode_length"] == k + 1 == 30  # the 3 s hold at 10 Hz
-    assert reward > 40.0  # the settle bonus
+    assert float(reward) > 40.0  # the settle bonus
     assert info["final_position_error"] < 1e-9 and info["residual_swing"] < 1e-9
     with pytest.raises(cranegym.StateError, match="reset"):
         env.step(np.zeros(2, np.float32))
@@ -128,7 +130,7 @@ def test_fault_terminates_with_its_cause():
             break
     assert terminated and info["cause"] == "swing_limit"
     # The fault costs the worst return of the rest of the episode.
-    assert reward < -100.0
+    assert float(reward) < -100.0
 
 
 def test_next_step_autoreset_ignores_the_reset_steps_action(short):
@@ -298,7 +300,7 @@ def test_rgb_array_rendering():
     env.reset(seed=0)
     env.step(np.ones(2, np.float32))
     frame = env.render()
-    assert frame.shape == (400, 800, 3) and frame.dtype == np.uint8
+    assert frame is not None and frame.shape == (400, 800, 3) and frame.dtype == np.uint8
     assert frame.std() > 10  # something was drawn
     # The frame shows the state: the same state draws the same frame, a
     # moved crane another, and both views change (top: the bridge slews and

@@ -146,7 +146,9 @@ def test_exported_policy_in_rust_matches_sb3(tmp_path):
         return actions
 
     python = evaluation.evaluate({"sb3": sb3}, ["nominal"], episodes=8, seed=5)
-    np.testing.assert_allclose(rust.outcomes[0].trace[:, 8:10], python.outcomes[0].trace[:, 8:10], atol=1e-5)
+    rust_trace, python_trace = rust.outcomes[0].trace, python.outcomes[0].trace
+    assert rust_trace is not None and python_trace is not None
+    np.testing.assert_allclose(rust_trace[:, 8:10], python_trace[:, 8:10], atol=1e-5)
     np.testing.assert_allclose(rust.outcomes[0].metrics, python.outcomes[0].metrics, rtol=1e-4, atol=1e-6)
 
 
@@ -179,6 +181,7 @@ def test_render_rollout_writes_a_gif(tmp_path):
     path = render_rollout("zv", tmp_path / "rollout.gif", every=60)
     # One frame per 60 control steps of the episode's trace, each a moment of it.
     _, _, trace, _ = evaluation.run_controller("nominal", "zv", 1, 0, num_threads=1, traced=1)
+    assert trace is not None
     with Image.open(path) as gif:
         frames = [np.asarray(frame.convert("RGB")) for frame in ImageSequence.Iterator(gif)]
     assert len(frames) == len(range(0, len(trace), 60)) > 2

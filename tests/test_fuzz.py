@@ -91,7 +91,7 @@ def test_configs_and_overrides(overrides, num_envs, actions):
         event(f"refused: {type(e).__name__}")
         return
     event("built")
-    action = np.array(actions[: venv.single_action_space.shape[0]], np.float32)
+    action = np.array(actions[: venv._batch.action_size], np.float32)
     try:
         venv.reset(seed=1)
         for _ in range(3):
@@ -304,7 +304,7 @@ def test_cli(tmp_path, argv):
     if command == "evaluate" and flag != "--episodes":
         args += ["--episodes", "2"]
     try:
-        status = main(args)
+        status: int | str | None = main(args)
     except SystemExit as e:
         status = e.code
     assert status in (0, 2), (args, status)

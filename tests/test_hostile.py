@@ -99,7 +99,7 @@ def test_simulate_refuses_a_time_step_that_returns_garbage():
     with pytest.raises(cranegym.ConfigError, match=r"`substeps`: expected an integer in \[1, 1000\], got -1"):
         cranegym.simulate(None, *state, dt=0.1, substeps=-1)
     with pytest.raises(cranegym.ConfigError, match=r"`dt`: expected a number"):
-        cranegym.simulate(None, *state, dt="fast")
+        cranegym.simulate(None, *state, dt="fast")  # type: ignore[arg-type]  # deliberately wrong
 
 
 # -- silently wrong results ---------------------------------------------------------
@@ -145,9 +145,9 @@ def test_seeds_follow_one_rule_and_never_alias():
     venv, env = CraneVectorEnv(2), CraneEnv()
     for bad in (2**64, -1, 1.5, "3", True):
         with pytest.raises(cranegym.ConfigError, match="`seed`"):
-            venv.reset(seed=bad)
+            venv.reset(seed=bad)  # type: ignore[arg-type]  # deliberately wrong
         with pytest.raises(ValueError, match="`seed`"):
-            env.reset(seed=bad)
+            env.reset(seed=bad)  # type: ignore[arg-type]  # deliberately wrong
     # Env 1 of a batch seeded 2**64 - 1 would wrap to seed 0.
     with pytest.raises(cranegym.ConfigError, match=r"below 2\*\*64 - 1"):
         venv.reset(seed=2**64 - 1)
@@ -167,9 +167,9 @@ def test_seeds_follow_one_rule_and_never_alias():
 def test_reset_options_and_indices_have_clear_errors():
     venv = CraneVectorEnv(2)
     with pytest.raises(TypeError, match="options: expected a dict"):
-        venv.reset(options=[1])
+        venv.reset(options=[1])  # type: ignore[arg-type]  # deliberately wrong
     with pytest.raises(TypeError, match="options: expected a dict"):
-        CraneEnv().reset(options=[1])
+        CraneEnv().reset(options=[1])  # type: ignore[arg-type]  # deliberately wrong
     sb3 = CraneVecEnv(2)
     with pytest.raises(IndexError, match=r"env index -1: expected an integer in \[0, 1\]"):
         sb3.get_attr("episode", indices=[-1])

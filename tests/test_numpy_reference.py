@@ -2,6 +2,8 @@
 (agents/bench/numpy_crane.py), EnvPool-style: identical episodes, identical
 actions, the same observations and rewards."""
 
+from typing import Any
+
 import numpy as np
 import pytest
 
@@ -13,7 +15,7 @@ from agents.bench.numpy_crane import NumpyCraneBatch
 def test_numpy_reference_matches_the_rust_batch(preset):
     n, steps = 16, 300
     # A time cost in the reward too, so that every weight is compared.
-    overrides = {"task": {"time_limit": 1000.0, "swing_limit": 0.5, "reward": {"time_weight": 0.5}}}
+    overrides: dict[str, Any] = {"task": {"time_limit": 1000.0, "swing_limit": 0.5, "reward": {"time_weight": 0.5}}}
     rust = cranegym.CraneVectorEnv(n, config=preset, seed=3, **overrides)
     obs_rust, _ = rust.reset()
     reference = NumpyCraneBatch(cranegym.load_config(preset, overrides), n)

@@ -23,7 +23,7 @@ def start_server(service, *extra):
         stdout=subprocess.PIPE,
         text=True,
     )
-    assert process.stdout.readline().strip() == "ready"
+    assert process.stdout is not None and process.stdout.readline().strip() == "ready"
     return process
 
 
@@ -104,7 +104,7 @@ def test_sb3_ppo_trains_through_the_server(service):
     venv = VecNormalize(VecMonitor(RemoteVecEnv(4, service=service, task={"time_limit": 20.0})))
     model = PPO("MlpPolicy", venv, n_steps=256, batch_size=256, seed=0, device="cpu", policy_kwargs={"net_arch": [32, 32]})
     model.learn(total_timesteps=2048)
-    assert model.num_timesteps >= 2048 and len(model.ep_info_buffer) > 0
+    assert model.num_timesteps >= 2048 and model.ep_info_buffer is not None and len(model.ep_info_buffer) > 0
 
 
 def test_a_killed_server_is_noticed_within_a_second():
@@ -151,7 +151,7 @@ def test_a_killed_client_frees_its_pool_for_the_next_client():
             stdout=subprocess.PIPE,
             text=True,
         )
-        assert client.stdout.readline().strip() == "open"
+        assert client.stdout is not None and client.stdout.readline().strip() == "open"
         # The only session is taken.
         with pytest.raises(cranegym.ConfigError, match="maximum of 1 sessions"):
             RemoteVecEnv(2, service=name)

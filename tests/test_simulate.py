@@ -1,6 +1,7 @@
 """cranegym.simulate: shapes, dtypes, errors, and the analytic cases of the Rust tests."""
 
 import math
+from typing import Any
 
 import numpy as np
 import pytest
@@ -93,7 +94,7 @@ def test_hoist_holding_force_keeps_the_rope_length():
     ],
 )
 def test_bad_input_raises_a_clear_error(kwargs, error, match):
-    args = {"params": None, "q0": [0, 5, 10, 0, 0], "qd0": [0] * 5, "inputs": np.zeros((10, 3)), "dt": 0.1}
+    args: dict[str, Any] = {"params": None, "q0": [0, 5, 10, 0, 0], "qd0": [0] * 5, "inputs": np.zeros((10, 3)), "dt": 0.1}
     args.update(kwargs)
     with pytest.raises(error, match=match):
         cranegym.simulate(**args)

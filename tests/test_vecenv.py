@@ -1,5 +1,7 @@
 """The stable-baselines3 VecEnv contract and training with PPO, SAC and TD3."""
 
+from functools import partial
+
 import numpy as np
 import pytest
 from stable_baselines3 import PPO, SAC, TD3
@@ -25,7 +27,7 @@ def test_same_step_autoreset_with_terminal_observation(short):
         terminal = info["terminal_observation"]
         assert terminal[-1] == 0.0 and obs[i, -1] == 1.0
         # The terminal observation continues the old episode.
-        assert np.abs(terminal[:-1] - previous[i, :-1]).max() < 0.05
+        assert previous is not None and np.abs(terminal[:-1] - previous[i, :-1]).max() < 0.05
 
 
 def test_termination_is_not_marked_as_truncation(at_target):
@@ -40,7 +42,7 @@ def test_termination_is_not_marked_as_truncation(at_target):
 def test_matches_dummy_vec_env_of_single_envs(short):
     n = 4
     ours = CraneVecEnv(n, seed=20, **short)
-    reference = DummyVecEnv([lambda i=i: _seeded(CraneEnv(**short), 20 + i) for i in range(n)])
+    reference = DummyVecEnv([partial(_seeded, CraneEnv(**short), 20 + i) for i in range(n)])
     obs_a = ours.reset()
     reference.seed(20)
     obs_b = reference.reset()

@@ -48,7 +48,10 @@ def timed(step, batch: int, seconds: float) -> float:
 def raw_rust(preset: str, n: int, threads: int, seconds: float, kinematic_rate: float = 4e6) -> float:
     steps = max(20, int(seconds * kinematic_rate / n))
     out = subprocess.run([str(THROUGHPUT), preset, str(n), str(threads), str(steps)], check=True, capture_output=True, text=True).stdout
-    return float(re.search(r"([0-9.]+) M steps/s", out).group(1)) * 1e6
+    rate = re.search(r"([0-9.]+) M steps/s", out)
+    if rate is None:
+        raise RuntimeError(f"{THROUGHPUT.name} printed no rate: {out!r}")
+    return float(rate.group(1)) * 1e6
 
 
 def actions_for(n: int, size: int = 2) -> np.ndarray:

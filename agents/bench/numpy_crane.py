@@ -159,27 +159,17 @@ class NumpyCraneBatch:
         omd, rdd = u[:, 0], u[:, 1]
         g = p["gravity"]
         om2 = om * om
+        # fmt: off
+        # The two sums stay wrapped as sums rather than one term a line.
         alpha_row = (
-            -g * sa
-            + (r * om2 - rdd) * ca
-            + l * om2 * sa * ca * cb
-            + 2 * l * ad * bd * sb
-            + 2 * l * om * bd * ca * cb
-            + l * omd * ca * sb
-            - 2 * ld * ad * cb
-            + 2 * ld * om * ca * sb
+            -g * sa + (r * om2 - rdd) * ca + l * om2 * sa * ca * cb + 2 * l * ad * bd * sb + 2 * l * om * bd * ca * cb
+            + l * omd * ca * sb - 2 * ld * ad * cb + 2 * ld * om * ca * sb
         )
         beta_row = (
-            -g * ca * sb
-            + (rdd - r * om2) * sa * sb
-            - (r * omd + 2 * rd * om) * cb
-            - l * omd * sa
-            - l * ad * ad * sb * cb
-            - 2 * l * ad * om * ca * cb * cb
-            + l * om2 * ca * ca * sb * cb
-            - 2 * ld * bd
-            - 2 * ld * om * sa
+            -g * ca * sb + (rdd - r * om2) * sa * sb - (r * omd + 2 * rd * om) * cb - l * omd * sa - l * ad * ad * sb * cb
+            - 2 * l * ad * om * ca * cb * cb + l * om2 * ca * ca * sb * cb - 2 * ld * bd - 2 * ld * om * sa
         )
+        # fmt: on
         damping = p["swing_damping"] / (p["payload_mass"] * l * l)
         return alpha_row / (l * cb) - damping * ad / (cb * cb), beta_row / l - damping * bd
 

@@ -76,7 +76,7 @@ def latencies(batch, n: int, k: int, seconds: float) -> np.ndarray:
     actions = np.zeros((n, k), np.float32)
     for _ in range(20):
         buffers.step(batch, actions)
-    times = []
+    times: list[float] = []
     end = time.perf_counter() + seconds
     while time.perf_counter() < end or len(times) < 20:
         start = time.perf_counter()

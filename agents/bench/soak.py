@@ -66,6 +66,7 @@ class Client:
         threading.Thread(target=self._read, daemon=True).start()
 
     def _read(self) -> None:
+        assert self.process.stdout is not None, "started with stdout=PIPE"
         for line in self.process.stdout:
             steps, errors = line.split()
             self.steps, self.errors = int(steps), int(errors)

@@ -33,9 +33,6 @@ pub const PRESETS: &[(&str, &str)] = &[
     ("tower_crane", include_str!("../../configs/tower_crane.toml")),
 ];
 
-/// The evaluation's scenario suites (`configs/suites.toml`), as TOML text.
-pub const SUITES: &str = include_str!("../../configs/suites.toml");
-
 /// Name of the default preset.
 pub const DEFAULT_PRESET: &str = "polar_crane";
 

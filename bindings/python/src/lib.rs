@@ -537,12 +537,6 @@ fn residual_vibration(kind: &str, omega_design: f64, omegas: Vec<f64>, zeta: f64
     Ok(omegas.iter().map(|w| shaper.residual_vibration(*w, zeta)).collect())
 }
 
-/// The evaluation suites as TOML text (`configs/suites.toml`).
-#[pyfunction]
-fn suites_text() -> &'static str {
-    config::SUITES
-}
-
 /// The names of the episode-end causes, indexed by their code in `infos`.
 #[pyfunction]
 fn cause_names() -> Vec<&'static str> {
@@ -556,7 +550,7 @@ mod native {
     #[pymodule_export]
     use super::{
         Batch, Evaluation, cause_names, check_count, check_seed, design_shaper, load_config, merge_overrides, parameter_names, preset_text,
-        presets, residual_vibration, simulate, suites_text,
+        presets, residual_vibration, simulate,
     };
 
     #[pymodule_init]

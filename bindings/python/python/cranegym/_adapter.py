@@ -13,42 +13,18 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any, Protocol
+from typing import Any, Protocol, SupportsIndex
 
 import numpy as np
 import numpy.typing as npt
 from gymnasium import spaces
 
 from cranegym import _native
-from cranegym._buffers import StepBuffers, Steppable, as_actions
+from cranegym._buffers import NativeBatch, StepBuffers, as_actions
 from cranegym._config import parse
 from cranegym._spaces import action_space, observation_space
 
-__all__ = ["BatchAdapter", "BatchFactory", "InProcess", "NativeBatch", "Served"]
-
-
-class NativeBatch(Steppable, Protocol):
-    """What the adapter uses of ``_native.Batch`` and ``_native.RemoteBatch`` alike."""
-
-    @property
-    def num_envs(self) -> int: ...
-    @property
-    def observation_size(self) -> int: ...
-    @property
-    def action_size(self) -> int: ...
-    @property
-    def config_toml(self) -> str: ...
-    @property
-    def dt(self) -> float: ...
-    @property
-    def closed(self) -> bool: ...
-    def reset(
-        self,
-        observations: npt.NDArray[np.float32],
-        seed: int | Sequence[int | None] | None = None,
-        mask: npt.NDArray[np.bool_] | None = None,
-    ) -> None: ...
-    def close(self) -> None: ...
+__all__ = ["BatchAdapter", "BatchFactory", "InProcess", "Served"]
 
 
 class BatchFactory(Protocol):
@@ -149,7 +125,7 @@ class BatchAdapter:
         """Targets ``(φ*, r*, l*)`` of all envs, shape ``(num_envs, 3)``."""
         return self._local("targets").targets()
 
-    def episode(self, index: int) -> dict[str, Any]:
+    def episode(self, index: SupportsIndex) -> dict[str, Any]:
         """Env ``index``'s sampled crane parameters, target, time and steps."""
         return self._local("episode").episode(index)
 

@@ -2,32 +2,21 @@
 
 from __future__ import annotations
 
-from typing import Any, Protocol
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
 
 from cranegym import _native
 
-__all__ = ["CAUSES", "INFO_FIELDS", "Steppable", "StepBuffers", "as_actions"]
+__all__ = ["CAUSES", "INFO_FIELDS", "NativeBatch", "StepBuffers", "as_actions"]
 
 CAUSES: list[str] = _native.cause_names()
 INFO_FIELDS: list[str] = list(_native.INFO_FIELDS)
 
 
-class Steppable(Protocol):
-    """What :meth:`StepBuffers.step` needs of a batch: ``_native.Batch`` and ``_native.RemoteBatch``."""
-
-    def step(
-        self,
-        actions: npt.NDArray[np.float32],
-        observations: npt.NDArray[np.float32],
-        rewards: npt.NDArray[np.float32],
-        terminated: npt.NDArray[np.uint8],
-        truncated: npt.NDArray[np.uint8],
-        final_observations: npt.NDArray[np.float32],
-        infos: npt.NDArray[np.float64],
-    ) -> None: ...
+# The native batches a step writes through: in process or served, one interface.
+NativeBatch = _native.Batch | _native.RemoteBatch
 
 
 def as_actions(actions: Any, num_envs: int, action_size: int) -> npt.NDArray[np.float32]:
@@ -69,7 +58,7 @@ class StepBuffers:
         self.final_observations = np.empty((num_envs, observation_size), dtype=np.float32)
         self.infos = np.empty((num_envs, len(INFO_FIELDS)), dtype=np.float64)
 
-    def step(self, batch: Steppable, actions: npt.NDArray[np.float32]) -> None:
+    def step(self, batch: NativeBatch, actions: npt.NDArray[np.float32]) -> None:
         """Steps ``batch`` into these buffers (flags are written as bytes)."""
         batch.step(
             actions,

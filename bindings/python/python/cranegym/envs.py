@@ -181,7 +181,7 @@ class CraneEnv(gym.Env[np.ndarray, np.ndarray]):
         # Payload path for rendering, kept only when rendering.
         self._trace: list[np.ndarray] = []
 
-    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict[str, Any]]:
+    def reset(self, *, seed: int | np.integer | None = None, options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict[str, Any]]:
         reset_options(options)
         if seed is not None:
             seed = check_seed(seed)

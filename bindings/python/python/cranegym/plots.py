@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
+from types import ModuleType
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -16,7 +17,7 @@ COLUMN = {
 }
 
 
-def _pyplot():
+def _pyplot() -> ModuleType:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -29,7 +30,9 @@ def swing_vs_time(results: Results, suite: str, path: Path) -> Path:
     """Swing amplitude and position error vs time of the suite's first scenario, one line per controller."""
     plt = _pyplot()
     fig, (top, bottom) = plt.subplots(2, 1, figsize=(10, 6.5), sharex=True)
-    for outcome in (o for o in results.outcomes if o.suite == suite and o.trace is not None):
+    for outcome in results.outcomes:
+        if outcome.suite != suite or outcome.trace is None:
+            continue
         trace = outcome.trace[1:]
         t = trace[:, COLUMN["time"]]
         top.plot(t, np.degrees(trace[:, COLUMN["swing_amplitude"]]), lw=1.0, label=outcome.controller)

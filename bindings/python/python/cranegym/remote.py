@@ -107,11 +107,13 @@ def server(service: str | None = None, threads: int = 0, spin_us: int | None = N
             process.wait()
 
 
-def _read_line(process: subprocess.Popen, timeout: float) -> str:
+def _read_line(process: subprocess.Popen[str], timeout: float) -> str:
     import selectors
 
+    stdout = process.stdout
+    assert stdout is not None, "started with stdout=PIPE"
     selector = selectors.DefaultSelector()
-    selector.register(process.stdout, selectors.EVENT_READ)
+    selector.register(stdout, selectors.EVENT_READ)
     if not selector.select(timeout):
         raise _native.RemoteError(f"the server did not report ready within {timeout} s")
-    return process.stdout.readline()
+    return stdout.readline()

@@ -23,7 +23,7 @@ def render_frame(
     config: dict[str, Any],
     state: np.ndarray,
     target: np.ndarray,
-    trace: Sequence[np.ndarray] = (),
+    trace: Sequence[np.ndarray] | np.ndarray = (),
 ) -> np.ndarray:
     """One ``(400, 800, 3)`` uint8 frame for ``state`` (``(φ, r, l, α, β, ...)``)."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg

@@ -81,7 +81,9 @@ class CraneVecEnv(VecEnv):
     def step_async(self, actions: np.ndarray) -> None:
         self._actions = self._batch.actions(actions)
 
-    def step_wait(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[Mapping[str, Any]]]:
+    # SB3 types the infos as dicts; the ongoing envs' NO_INFO is a read-only
+    # Mapping (see the class docstring), which SB3 and its wrappers only read.
+    def step_wait(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[Mapping[str, Any]]]:  # type: ignore[override]
         if self._actions is None:
             raise _native.StateError("step_wait() without step_async()")
         buffers = self._batch.step(self._actions)

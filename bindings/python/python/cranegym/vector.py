@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, SupportsIndex
 
 import gymnasium as gym
 import numpy as np
@@ -125,7 +125,7 @@ class CraneVectorEnv(VectorEnv):
     def close_extras(self, **kwargs: Any) -> None:
         self._batch.close()
 
-    def episode(self, index: int) -> dict[str, Any]:
+    def episode(self, index: SupportsIndex) -> dict[str, Any]:
         """Env ``index``'s sampled crane parameters, target, time and steps."""
         return self._batch.episode(index)
 

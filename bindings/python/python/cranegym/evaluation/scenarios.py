@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import tomllib
+from functools import cache
+from importlib import resources
 from typing import Any
 
 from cranegym import _native
@@ -11,8 +13,14 @@ __all__ = ["suite_definition", "suites"]
 
 
 def suites() -> dict[str, dict[str, Any]]:
-    """The scenario suites (``configs/suites.toml``): name → config, overrides, description."""
-    return tomllib.loads(_native.suites_text())
+    """The scenario suites (``suites.toml``): name → config, overrides, description."""
+    return tomllib.loads(_suites_text())
+
+
+@cache
+def _suites_text() -> str:
+    # Package data: the suites belong to the side that parses them.
+    return resources.files(__package__).joinpath("suites.toml").read_text(encoding="utf-8")
 
 
 def suite_definition(suite: str) -> dict[str, Any]:
