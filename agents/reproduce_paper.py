@@ -67,9 +67,9 @@ def summary(acceleration: float, duration: float) -> dict[str, float]:
     }
 
 
-def within(gap: float, tolerance: float, form: str) -> str:
-    """ "within ``tolerance``" or "not within" it, as the largest relative ``gap`` found is, with that gap."""
-    return f"{'' if gap <= tolerance else 'not '}within {tolerance:{form}} (largest gap {gap:.2%})"
+def within(gap: float, tolerance: float, digits: int) -> str:
+    """Says "within" ``tolerance`` or "not within" it, as the largest relative ``gap`` found is, and gives that gap."""
+    return f"{'' if gap <= tolerance else 'not '}within {100 * tolerance:.{digits}f} % (largest gap {100 * gap:.2f} %)"
 
 
 def run_and_report(out: Path) -> None:
@@ -116,8 +116,8 @@ def run_and_report(out: Path) -> None:
     print(
         f"Where they differ: the study's Table 2 angles are {ratio:.0f} times smaller than the physical swing of a "
         f"10 m pendulum under these accelerations (the simulation and the small-angle closed form are "
-        f"{within(closed_form_gap, CLOSED_FORM_TOLERANCE, '.1%')} of each other); read as radians they are "
-        f"{within(radians_gap, RADIANS_TOLERANCE, '.0%')} of it"
+        f"{within(closed_form_gap, CLOSED_FORM_TOLERANCE, 1)} of each other); read as radians they are "
+        f"{within(radians_gap, RADIANS_TOLERANCE, 0)} of it"
         f"{', which suggests a unit slip in the table' if radians_gap <= RADIANS_TOLERANCE else ''}. Its 62.8 s "
         f"phase is 10 × 2π s, ten periods only for l = g; on a 10 m rope it leaves {rows[3]['residual_deg']:.2f}°, "
         f"and the study's own stated period ({STUDY_PERIOD} s, which would need l = {GRAVITY * (STUDY_PERIOD / (2 * math.pi)) ** 2:.2f} m) "
