@@ -145,3 +145,16 @@ def test_exported_policy_holds_its_action_for_the_repeat_it_was_trained_with(tmp
     rust_trace = rust.outcomes[0].trace
     assert rust_trace is not None and trace is not None and rust_trace.shape[0] > 30
     np.testing.assert_allclose(rust_trace[:, 8:10], trace[:, 8:10], atol=1e-5)
+
+
+def test_the_reproductions_claims_follow_from_its_numbers():
+    from agents import reproduce_paper as paper
+
+    # The printed verdict is the computed one, either way.
+    assert paper.within(0.002, 0.003, 1) == "within 0.3 % (largest gap 0.20 %)"
+    assert paper.within(0.004, 0.003, 1) == "not within 0.3 % (largest gap 0.40 %)"
+    # The simulated residual swing of a 10 s phase is linear in the
+    # acceleration and matches the small-angle closed form.
+    low, high = paper.summary(0.1, 10.0), paper.summary(0.2, 10.0)
+    assert high["residual_deg"] == pytest.approx(2 * low["residual_deg"], rel=1e-3)
+    assert abs(high["residual_deg"] / high["analytic_residual_deg"] - 1) < 0.01
