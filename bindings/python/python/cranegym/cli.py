@@ -22,6 +22,8 @@ from typing import NoReturn
 
 import numpy as np
 
+__all__ = ["main"]
+
 
 def _evaluate(args: argparse.Namespace) -> int:
     from cranegym import evaluation

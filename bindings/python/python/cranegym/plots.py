@@ -8,6 +8,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+__all__ = ["COLUMN", "sensitivity", "settle_times", "swing_vs_time", "write_all"]
+
 if TYPE_CHECKING:
     from cranegym.evaluation import Results
 

@@ -8,6 +8,8 @@ from typing import Any
 
 import numpy as np
 
+__all__ = ["render_frame"]
+
 WIDTH, HEIGHT, DPI = 800, 400, 100
 
 

@@ -9,6 +9,8 @@ import numpy as np
 
 from cranegym import _native
 
+__all__ = ["STATE_NAMES", "simulate"]
+
 STATE_NAMES = ("phi", "r", "l", "alpha", "beta", "phi_dot", "r_dot", "l_dot", "alpha_dot", "beta_dot")
 
 
