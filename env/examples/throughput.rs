@@ -3,8 +3,7 @@
 
 use std::time::Instant;
 
-use cranegym_env::batch::{AutoReset, Batch, INFO_FIELDS, StepOutput};
-use cranegym_env::config::EnvConfig;
+use cranegym_env::{AutoReset, Batch, EnvConfig, INFO_FIELDS, StepOutput};
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let args: Vec<String> = std::env::args().skip(1).collect();

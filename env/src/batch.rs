@@ -355,7 +355,7 @@ impl Batch {
 
 /// Checks that `seed + offset` (the seed of env `offset`) is a seed, so that
 /// no two envs share a stream by wrapping around 2^64.
-pub fn env_seed(name: &str, seed: u64, offset: usize) -> Result<u64> {
+pub(crate) fn env_seed(name: &str, seed: u64, offset: usize) -> Result<u64> {
     seed.checked_add(offset as u64).ok_or_else(|| {
         CraneError::invalid(name, seed, format!("a seed <= 2**64 - {} so that env i's seed + i stays below 2**64", offset as u128 + 1))
     })

@@ -231,7 +231,7 @@ impl Default for RewardConfig {
     }
 }
 
-/// The transfer task (DESIGN §4).
+/// The transfer task (`docs/task.md`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct TaskConfig {
@@ -619,7 +619,7 @@ fn resolve(spec: &str, depth: usize) -> Result<toml::Table> {
 /// `[crane]` value the layer sets explicitly wins, so the `[randomize]`
 /// entry it inherits for that parameter is dropped; a layer that sets both
 /// keeps both (the value is the nominal one, the draw is per episode).
-pub fn merge_layer(into: &mut toml::Table, from: toml::Table) {
+pub(crate) fn merge_layer(into: &mut toml::Table, from: toml::Table) {
     if let Some(toml::Value::Table(crane)) = from.get("crane") {
         let randomized_here = |name: &str| matches!(from.get("randomize"), Some(toml::Value::Table(r)) if r.contains_key(name));
         if let Some(toml::Value::Table(inherited)) = into.get_mut("randomize") {
@@ -632,7 +632,7 @@ pub fn merge_layer(into: &mut toml::Table, from: toml::Table) {
 /// Deep merge: tables merge key by key, any other value replaces. A
 /// distribution table (`{ uniform = [...] }` ...) is a value, not a section,
 /// so it replaces too.
-pub fn merge(into: &mut toml::Table, from: toml::Table) {
+pub(crate) fn merge(into: &mut toml::Table, from: toml::Table) {
     for (key, value) in from {
         match (into.get_mut(&key), value) {
             (Some(toml::Value::Table(existing)), toml::Value::Table(incoming))

@@ -2,14 +2,13 @@
 //! moves, unshaped or input-shaped, a gain-scheduled LQR, and exported
 //! policy MLPs.
 
-use crate::config::{ActionMode, EnvConfig};
-use crate::dynamics::{ALPHA, BETA, CraneState, L, PHI, R};
-use crate::env::{CraneEnv, Episode};
+use crate::config::EnvConfig;
+use crate::dynamics::{ALPHA, BETA, L, PHI, R, wrap_angle};
+use crate::env::CraneEnv;
 use crate::error::{CraneError, Result, check_finite};
+use crate::operator::{Operator, max_speeds, plans, require_speed_mode};
 use crate::policy::Mlp;
 use crate::profile::Trapezoid;
-use crate::shaper::{DEFAULT_V_TOL, Shaper, ShaperFilter, ShaperKind};
-use crate::task::wrap_angle;
 
 /// Produces an action from an environment's state and observation.
 pub trait Controller: Send {
@@ -20,71 +19,6 @@ pub trait Controller: Send {
     fn act(&mut self, env: &CraneEnv, observation: &[f32], action: &mut [f32]);
 }
 
-/// The operator: a time-optimal trapezoidal speed profile per commanded axis
-/// from the start to the target (DESIGN §6), optionally input-shaped.
-///
-/// The shaper is designed every step for the undamped pendulum frequency
-/// `√(g / l̂)` of the rope length the controllers are told, `l̂ = l (1 + e)`
-/// with the episode's `rope_estimate_error` `e` (0 unless a suite studies a
-/// mis-estimated length); impulse times thus follow the rope while hoisting.
-/// Shaping delays the move by the shaper's duration and leaves the distance
-/// unchanged (the amplitudes sum to one).
-#[derive(Debug, Clone, PartialEq)]
-pub struct Operator {
-    shaper: Option<ShaperKind>,
-    plans: [Option<Trapezoid>; 3],
-    filters: [ShaperFilter; 3],
-    steps: u32,
-}
-
-impl Operator {
-    /// An operator controller for `config`, shaped by `shaper` (`None`:
-    /// unshaped); its actions are speed references, so the config's
-    /// `action_mode` must be `speed`.
-    pub fn new(config: &EnvConfig, shaper: Option<ShaperKind>) -> Result<Self> {
-        require_speed_mode(config, "the operator profiles")?;
-        Ok(Self::embedded(config, shaper))
-    }
-
-    /// The operator inside a residual env (no check of the action mode).
-    pub(crate) fn embedded(config: &EnvConfig, shaper: Option<ShaperKind>) -> Self {
-        let dt = config.sim.dt;
-        Self { shaper, plans: [None; 3], filters: std::array::from_fn(|_| ShaperFilter::new(dt)), steps: 0 }
-    }
-
-    /// The shaper for the estimated rope length `rope_estimate` and gravity
-    /// `g`, as designed now.
-    pub fn design(&self, rope_estimate: f64, gravity: f64) -> Option<Shaper> {
-        let kind = self.shaper?;
-        Shaper::design(kind, (gravity / rope_estimate).sqrt(), 0.0, DEFAULT_V_TOL).ok()
-    }
-
-    /// Plans the moves of an episode starting in `crane`.
-    pub fn start(&mut self, config: &EnvConfig, episode: &Episode, crane: &CraneState) {
-        self.plans = plans(config, episode, crane);
-        self.filters = std::array::from_fn(|_| ShaperFilter::new(config.sim.dt));
-        self.steps = 0;
-    }
-
-    /// Writes the speed references of the next step (fractions of
-    /// `max_speed`, one per commanded axis) into `action`.
-    pub fn command(&mut self, config: &EnvConfig, episode: &Episode, crane: &CraneState, action: &mut [f32]) {
-        let dt = config.sim.dt;
-        let t = f64::from(self.steps) * dt;
-        self.steps += 1;
-        let shaper = self.design(estimated_rope(episode, crane), episode.params.gravity);
-        let max_speed = max_speeds(config);
-        for (axis, slot) in action.iter_mut().enumerate() {
-            let reference = self.plans[axis].map_or(0.0, |p| p.mean_speed(t, dt) / max_speed[axis]);
-            let shaped = match &shaper {
-                Some(s) => self.filters[axis].apply(s, reference),
-                None => reference,
-            };
-            *slot = shaped as f32;
-        }
-    }
-}
-
 impl Controller for Operator {
     fn reset(&mut self, env: &CraneEnv) {
         self.start(env.config(), env.episode(), &env.state().crane);
@@ -93,41 +27,6 @@ impl Controller for Operator {
     fn act(&mut self, env: &CraneEnv, _observation: &[f32], action: &mut [f32]) {
         self.command(env.config(), env.episode(), &env.state().crane, action);
     }
-}
-
-/// Controllers that write speed references need a config whose actions are
-/// speed references.
-fn require_speed_mode(config: &EnvConfig, who: &str) -> Result<()> {
-    if config.task.action_mode == ActionMode::Speed {
-        return Ok(());
-    }
-    Err(CraneError::invalid(
-        "task.action_mode",
-        format!("{:?}", config.task.action_mode).to_lowercase(),
-        format!("speed references for {who} (\"speed\")"),
-    ))
-}
-
-/// The rope length the controllers are told, `l (1 + e)` [m].
-#[inline]
-pub fn estimated_rope(episode: &Episode, crane: &CraneState) -> f64 {
-    crane.q[L] * (1.0 + episode.rope_estimate_error)
-}
-
-fn max_speeds(config: &EnvConfig) -> [f64; 3] {
-    let d = &config.drives;
-    [d.slew.max_speed, d.trolley.max_speed, d.hoist.max_speed]
-}
-
-/// The time-optimal moves of the commanded axes from `crane` to the target.
-fn plans(config: &EnvConfig, episode: &Episode, crane: &CraneState) -> [Option<Trapezoid>; 3] {
-    let q = &crane.q;
-    let target = &episode.target;
-    let d = &config.drives;
-    let distances = [wrap_angle(target.slew - q[PHI]), target.trolley - q[R], target.rope - q[L]];
-    let drives = [&d.slew, &d.trolley, &d.hoist];
-    let axes = config.task.axes.count();
-    std::array::from_fn(|i| (i < axes).then(|| Trapezoid::plan(distances[i], drives[i].max_speed, drives[i].max_accel)))
 }
 
 /// LQR gains of the two horizontal axes at one rope length: the speed
@@ -203,7 +102,7 @@ impl Controller for Lqr {
         self.steps += 1;
         let crane = &env.state().crane;
         let (q, qd) = (&crane.q, &crane.qd);
-        let gains = self.gains(estimated_rope(env.episode(), crane));
+        let gains = self.gains(env.episode().estimated_rope(crane));
         let max_speed = max_speeds(config);
         // The slew works in arc length at the trolley radius, so that both
         // axes share one pendulum model; the radius is kept away from the

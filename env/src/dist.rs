@@ -1,5 +1,6 @@
 //! Per-episode distributions of a scalar: a fixed value or a
-//! `uniform`/`loguniform`/`choice` distribution (DESIGN §3).
+//! `uniform`/`loguniform`/`choice` distribution (`docs/task.md`,
+//! "Randomization").
 //!
 //! In TOML a fixed value is a number, a distribution a one-key inline table:
 //! `payload_mass = { uniform = [1.0e4, 2.17e5] }`,

@@ -1,4 +1,4 @@
-//! Speed-reference drives (DESIGN §2.2, issue "drive models").
+//! Speed-reference drives (`docs/model.md`, "Drives").
 //!
 //! Both kinds start with the same reference shaping: the commanded speed is
 //! approached along a first-order lag of time constant `τ`, with the rate
@@ -18,7 +18,7 @@
 //! Drive states are integrated with the mechanics in the same RK4 step.
 
 use crate::config::ActionMode;
-use crate::params::{CraneParams, DriveKind, DriveParams, DriveSet};
+use crate::params::{Axis, CraneParams, DriveKind, DriveParams, DriveSet};
 
 /// PI gains of the three axes.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -37,10 +37,10 @@ impl DriveGains {
         let m12 = params.trolley_mass + params.payload_mass;
         let inertia = [params.bridge_inertia + m12 * radius * radius, m12, params.payload_mass + params.hoist_mass];
         let mut gains = Self::default();
-        for (axis, drive) in drives.axes().iter().enumerate() {
-            let w = drive.bandwidth;
-            gains.kp[axis] = 2.0 * w * inertia[axis];
-            gains.ki[axis] = w * w * inertia[axis];
+        for axis in Axis::ALL {
+            let (w, i) = (drives[axis].bandwidth, axis.index());
+            gains.kp[i] = 2.0 * w * inertia[i];
+            gains.ki[i] = w * w * inertia[i];
         }
         gains
     }
@@ -71,7 +71,7 @@ impl DriveState {
 /// acceleration in `±max_accel`, limited so that `x` approaches `±max_speed`
 /// along the same first-order lag instead of crossing it.
 #[inline]
-pub fn shaped_rate(drive: &DriveParams, mode: ActionMode, command: f64, x: f64) -> f64 {
+pub(crate) fn shaped_rate(drive: &DriveParams, mode: ActionMode, command: f64, x: f64) -> f64 {
     // A product with the reciprocal, which the compiler hoists out of the
     // RK4 stages, instead of a division per evaluation.
     let rate = drive.time_constant.recip();
@@ -83,7 +83,7 @@ pub fn shaped_rate(drive: &DriveParams, mode: ActionMode, command: f64, x: f64) 
 
 /// Axis input and drive-state rates for one axis.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct AxisOutput {
+pub(crate) struct AxisOutput {
     /// Acceleration (kinematic) or generalised force (force) on the axis.
     pub input: f64,
     /// `ẇ`.
@@ -94,11 +94,11 @@ pub struct AxisOutput {
 
 /// Evaluates the drive of axis `axis` at axis speed `speed`.
 #[inline]
-pub fn axis_output(
+pub(crate) fn axis_output(
     drive: &DriveParams,
     mode: ActionMode,
     gains: &DriveGains,
-    axis: usize,
+    axis: Axis,
     command: f64,
     speed: f64,
     state: &DriveState,
@@ -106,10 +106,11 @@ pub fn axis_output(
     match drive.kind {
         DriveKind::Kinematic => AxisOutput { input: shaped_rate(drive, mode, command, speed), setpoint_rate: 0.0, integral_rate: 0.0 },
         DriveKind::Force => {
-            let (kp, ki) = (gains.kp[axis], gains.ki[axis]);
-            let setpoint = state.setpoint[axis];
+            let i = axis.index();
+            let (kp, ki) = (gains.kp[i], gains.ki[i]);
+            let setpoint = state.setpoint[i];
             let error = setpoint - speed;
-            let demand = kp * error + state.integral[axis];
+            let demand = kp * error + state.integral[i];
             let force = demand.clamp(-drive.max_force, drive.max_force);
             AxisOutput {
                 input: force,

@@ -1,4 +1,5 @@
-//! Equations of motion of the polar crane (DESIGN §2.2).
+//! Equations of motion of the polar crane (`docs/model.md`, "Coordinates"
+//! and "Equations of motion").
 //!
 //! Generalised coordinates `q = (φ, r, l, α, β)`: slew angle, trolley radius,
 //! rope length, radial and tangential swing. The payload sits at
@@ -16,6 +17,8 @@
 //! result against complex-step derivatives of `T − V`.
 //!
 //! No small-angle simplification is made anywhere.
+
+use std::f64::consts::TAU;
 
 use nalgebra::{SMatrix, SVector, Vector3};
 
@@ -66,7 +69,7 @@ impl CraneState {
 
     /// Sines and cosines of the swing angles.
     #[inline]
-    pub fn swing_trig(&self) -> SwingTrig {
+    pub(crate) fn swing_trig(&self) -> SwingTrig {
         let (sa, ca) = self.q[ALPHA].sin_cos();
         let (sb, cb) = self.q[BETA].sin_cos();
         SwingTrig { sa, ca, sb, cb }
@@ -79,7 +82,7 @@ impl CraneState {
 
     /// [`CraneState::payload_position`] with the swing trigonometry at hand.
     #[inline]
-    pub fn payload_position_with(&self, t: &SwingTrig) -> Vector3<f64> {
+    pub(crate) fn payload_position_with(&self, t: &SwingTrig) -> Vector3<f64> {
         let (r, l) = (self.q[R], self.q[L]);
         Vector3::new(r + l * t.sa * t.cb, l * t.sb, -l * t.ca * t.cb)
     }
@@ -88,7 +91,7 @@ impl CraneState {
 /// `sin α, cos α, sin β, cos β` of a state, computed once where several
 /// quantities need them.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct SwingTrig {
+pub(crate) struct SwingTrig {
     /// `sin α`.
     pub sa: f64,
     /// `cos α`.
@@ -99,29 +102,18 @@ pub struct SwingTrig {
     pub cb: f64,
 }
 
-/// Why a state left the model's domain.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Fault {
-    /// A coordinate or rate became NaN or infinite.
-    NonFinite,
-    /// `|β|` reached [`BETA_LIMIT`], where the swing coordinates degenerate.
-    SwingDomain,
-}
-
-impl std::fmt::Display for Fault {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        match self {
-            Fault::NonFinite => write!(f, "the state became non-finite"),
-            Fault::SwingDomain => write!(f, "|beta| reached the model's limit of 85 degrees"),
-        }
-    }
+/// `x` wrapped to `[−π, π]` (by the nearest whole turn, which is cheaper
+/// than a floating-point remainder).
+#[inline]
+pub(crate) fn wrap_angle(x: f64) -> f64 {
+    x - TAU * (x * (1.0 / TAU)).round()
 }
 
 /// Payload kinematics in the rotating frame: position `ρ`, Jacobian
 /// `A = ∂v/∂q̇` (3×5) and bias acceleration `b` such that the inertial
 /// acceleration in bridge components is `A q̈ + b`.
 #[derive(Debug, Clone, Copy)]
-pub struct PointKinematics {
+pub(crate) struct PointKinematics {
     /// Jacobian `A` (rows `e_r, e_t, e_z`; columns `φ, r, l, α, β`).
     pub jacobian: SMatrix<f64, 3, 5>,
     /// Bias acceleration `b = J̇ q̇` in bridge components [m/s²].
@@ -129,7 +121,7 @@ pub struct PointKinematics {
 }
 
 /// Payload Jacobian and bias acceleration at `(q, q̇)`.
-pub fn payload_kinematics(state: &CraneState) -> PointKinematics {
+pub(crate) fn payload_kinematics(state: &CraneState) -> PointKinematics {
     let (q, qd) = (&state.q, &state.qd);
     let (sa, ca) = q[ALPHA].sin_cos();
     let (sb, cb) = q[BETA].sin_cos();
@@ -245,8 +237,8 @@ pub fn accelerations(params: &CraneParams, kinds: [DriveKind; 3], state: &CraneS
 }
 
 /// Swing accelerations `(α̈, β̈)` for prescribed `(φ̈, r̈, l̈)`: the swing rows
-/// of the Lagrangian, divided through by `m2 l cβ` and `m2 l` (DESIGN §2.2,
-/// kinematic drives), plus swing damping. The hoist acceleration does not
+/// of the Lagrangian, divided through by `m2 l cβ` and `m2 l` (`docs/model.md`,
+/// "Drives": kinematic drives), plus swing damping. The hoist acceleration does not
 /// enter: it acts along the rope.
 #[inline(always)]
 pub fn kinematic_swing(params: &CraneParams, state: &CraneState, u: [f64; 3]) -> (f64, f64) {

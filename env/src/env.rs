@@ -1,9 +1,10 @@
 //! One environment: episode sampling and the control step.
 //!
-//! Following gymnax/brax, the per-episode constants ([`Episode`]: sampled
-//! parameters, drive gains, target) are separate from the state that a step
-//! advances ([`EnvState`]), and [`step`] is a function of `(config, episode,
-//! state, action)` alone. [`CraneEnv`] adds the episode's RNG stream and the
+//! Following gymnax/brax, the per-episode constants
+//! ([`crate::episode::Episode`]: sampled parameters, drive gains, target)
+//! are separate from the state that a step advances
+//! ([`crate::state::EnvState`]), and [`step`] is a function of `(config,
+//! episode, state, action)` alone. [`CraneEnv`] adds the episode's RNG stream and the
 //! bookkeeping that resets need; the batch in [`crate::batch`] owns many of
 //! them and never touches the physics.
 
@@ -15,58 +16,14 @@ use rand_distr::{Distribution, StandardNormal};
 use rand_pcg::Pcg64;
 
 use crate::config::{ActionAxes, ActionMode, EnvConfig};
-use crate::controller::Operator;
 use crate::drive::{DriveGains, DriveState, axis_output, shaped_rate};
-use crate::dynamics::{self, CraneState, Fault, L, Vec5};
-use crate::integrator::{StopEvents, apply_stops, check_domain, rk4};
-use crate::params::CraneParams;
-use crate::params::DriveKind;
-use crate::simulate;
-use crate::task::{self, Cause, ObservationScales, Target};
-
-/// Everything fixed for the duration of an episode.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Episode {
-    /// The crane parameters drawn for this episode.
-    pub params: CraneParams,
-    /// PI gains designed for this episode's payload.
-    pub gains: DriveGains,
-    /// The target.
-    pub target: Target,
-    /// Relative error `e` of the rope length the controllers are told,
-    /// `l̂ = l (1 + e)` (`task.rope_estimate_error`).
-    pub rope_estimate_error: f64,
-}
-
-/// Everything a step advances.
-#[derive(Debug, Clone, PartialEq)]
-pub struct EnvState {
-    /// Mechanical state.
-    pub crane: CraneState,
-    /// Drive states.
-    pub drives: DriveState,
-    /// Time since the episode started [s].
-    pub time: f64,
-    /// Steps taken in this episode.
-    pub steps: u32,
-    /// The action applied at the last step (after delay), per axis; zero for
-    /// uncommanded axes.
-    pub previous_action: [f64; 3],
-    /// Actions waiting out the configured delay, oldest first.
-    pub delayed: Vec<[f64; 3]>,
-    /// Time the success tolerances have been held [s].
-    pub hold: f64,
-    /// Sum of rewards so far.
-    pub episode_return: f64,
-    /// Largest swing angle `max(|α|, |β|)` so far [rad].
-    pub peak_swing: f64,
-    /// Target minus payload in bridge components `(e_r, e_t)` [m], as of the
-    /// last step (computed once for reward and observation).
-    pub payload_error: (f64, f64),
-    /// The shaped operator whose command a residual action corrects
-    /// (`action_mode = "residual"`; `None` otherwise).
-    pub operator: Option<Operator>,
-}
+use crate::dynamics::{self, ALPHA, BETA, CraneState, L, Vec5};
+use crate::episode::{Episode, Target};
+use crate::integrator::{advance, advance_mechanics, mechanics, set_mechanics};
+use crate::operator::Operator;
+use crate::params::{Axis, DriveKind, DriveParams};
+use crate::state::EnvState;
+use crate::task::{self, Assessment, Cause, ObservationScales};
 
 /// Outcome of one step.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -169,7 +126,7 @@ fn commands(config: &EnvConfig, episode: &Episode, state: &EnvState, action: &[f
         ActionMode::Acceleration => ActionMode::Acceleration,
         ActionMode::Speed | ActionMode::Residual => ActionMode::Speed,
     };
-    let scale = |drive: &crate::params::DriveParams| match mode {
+    let scale = |drive: &DriveParams| match mode {
         ActionMode::Acceleration => drive.max_accel,
         ActionMode::Speed | ActionMode::Residual => drive.max_speed,
     };
@@ -193,104 +150,34 @@ fn commands(config: &EnvConfig, episode: &Episode, state: &EnvState, action: &[f
     (command, modes)
 }
 
-/// State vector of the closed loop: `(q, q̇, w, z)`.
+/// Closed-loop state of force drives: `(q, q̇)`, then the setpoints `w` and
+/// the PI integrators `z` of the three axes.
 type LoopState = SVector<f64, 16>;
 
 fn pack(crane: &CraneState, drives: &DriveState) -> LoopState {
     let mut y = LoopState::zeros();
-    y.fixed_rows_mut::<5>(0).copy_from(&crane.q);
-    y.fixed_rows_mut::<5>(5).copy_from(&crane.qd);
-    for axis in 0..3 {
-        y[10 + axis] = drives.setpoint[axis];
-        y[13 + axis] = drives.integral[axis];
+    set_mechanics(&mut y, crane);
+    for axis in Axis::ALL {
+        y[10 + axis.index()] = drives.setpoint[axis.index()];
+        y[13 + axis.index()] = drives.integral[axis.index()];
     }
     y
 }
 
-fn unpack(y: &LoopState) -> (CraneState, DriveState) {
-    let crane = CraneState { q: y.fixed_rows::<5>(0).into_owned(), qd: y.fixed_rows::<5>(5).into_owned() };
-    let drives = DriveState { setpoint: [y[10], y[11], y[12]], integral: [y[13], y[14], y[15]] };
-    (crane, drives)
-}
-
-/// One control period of the mechanics and the force drives' states
-/// `(q, q̇, w, z)`, integrated together.
-fn advance_closed_loop(
-    config: &EnvConfig,
-    episode: &Episode,
-    state: &mut EnvState,
-    command: &[f64; 3],
-    modes: &[ActionMode; 3],
-) -> Result<StopEvents, Fault> {
-    let params = &episode.params;
-    let kinds = config.drives.kinds();
-    let drives = config.drives.axes();
-    let h = config.sim.substep();
-    let mut events = StopEvents::default();
-    for _ in 0..config.sim.substeps {
-        let y = pack(&state.crane, &state.drives);
-        let next = rk4(&y, h, |y| {
-            let (crane, drive_state) = unpack(y);
-            let mut u = [0.0; 3];
-            let mut rates = [0.0; 6];
-            for axis in 0..3 {
-                let out = axis_output(drives[axis], modes[axis], &episode.gains, axis, command[axis], crane.qd[axis], &drive_state);
-                u[axis] = out.input;
-                rates[axis] = out.setpoint_rate;
-                rates[3 + axis] = out.integral_rate;
-            }
-            let qdd = dynamics::accelerations(params, kinds, &crane, u);
-            let mut dy = LoopState::zeros();
-            dy.fixed_rows_mut::<5>(0).copy_from(&crane.qd);
-            dy.fixed_rows_mut::<5>(5).copy_from(&qdd);
-            dy.fixed_rows_mut::<6>(10).copy_from_slice(&rates);
-            dy
-        });
-        let (crane, drive_state) = unpack(&next);
-        state.crane = crane;
-        state.drives = drive_state;
-        let stops = apply_stops(params, kinds, &mut state.crane);
-        events.trolley |= stops.trolley;
-        events.hoist |= stops.hoist;
-        check_domain(&state.crane)?;
-    }
-    Ok(events)
+fn drive_state(y: &LoopState) -> DriveState {
+    DriveState { setpoint: [y[10], y[11], y[12]], integral: [y[13], y[14], y[15]] }
 }
 
 /// Advances `state` by one control period under `action` (any length up to
-/// 3; entries are clipped to `[−1, 1]`, missing axes are zero) and scores it.
-/// Noise for the observation is not drawn here: the step is deterministic.
+/// 3; entries are clipped to `[−1, 1]`, missing axes are zero) and scores it
+/// (`docs/task.md`): the action goes through the delay line, the crane is
+/// integrated, the outcome classified and the step rewarded. Noise for the
+/// observation is not drawn here: the step is deterministic.
 pub fn step(config: &EnvConfig, episode: &Episode, state: &mut EnvState, action: &[f32]) -> Transition {
-    let mut applied = [0.0; 3];
-    for (slot, a) in applied.iter_mut().zip(action) {
-        *slot = f64::from(*a).clamp(-1.0, 1.0);
-    }
-    add_residual(config, episode, state, &mut applied);
-    if !state.delayed.is_empty() {
-        state.delayed.push(applied);
-        applied = state.delayed.remove(0);
-    }
-    let (command, modes) = commands(config, episode, state, &applied);
+    let applied = delay(config, episode, state, action);
     let (ex, ey) = state.payload_error;
     let previous_distance = (ex * ex + ey * ey).sqrt();
-    let params = &episode.params;
-    let kinds = config.drives.kinds();
-    let drives = config.drives.axes();
-
-    let stepped = if kinds == [DriveKind::Kinematic; 3] {
-        // No drive states: integrate the mechanics alone, the drives'
-        // accelerations following the axis speeds.
-        simulate::advance_with(params, kinds, &mut state.crane, config.sim.dt, config.sim.substeps, |crane| {
-            std::array::from_fn(|axis| shaped_rate(drives[axis], modes[axis], command[axis], crane.qd[axis]))
-        })
-    } else {
-        advance_closed_loop(config, episode, state, &command, &modes)
-    };
-    let mut cause = match stepped {
-        Err(_) => Cause::InvalidState,
-        Ok(stops) if stops.trolley => Cause::EndStop,
-        Ok(_) => Cause::Running,
-    };
+    let cause = integrate(config, episode, state, &applied);
     state.steps += 1;
     state.time = f64::from(state.steps) * config.sim.dt;
 
@@ -300,35 +187,11 @@ pub fn step(config: &EnvConfig, episode: &Episode, state: &mut EnvState, action:
         change[i] = applied[i] - state.previous_action[i];
     }
     state.previous_action = applied;
+    let assessment = (cause != Cause::InvalidState)
+        .then(|| task::assess(config, &episode.params, &state.crane, &episode.target, &change[..axes], previous_distance));
 
-    let assessment = if cause == Cause::InvalidState {
-        None
-    } else {
-        Some(task::assess(config, params, &state.crane, &episode.target, &change[..axes], previous_distance))
-    };
-    let mut reward = assessment.map_or(-1.0, |a| a.reward);
-    let swing = state.crane.q[dynamics::ALPHA].abs().max(state.crane.q[dynamics::BETA].abs());
-    if swing.is_finite() {
-        state.peak_swing = state.peak_swing.max(swing);
-    }
-    if cause == Cause::Running {
-        if swing > config.task.swing_limit {
-            cause = Cause::SwingLimit;
-        } else if let Some(a) = assessment {
-            state.hold = if a.in_tolerance { state.hold + config.sim.dt } else { 0.0 };
-            // Compare with half a step of slack: `hold` is a sum of dt.
-            if state.hold >= config.task.hold_time - 0.5 * config.sim.dt {
-                cause = Cause::Success;
-            }
-        }
-    }
-    let steps_left = task::episode_steps(config) - f64::from(state.steps);
-    match cause {
-        Cause::Success => reward += config.task.reward.settle_bonus,
-        Cause::EndStop | Cause::SwingLimit | Cause::InvalidState => reward -= steps_left.max(0.0),
-        Cause::Running if steps_left <= 0.0 => cause = Cause::TimeLimit,
-        _ => {}
-    }
+    let cause = classify(config, state, cause, assessment.as_ref());
+    let reward = reward(config, state, cause, assessment.as_ref());
     state.episode_return += reward;
     state.payload_error = assessment.map_or((f64::NAN, f64::NAN), |a| a.payload_error);
     Transition {
@@ -338,6 +201,110 @@ pub fn step(config: &EnvConfig, episode: &Episode, state: &mut EnvState, action:
         swing_amplitude: assessment.map_or(f64::NAN, |a| a.swing_amplitude),
         in_tolerance: assessment.is_some_and(|a| a.in_tolerance),
     }
+}
+
+/// The action this step applies: `action` clipped to `[−1, 1]`, added to
+/// the operator's command in residual mode, and the one that has waited out
+/// `task.action_delay` periods in the delay line.
+fn delay(config: &EnvConfig, episode: &Episode, state: &mut EnvState, action: &[f32]) -> [f64; 3] {
+    let mut applied = [0.0; 3];
+    for (slot, a) in applied.iter_mut().zip(action) {
+        *slot = f64::from(*a).clamp(-1.0, 1.0);
+    }
+    add_residual(config, episode, state, &mut applied);
+    if !state.delayed.is_empty() {
+        state.delayed.push(applied);
+        applied = state.delayed.remove(0);
+    }
+    applied
+}
+
+/// Integrates one control period under the applied action
+/// (`docs/model.md`, "Integration and guards"): the mechanics alone when
+/// every drive is kinematic (no drive states), the mechanics and the force
+/// drives' states together otherwise. Returns [`Cause::InvalidState`] on a
+/// fault, [`Cause::EndStop`] if the trolley hit a stop, else
+/// [`Cause::Running`].
+fn integrate(config: &EnvConfig, episode: &Episode, state: &mut EnvState, applied: &[f64; 3]) -> Cause {
+    let (command, modes) = commands(config, episode, state, applied);
+    let params = &episode.params;
+    let kinds = config.drives.kinds();
+    let drives = &config.drives;
+    let (dt, substeps) = (config.sim.dt, config.sim.substeps);
+    let stepped = if kinds == [DriveKind::Kinematic; 3] {
+        // The drives' accelerations follow the axis speeds.
+        advance_mechanics(params, kinds, &mut state.crane, dt, substeps, |crane| {
+            Axis::ALL.map(|axis| shaped_rate(&drives[axis], modes[axis.index()], command[axis.index()], crane.qd[axis.index()]))
+        })
+    } else {
+        let mut y = pack(&state.crane, &state.drives);
+        let stepped = advance(params, kinds, &mut y, dt, substeps, |y| {
+            let (crane, drive_state) = (mechanics(y), drive_state(y));
+            let mut u = [0.0; 3];
+            let mut rates = LoopState::zeros();
+            for axis in Axis::ALL {
+                let i = axis.index();
+                let out = axis_output(&drives[axis], modes[i], &episode.gains, axis, command[i], crane.qd[i], &drive_state);
+                u[i] = out.input;
+                rates[10 + i] = out.setpoint_rate;
+                rates[13 + i] = out.integral_rate;
+            }
+            let qdd = dynamics::accelerations(params, kinds, &crane, u);
+            set_mechanics(&mut rates, &CraneState { q: crane.qd, qd: qdd });
+            rates
+        });
+        state.crane = mechanics(&y);
+        state.drives = drive_state(&y);
+        stepped
+    };
+    match stepped {
+        Err(_) => Cause::InvalidState,
+        Ok(stops) if stops.trolley => Cause::EndStop,
+        Ok(_) => Cause::Running,
+    }
+}
+
+/// How the step ended (`docs/task.md`, "Episode end"): a fault from the
+/// integration stands; otherwise the swing limit, a success once the
+/// tolerances have held for `hold_time`, or the time limit. Updates the peak
+/// swing and the hold time on the way.
+fn classify(config: &EnvConfig, state: &mut EnvState, cause: Cause, assessment: Option<&Assessment>) -> Cause {
+    let swing = state.crane.q[ALPHA].abs().max(state.crane.q[BETA].abs());
+    if swing.is_finite() {
+        state.peak_swing = state.peak_swing.max(swing);
+    }
+    if cause != Cause::Running {
+        return cause;
+    }
+    if swing > config.task.swing_limit {
+        return Cause::SwingLimit;
+    }
+    if let Some(a) = assessment {
+        state.hold = if a.in_tolerance { state.hold + config.sim.dt } else { 0.0 };
+        // Compare with half a step of slack: `hold` is a sum of dt.
+        if state.hold >= config.task.hold_time - 0.5 * config.sim.dt {
+            return Cause::Success;
+        }
+    }
+    if steps_left(config, state) <= 0.0 { Cause::TimeLimit } else { Cause::Running }
+}
+
+/// The step's reward (`docs/task.md`, "Reward"): the assessed reward (−1
+/// for a state outside the model's domain), plus the bonus on success, minus
+/// the steps left on a fault, so that ending an episode by a fault never
+/// pays.
+fn reward(config: &EnvConfig, state: &EnvState, cause: Cause, assessment: Option<&Assessment>) -> f64 {
+    let reward = assessment.map_or(-1.0, |a| a.reward);
+    match cause {
+        Cause::Success => reward + config.task.reward.settle_bonus,
+        Cause::EndStop | Cause::SwingLimit | Cause::InvalidState => reward - steps_left(config, state).max(0.0),
+        Cause::Running | Cause::TimeLimit => reward,
+    }
+}
+
+/// Control steps left in the episode after this one.
+fn steps_left(config: &EnvConfig, state: &EnvState) -> f64 {
+    task::episode_steps(config) - f64::from(state.steps)
 }
 
 /// One environment with its own RNG stream.

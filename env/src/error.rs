@@ -81,7 +81,7 @@ pub enum CraneError {
         /// Simulated time of the fault [s].
         time: f64,
         /// What went wrong.
-        fault: crate::dynamics::Fault,
+        fault: Fault,
     },
     /// An operation that is not allowed in the current state (e.g. stepping
     /// an environment whose episode has ended without a reset).
@@ -97,6 +97,24 @@ pub enum CraneError {
     },
 }
 
+/// Why a state left the model's domain.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Fault {
+    /// A coordinate or rate became NaN or infinite.
+    NonFinite,
+    /// `|β|` reached `BETA_LIMIT` (85°), where the swing coordinates degenerate.
+    SwingDomain,
+}
+
+impl std::fmt::Display for Fault {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Fault::NonFinite => write!(f, "the state became non-finite"),
+            Fault::SwingDomain => write!(f, "|beta| reached the model's limit of 85 degrees"),
+        }
+    }
+}
+
 /// Result alias of the core crate.
 pub type Result<T, E = CraneError> = std::result::Result<T, E>;
 
@@ -108,7 +126,7 @@ impl CraneError {
 }
 
 /// Checks that every element of `values` is finite.
-pub fn check_finite(what: &'static str, values: impl IntoIterator<Item = f64>) -> Result<()> {
+pub(crate) fn check_finite(what: &'static str, values: impl IntoIterator<Item = f64>) -> Result<()> {
     match values.into_iter().enumerate().find(|(_, v)| !v.is_finite()) {
         Some((index, value)) => Err(CraneError::NonFinite { what, index, value }),
         None => Ok(()),

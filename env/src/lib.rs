@@ -7,34 +7,79 @@
 //! a vectorized batch. No Python, no IPC: the bindings in `bindings/` are thin
 //! adapters over this crate.
 //!
-//! The physics follows DESIGN §2 and the study in
-//! `references/circular-crane-antisway-study.md` (Li et al., a Lagrangian
-//! model of a nuclear plant's circular crane).
+//! The physics is described in the repository's `docs/model.md` and follows
+//! the study of Li, Zhang, Zhang and Lin, *Nonlinear Dynamic Modeling and
+//! Simulation of Circular Crane Anti-sway Payload* (a Lagrangian model of a
+//! nuclear plant's circular crane); the task in `docs/task.md`.
+//!
+//! The crate root holds the environment API: configurations ([`EnvConfig`]),
+//! one env ([`CraneEnv`], or the functional [`sample_episode`] / [`step`]),
+//! the batch ([`Batch`]), the paired evaluation ([`Evaluation`]) with its
+//! controllers ([`Operator`], [`Lqr`], [`PolicyController`]) and the
+//! open-loop [`simulate`]. Three namespaces hold the rest: [`physics`] (the
+//! equations of motion and their invariants), [`shaping`] (input shapers and
+//! trapezoidal moves) and [`limits`] (the bounds every size is checked
+//! against).
 
-pub mod batch;
-pub mod config;
-pub mod controller;
-pub mod dist;
-pub mod drive;
-pub mod dynamics;
-pub mod env;
-pub mod error;
-pub mod evaluation;
-pub mod integrator;
+#![warn(unreachable_pub, unnameable_types)]
+
+mod batch;
+mod config;
+mod controller;
+mod dist;
+mod drive;
+mod dynamics;
+mod env;
+mod episode;
+mod error;
+mod evaluation;
+mod integrator;
+mod metrics;
+mod operator;
+mod params;
+mod policy;
+mod profile;
+mod shaper;
+mod simulate;
+mod state;
+mod task;
+
 pub mod limits;
-pub mod metrics;
-pub mod params;
-pub mod policy;
-pub mod profile;
-pub mod shaper;
-pub mod simulate;
-pub mod task;
 
-pub use batch::{AutoReset, Batch, StepOutput};
-pub use config::EnvConfig;
+pub use batch::{AutoReset, Batch, INFO_FIELDS, MIN_ENVS_PER_THREAD, StepOutput};
+pub use config::SUITES;
+pub use config::{
+    ActionAxes, ActionMode, DEFAULT_PRESET, EnvConfig, PRESETS, ResidualConfig, RewardConfig, SimConfig, StartConfig, TargetConfig,
+    TaskConfig, merge_overrides, preset_names, preset_text,
+};
+pub use controller::{Controller, Lqr, LqrGains, PolicyController};
 pub use dist::Dist;
-pub use dynamics::{CraneState, Fault};
-pub use env::CraneEnv;
-pub use error::{CraneError, Result};
+pub use drive::{DriveGains, DriveState};
+pub use dynamics::{CraneState, Vec5};
+pub use env::{CraneEnv, Transition, sample_episode, step};
+pub use episode::{Episode, Target};
+pub use error::{CraneError, Fault, Result};
+pub use evaluation::{Evaluation, TRACE_FIELDS};
+pub use metrics::{EpisodeMetrics, Recorder, Sample};
+pub use operator::Operator;
 pub use params::{Axis, CraneParams, DriveKind, DriveParams, DriveSet};
-pub use simulate::simulate;
+pub use policy::Mlp;
+pub use simulate::{DEFAULT_SUBSTEPS, Simulation, simulate};
+pub use state::EnvState;
+pub use task::{AT_REST, Cause, observation_names, observation_size};
+
+/// The equations of motion of `docs/model.md` and their invariants, for
+/// validation against analytic results and independent derivations.
+pub mod physics {
+    pub use crate::dynamics::{
+        ALPHA, BETA, BETA_LIMIT, L, Mat5, PHI, R, accelerations, damping_forces, energy, jacobi_integral, kinematic_swing,
+        mass_matrix_and_bias, momentum, solve_partitioned,
+    };
+    pub use crate::integrator::{StopEvents, apply_stops};
+}
+
+/// Input shapers and the operator's trapezoidal moves (`docs/baselines.md`).
+pub mod shaping {
+    pub use crate::profile::Trapezoid;
+    pub use crate::shaper::{DEFAULT_V_TOL, Shaper, ShaperFilter, ShaperKind};
+}

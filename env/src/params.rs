@@ -1,7 +1,7 @@
 //! Physical parameters of the crane and its drives.
 //!
-//! [`CraneParams`] holds the rigid-body and limit parameters of DESIGN §2.1
-//! for one episode; [`DriveParams`] the speed-reference drive of one axis.
+//! [`CraneParams`] holds the rigid-body and limit parameters of one episode
+//! (`docs/model.md`, "Parameters"); [`DriveParams`] the speed-reference drive of one axis.
 //! Their `impl Default` blocks are the one table of defaults: the polar crane
 //! of a ~1000 MW plant (the study's Table 1), mirrored by
 //! `configs/polar_crane.toml` (a test checks they agree).
@@ -182,7 +182,7 @@ fn positive(field: &str, value: f64) -> Result<()> {
 pub enum DriveKind {
     /// Speed-controlled drive that tracks its reference regardless of load:
     /// the axis acceleration is an input and only the swing rows of the
-    /// equations of motion are solved (DESIGN §2.2).
+    /// equations of motion are solved (`docs/model.md`, "Drives").
     Kinematic,
     /// The drive produces a saturated force or torque and all coupled rows are
     /// solved, so payload and trolley masses matter.
@@ -214,6 +214,13 @@ pub enum Axis {
 impl Axis {
     /// All axes in input order.
     pub const ALL: [Axis; 3] = [Axis::Slew, Axis::Trolley, Axis::Hoist];
+
+    /// Index of the axis in per-axis arrays (`inputs`, actions, drive
+    /// states) and of its coordinate in `q`: `φ`, `r`, `l` are `q[0..3]`.
+    #[inline(always)]
+    pub fn index(self) -> usize {
+        self as usize
+    }
 
     /// Config and log name of the axis.
     pub fn name(self) -> &'static str {
@@ -329,14 +336,27 @@ impl Default for DriveSet {
     }
 }
 
+impl std::ops::Index<Axis> for DriveSet {
+    type Output = DriveParams;
+
+    #[inline(always)]
+    fn index(&self, axis: Axis) -> &DriveParams {
+        match axis {
+            Axis::Slew => &self.slew,
+            Axis::Trolley => &self.trolley,
+            Axis::Hoist => &self.hoist,
+        }
+    }
+}
+
 impl DriveSet {
     /// The drives in axis order.
     pub fn axes(&self) -> [&DriveParams; 3] {
-        [&self.slew, &self.trolley, &self.hoist]
+        Axis::ALL.map(|axis| &self[axis])
     }
 
     /// The drive kinds in axis order.
     pub fn kinds(&self) -> [DriveKind; 3] {
-        [self.slew.kind, self.trolley.kind, self.hoist.kind]
+        Axis::ALL.map(|axis| self[axis].kind)
     }
 }

@@ -15,7 +15,7 @@ use crate::error::{CraneError, Result};
 /// Activation of a layer.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
 #[serde(rename_all = "snake_case")]
-pub enum Activation {
+pub(crate) enum Activation {
     /// `x`.
     Identity,
     /// `tanh x`.

@@ -1,12 +1,10 @@
 //! Open-loop simulation with inputs held over each control interval
-//! (DESIGN §2.4): the system-identification and validation entry point,
+//! (`docs/model.md`, "Open-loop simulation"): the system-identification and validation entry point,
 //! running the same dynamics and integrator as the environment.
 
-use nalgebra::SVector;
-
-use crate::dynamics::{self, BETA, BETA_LIMIT, CraneState, L, R};
+use crate::dynamics::{BETA, BETA_LIMIT, CraneState, L, R};
 use crate::error::{CraneError, Result, check_finite};
-use crate::integrator::{StopEvents, apply_stops, check_domain, rk4};
+use crate::integrator::advance_mechanics;
 use crate::limits::{MAX_DT, MAX_SUBSTEPS, MIN_SUBSTEPS_PER_SWING, check_count, try_vec};
 use crate::params::{CraneParams, DriveKind};
 
@@ -15,66 +13,12 @@ use crate::params::{CraneParams, DriveKind};
 /// 1e-4 rad over 120 s (`tests/convergence.rs`; the tower crane needs 2).
 pub const DEFAULT_SUBSTEPS: usize = 1;
 
-/// Integrates one control interval `dt` in `substeps` RK4 substeps with the
-/// axis inputs `u` held, applying stops and domain checks after each substep.
-pub fn advance(
-    params: &CraneParams,
-    kinds: [DriveKind; 3],
-    state: &mut CraneState,
-    u: [f64; 3],
-    dt: f64,
-    substeps: usize,
-) -> std::result::Result<StopEvents, dynamics::Fault> {
-    advance_with(params, kinds, state, dt, substeps, |_| u)
-}
-
-/// [`advance`] with axis inputs that depend on the state (a kinematic
-/// drive's acceleration depends on the axis speed). Returns the stops hit in
-/// any substep.
-#[inline]
-pub fn advance_with(
-    params: &CraneParams,
-    kinds: [DriveKind; 3],
-    state: &mut CraneState,
-    dt: f64,
-    substeps: usize,
-    inputs: impl Fn(&CraneState) -> [f64; 3],
-) -> std::result::Result<StopEvents, dynamics::Fault> {
-    let h = dt / substeps as f64;
-    let mut events = StopEvents::default();
-    for _ in 0..substeps {
-        let y = pack(state);
-        let next = rk4(&y, h, |y| {
-            let s = unpack(y);
-            let qdd = dynamics::accelerations(params, kinds, &s, inputs(&s));
-            pack(&CraneState { q: s.qd, qd: qdd })
-        });
-        *state = unpack(&next);
-        let stops = apply_stops(params, kinds, state);
-        events.trolley |= stops.trolley;
-        events.hoist |= stops.hoist;
-        check_domain(state)?;
-    }
-    Ok(events)
-}
-
-#[inline(always)]
-fn pack(state: &CraneState) -> SVector<f64, 10> {
-    let (q, qd) = (&state.q, &state.qd);
-    SVector::<f64, 10>::from([q[0], q[1], q[2], q[3], q[4], qd[0], qd[1], qd[2], qd[3], qd[4]])
-}
-
-#[inline(always)]
-fn unpack(y: &SVector<f64, 10>) -> CraneState {
-    CraneState { q: y.fixed_rows::<5>(0).into_owned(), qd: y.fixed_rows::<5>(5).into_owned() }
-}
-
 /// Simulates `inputs.len()` control intervals from `initial` and returns the
 /// `inputs.len() + 1` states at the control instants, each
 /// `(φ, r, l, α, β, φ̇, ṙ, l̇, α̇, β̇)`.
 ///
 /// `inputs[k] = (slew, trolley, hoist)`: accelerations for kinematic axes,
-/// generalised forces for force axes (see [`dynamics::accelerations`]).
+/// generalised forces for force axes (see [`crate::physics::accelerations`]).
 pub fn simulate(
     params: &CraneParams,
     kinds: [DriveKind; 3],
@@ -119,7 +63,7 @@ impl Simulation {
         out.try_reserve(inputs.len())
             .map_err(|e| CraneError::invalid("inputs", inputs.len(), format!("a length whose states this machine can allocate ({e})")))?;
         for u in inputs {
-            advance(&self.params, self.kinds, &mut self.state, *u, self.dt, self.substeps)
+            advance_mechanics(&self.params, self.kinds, &mut self.state, self.dt, self.substeps, |_| *u)
                 .map_err(|fault| CraneError::Simulation { time: self.steps as f64 * self.dt, fault })?;
             self.steps += 1;
             out.push(self.state.to_array());
@@ -129,7 +73,7 @@ impl Simulation {
 }
 
 /// Checks a control period and substep count against [`crate::limits`].
-pub fn validate_step(dt: f64, substeps: usize) -> Result<()> {
+pub(crate) fn validate_step(dt: f64, substeps: usize) -> Result<()> {
     if !(dt > 0.0 && dt <= MAX_DT) {
         return Err(CraneError::invalid(
             "dt",
@@ -143,7 +87,7 @@ pub fn validate_step(dt: f64, substeps: usize) -> Result<()> {
 /// Checks that the RK4 substep resolves the swing of the shortest rope
 /// `rope_min` at gravity `gravity` ([`MIN_SUBSTEPS_PER_SWING`] substeps per
 /// period); the error blames `dt`, the value to change.
-pub fn validate_resolution(dt: f64, substeps: usize, rope_min: f64, gravity: f64) -> Result<()> {
+pub(crate) fn validate_resolution(dt: f64, substeps: usize, rope_min: f64, gravity: f64) -> Result<()> {
     let period = 2.0 * std::f64::consts::PI * (rope_min / gravity).sqrt();
     let longest = period / MIN_SUBSTEPS_PER_SWING * substeps as f64;
     if dt > longest {
@@ -161,7 +105,7 @@ pub fn validate_resolution(dt: f64, substeps: usize, rope_min: f64, gravity: f64
 
 /// Checks that an initial state is finite, within the travel and rope limits
 /// and inside the model's domain.
-pub fn validate_initial(params: &CraneParams, state: &CraneState) -> Result<()> {
+pub(crate) fn validate_initial(params: &CraneParams, state: &CraneState) -> Result<()> {
     check_finite("q0", state.q.iter().copied())?;
     check_finite("qd0", state.qd.iter().copied())?;
     let (r, l, beta) = (state.q[R], state.q[L], state.q[BETA]);

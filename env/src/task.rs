@@ -1,5 +1,5 @@
-//! The transfer-without-sway task (DESIGN §4): observation, reward, episode
-//! end.
+//! The transfer-without-sway task (`docs/task.md`): observation, reward,
+//! episode end.
 //!
 //! # Observation (`float32`, every entry in `[−1, 1]`, clipped)
 //!
@@ -72,12 +72,13 @@
 //! - **terminated / invalid_state**: the state left the model's domain;
 //! - **truncated / time_limit**: `t >= time_limit`.
 
-use std::f64::consts::{PI, TAU};
+use std::f64::consts::PI;
 
 use crate::config::EnvConfig;
-use crate::dynamics::{ALPHA, BETA, CraneState, L, PHI, R, SwingTrig};
-use crate::env::{EnvState, Episode};
-use crate::params::CraneParams;
+use crate::dynamics::{ALPHA, BETA, CraneState, L, PHI, R, SwingTrig, wrap_angle};
+use crate::episode::{Episode, Target};
+use crate::params::{Axis, CraneParams};
+use crate::state::EnvState;
 
 /// Why an episode ended.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
@@ -118,17 +119,6 @@ impl Cause {
     pub fn is_terminal(self) -> bool {
         matches!(self, Cause::Success | Cause::EndStop | Cause::SwingLimit | Cause::InvalidState)
     }
-}
-
-/// The target of an episode.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Target {
-    /// Slew angle φ* [rad].
-    pub slew: f64,
-    /// Trolley radius r* [m].
-    pub trolley: f64,
-    /// Rope length l* [m].
-    pub rope: f64,
 }
 
 /// Number of fixed observation entries before the previous action.
@@ -180,15 +170,8 @@ pub fn observation_size(config: &EnvConfig) -> usize {
 }
 
 /// Control steps in a full episode, `time_limit / dt` rounded.
-pub fn episode_steps(config: &EnvConfig) -> f64 {
+pub(crate) fn episode_steps(config: &EnvConfig) -> f64 {
     (config.task.time_limit / config.sim.dt).round()
-}
-
-/// `x` wrapped to `[−π, π]` (by the nearest whole turn, which is cheaper
-/// than a floating-point remainder).
-#[inline]
-pub fn wrap_angle(x: f64) -> f64 {
-    x - TAU * (x * (1.0 / TAU)).round()
 }
 
 /// Equivalent swing amplitude [rad]: the amplitude of a plane pendulum with
@@ -196,7 +179,7 @@ pub fn wrap_angle(x: f64) -> f64 {
 /// `E = ½ l² (α̇² cos²β + β̇²) + g l (1 − cos α cos β) = 2 g l sin²(θ/2)`.
 /// Exact for a free swing under a resting trolley; the residual-swing metric.
 #[inline]
-pub fn equivalent_amplitude(params: &CraneParams, state: &CraneState, trig: &SwingTrig) -> f64 {
+pub(crate) fn equivalent_amplitude(params: &CraneParams, state: &CraneState, trig: &SwingTrig) -> f64 {
     let l = state.q[L];
     let (ad, bd) = (state.qd[ALPHA], state.qd[BETA]);
     let cb = trig.cb;
@@ -209,7 +192,7 @@ pub fn equivalent_amplitude(params: &CraneParams, state: &CraneState, trig: &Swi
 /// Payload position error `target − payload` in bridge components
 /// `(e_r, e_t)` [m].
 #[inline]
-pub fn payload_error(state: &CraneState, target: &Target, trig: &SwingTrig) -> (f64, f64) {
+pub(crate) fn payload_error(state: &CraneState, target: &Target, trig: &SwingTrig) -> (f64, f64) {
     payload_error_for_rope(state, target, trig, state.q[L])
 }
 
@@ -217,7 +200,7 @@ pub fn payload_error(state: &CraneState, target: &Target, trig: &SwingTrig) -> (
 /// under the trolley (the estimate a controller computes from the swing
 /// angles and the rope length it is told).
 #[inline]
-pub fn payload_error_for_rope(state: &CraneState, target: &Target, trig: &SwingTrig, rope: f64) -> (f64, f64) {
+pub(crate) fn payload_error_for_rope(state: &CraneState, target: &Target, trig: &SwingTrig, rope: f64) -> (f64, f64) {
     let (s, c) = (target.slew - state.q[PHI]).sin_cos();
     let x = state.q[R] + rope * trig.sa * trig.cb;
     let y = rope * trig.sb;
@@ -227,7 +210,7 @@ pub fn payload_error_for_rope(state: &CraneState, target: &Target, trig: &SwingT
 /// Reciprocals of a config's observation scales, computed once per batch so
 /// that an observation costs products, not divisions.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct ObservationScales {
+pub(crate) struct ObservationScales {
     /// `1 / scale` of the 15 coarse entries; for the swing rates, of
     /// `swing_limit` (the `√(g/l)` factor varies and is applied per step).
     inverse: [f64; COARSE_OBS],
@@ -239,7 +222,7 @@ pub struct ObservationScales {
 
 impl ObservationScales {
     /// The scales of `config` (see the table in the module docs).
-    pub fn new(config: &EnvConfig) -> Self {
+    pub(crate) fn new(config: &EnvConfig) -> Self {
         let c = &config.crane;
         let t = &config.task;
         let d = &config.drives;
@@ -267,12 +250,12 @@ impl ObservationScales {
 
 /// Writes the observation of `state` into `out` (length
 /// [`observation_size`]).
-pub fn observe(config: &EnvConfig, scales: &ObservationScales, episode: &Episode, state: &EnvState, out: &mut [f32]) {
+pub(crate) fn observe(config: &EnvConfig, scales: &ObservationScales, episode: &Episode, state: &EnvState, out: &mut [f32]) {
     let t = &config.task;
     let (params, target) = (&episode.params, &episode.target);
     let (q, qd) = (&state.crane.q, &state.crane.qd);
     let slew_error = wrap_angle(target.slew - q[PHI]);
-    let rope = q[L] * (1.0 + episode.rope_estimate_error);
+    let rope = episode.estimated_rope(&state.crane);
     let (error_r, error_t) = if episode.rope_estimate_error == 0.0 {
         state.payload_error
     } else {
@@ -319,13 +302,13 @@ pub fn observe(config: &EnvConfig, scales: &ObservationScales, episode: &Episode
 /// Clips to `[−1, 1]`; NaN (a state that left the model's domain) reads 0,
 /// so an observation is never NaN.
 #[inline]
-pub fn bounded(value: f64) -> f32 {
+pub(crate) fn bounded(value: f64) -> f32 {
     if value.is_nan() { 0.0 } else { value.clamp(-1.0, 1.0) as f32 }
 }
 
 /// Per-step reward terms and the in-tolerance flag.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Assessment {
+pub(crate) struct Assessment {
     /// Reward of the step, before bonus or fault penalty.
     pub reward: f64,
     /// Payload's horizontal distance to the target [m].
@@ -342,7 +325,7 @@ pub struct Assessment {
 /// Scores a state after an action change `action_change = a_t − a_{t−1}`;
 /// `previous_distance` is the payload's distance to the target before the
 /// step [m].
-pub fn assess(
+pub(crate) fn assess(
     config: &EnvConfig,
     params: &CraneParams,
     state: &CraneState,
@@ -378,13 +361,13 @@ pub const AT_REST: f64 = 0.05;
 
 /// Whether every axis moves slower than [`AT_REST`] of its `max_speed`.
 #[inline]
-pub fn at_rest(config: &EnvConfig, state: &CraneState) -> bool {
-    config.drives.axes().iter().enumerate().all(|(axis, drive)| state.qd[axis].abs() <= AT_REST * drive.max_speed)
+pub(crate) fn at_rest(config: &EnvConfig, state: &CraneState) -> bool {
+    Axis::ALL.iter().all(|&axis| state.qd[axis.index()].abs() <= AT_REST * config.drives[axis].max_speed)
 }
 
 /// The fastest the drives move the payload horizontally: trolley speed plus
 /// slew speed at the outer end stop [m/s].
-pub fn payload_speed_scale(config: &EnvConfig) -> f64 {
+pub(crate) fn payload_speed_scale(config: &EnvConfig) -> f64 {
     let c = &config.crane;
     let d = &config.drives;
     d.trolley.max_speed + d.slew.max_speed * c.trolley_min.abs().max(c.trolley_max.abs())

@@ -5,10 +5,8 @@
 
 use std::f64::consts::PI;
 
-use cranegym_env::dynamics::{self, ALPHA, BETA, CraneState, L, PHI, R, Vec5};
-use cranegym_env::integrator::apply_stops;
-use cranegym_env::params::{CraneParams, DriveKind};
-use cranegym_env::simulate::simulate;
+use cranegym_env::physics::{self, ALPHA, BETA, L, PHI, R, apply_stops};
+use cranegym_env::{CraneParams, CraneState, DriveKind, Vec5, simulate};
 
 const K: DriveKind = DriveKind::Kinematic;
 const F: DriveKind = DriveKind::Force;
@@ -227,14 +225,14 @@ fn energy_and_angular_momentum_are_conserved_without_inputs() {
     let initial = state([0.3, 8.0, 9.0, 0.15, -0.1], [0.01, 0.05, 0.0, -0.05, 0.08]);
     let rows = simulate(&p, [F, F, K], initial, &vec![[0.0; 3]; 1200], 0.1, SUBSTEPS).expect("simulate");
     let to_state = |row: &[f64; 10]| state(row[..5].try_into().expect("q"), row[5..].try_into().expect("qd"));
-    let e0 = dynamics::energy(&p, &initial);
-    let p0 = dynamics::momentum(&p, &initial)[PHI];
+    let e0 = physics::energy(&p, &initial);
+    let p0 = physics::momentum(&p, &initial)[PHI];
     // Scale: the swing energy m2 g l (1 − cos θ) of the initial amplitude.
     let swing_energy = p.payload_mass * p.gravity * initial.q[L] * (1.0 - 0.18_f64.cos());
     for row in &rows {
         let s = to_state(row);
-        let de = (dynamics::energy(&p, &s) - e0).abs() / swing_energy;
-        let dp = (dynamics::momentum(&p, &s)[PHI] - p0).abs() / p0.abs();
+        let de = (physics::energy(&p, &s) - e0).abs() / swing_energy;
+        let dp = (physics::momentum(&p, &s)[PHI] - p0).abs() / p0.abs();
         assert!(de < 1e-5, "energy drift {de}");
         assert!(dp < 1e-7, "angular momentum drift {dp}");
     }
@@ -248,13 +246,13 @@ fn jacobi_integral_is_conserved_at_constant_slew_rate() {
     let p = params();
     let initial = state([0.0, 15.0, 10.0, 0.2, 0.1], [0.1, 0.0, 0.0, 0.0, -0.05]);
     let rows = simulate(&p, [K; 3], initial, &vec![[0.0; 3]; 1200], 0.1, SUBSTEPS).expect("simulate");
-    let j0 = dynamics::jacobi_integral(&p, &initial);
+    let j0 = physics::jacobi_integral(&p, &initial);
     let scale = p.payload_mass * p.gravity * initial.q[L] * (1.0 - 0.2_f64.cos());
     let mut energy_change: f64 = 0.0;
     for row in &rows {
         let s = state(row[..5].try_into().expect("q"), row[5..].try_into().expect("qd"));
-        assert!((dynamics::jacobi_integral(&p, &s) - j0).abs() / scale < 1e-6);
-        energy_change = energy_change.max((dynamics::energy(&p, &s) - dynamics::energy(&p, &initial)).abs() / scale);
+        assert!((physics::jacobi_integral(&p, &s) - j0).abs() / scale < 1e-6);
+        energy_change = energy_change.max((physics::energy(&p, &s) - physics::energy(&p, &initial)).abs() / scale);
     }
     // The energy itself is not conserved here (the drive does work), so the
     // check above is not the energy test in disguise.
@@ -288,12 +286,12 @@ fn end_stop_conserves_the_momentum_of_the_free_coordinates() {
         // Momentum just before the impact, at the stop.
         let mut at_stop = s;
         at_stop.q[R] = p.trolley_max;
-        let before = dynamics::momentum(&p, &at_stop);
+        let before = physics::momentum(&p, &at_stop);
         let events = apply_stops(&p, kinds, &mut s);
         assert!(events.trolley && !events.hoist);
         assert_eq!(s.q[R], p.trolley_max);
         assert_eq!(s.qd[R], 0.0);
-        let after = dynamics::momentum(&p, &s);
+        let after = physics::momentum(&p, &s);
         for (i, kind) in [(PHI, kinds[0]), (L, kinds[2]), (ALPHA, F), (BETA, F)] {
             if kind == F {
                 assert!((after[i] - before[i]).abs() < 1e-9 * before[i].abs().max(1.0), "p[{i}] changed under {kinds:?}");

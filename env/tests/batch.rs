@@ -2,10 +2,7 @@
 
 use std::sync::Arc;
 
-use cranegym_env::batch::{AutoReset, Batch, INFO_FIELDS, StepOutput};
-use cranegym_env::config::EnvConfig;
-use cranegym_env::env::CraneEnv;
-use cranegym_env::error::CraneError;
+use cranegym_env::{AutoReset, Batch, CraneEnv, CraneError, EnvConfig, INFO_FIELDS, StepOutput};
 
 struct Buffers {
     obs: Vec<f32>,

@@ -1,9 +1,6 @@
 //! Presets, the TOML schema and validation.
 
-use cranegym_env::config::{ActionAxes, EnvConfig, PRESETS};
-use cranegym_env::dist::Dist;
-use cranegym_env::error::CraneError;
-use cranegym_env::params::DriveKind;
+use cranegym_env::{ActionAxes, CraneError, Dist, DriveKind, EnvConfig, PRESETS};
 
 fn overrides(text: &str) -> Option<toml::Table> {
     Some(text.parse::<toml::Table>().expect("toml"))

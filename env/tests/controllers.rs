@@ -3,11 +3,8 @@
 use std::sync::Arc;
 
 use cranegym_env::Dist;
-use cranegym_env::config::{ActionMode, EnvConfig};
-use cranegym_env::controller::{Controller, Lqr, LqrGains, Operator};
-use cranegym_env::env::CraneEnv;
-use cranegym_env::shaper::ShaperKind;
-use cranegym_env::task::{Cause, observation_names, observation_size};
+use cranegym_env::shaping::ShaperKind;
+use cranegym_env::{ActionMode, Cause, Controller, CraneEnv, EnvConfig, Lqr, LqrGains, Operator, observation_names, observation_size};
 
 fn residual_config(shaper: &str) -> EnvConfig {
     let mut config = EnvConfig::default();

@@ -8,10 +8,8 @@
 //! Measured (max swing error, rad): polar_crane 3.6e-5 at 1 substep;
 //! polar_crane_kinematic 3.7e-5 at 1; tower_crane 4.9e-2 at 1, 9.4e-6 at 2.
 
-use cranegym_env::config::EnvConfig;
-use cranegym_env::dynamics::{ALPHA, BETA};
-use cranegym_env::env::{sample_episode, step};
-use cranegym_env::simulate::DEFAULT_SUBSTEPS;
+use cranegym_env::physics::{ALPHA, BETA};
+use cranegym_env::{DEFAULT_SUBSTEPS, EnvConfig, sample_episode, step};
 use rand::SeedableRng;
 use rand_pcg::Pcg64;
 

@@ -1,8 +1,7 @@
 //! The speed-reference drives, through the closed loop of the environment.
 
-use cranegym_env::config::EnvConfig;
-use cranegym_env::dynamics::{PHI, R, momentum};
-use cranegym_env::env::{EnvState, Episode, sample_episode, step};
+use cranegym_env::physics::{PHI, R, momentum};
+use cranegym_env::{EnvConfig, EnvState, Episode, sample_episode, step};
 use rand::SeedableRng;
 use rand_pcg::Pcg64;
 

@@ -2,15 +2,10 @@
 //! policies and randomization conflicts are errors that name the argument,
 //! never aborts, hangs, panics or silently wrong results.
 
-use cranegym_env::batch::{AutoReset, Batch};
-use cranegym_env::config::EnvConfig;
-use cranegym_env::controller::{Controller, PolicyController};
-use cranegym_env::dynamics::{CraneState, Vec5};
-use cranegym_env::error::CraneError;
-use cranegym_env::evaluation::Evaluation;
 use cranegym_env::limits::{MAX_ENVS, MAX_EPISODES, MAX_THREADS};
-use cranegym_env::params::{CraneParams, DriveKind};
-use cranegym_env::policy::Mlp;
+use cranegym_env::{
+    AutoReset, Batch, Controller, CraneError, CraneParams, CraneState, DriveKind, EnvConfig, Evaluation, Mlp, PolicyController, Vec5,
+};
 
 fn config(text: &str) -> EnvConfig {
     EnvConfig::load("polar_crane", Some(text.parse().expect("toml"))).expect("config")

@@ -3,8 +3,8 @@
 //! §2.2, the energies in the inertial frame) and differentiated by complex
 //! steps, which are exact to machine precision.
 
-use cranegym_env::dynamics::{self, CraneState, Vec5};
-use cranegym_env::params::{CraneParams, DriveKind};
+use cranegym_env::physics::{self};
+use cranegym_env::{CraneParams, CraneState, DriveKind, Vec5};
 use nalgebra::{Complex, ComplexField};
 use rand::{RngExt, SeedableRng};
 use rand_pcg::Pcg64;
@@ -113,7 +113,7 @@ fn mass_matrix_and_bias_match_the_lagrangian() {
     let mut rng = Pcg64::seed_from_u64(7);
     for _ in 0..200 {
         let (params, state) = random_case(&mut rng);
-        let (mass, bias) = dynamics::mass_matrix_and_bias(&params, &state);
+        let (mass, bias) = physics::mass_matrix_and_bias(&params, &state);
         let (mass_ref, bias_ref) = reference(&params, state.q.into(), state.qd.into());
         let mass_scale = mass.abs().max();
         for i in 0..5 {
@@ -137,7 +137,7 @@ fn mass_matrix_matches_the_listed_entries() {
     let mut rng = Pcg64::seed_from_u64(11);
     for _ in 0..50 {
         let (p, state) = random_case(&mut rng);
-        let (mass, _) = dynamics::mass_matrix_and_bias(&p, &state);
+        let (mass, _) = physics::mass_matrix_and_bias(&p, &state);
         let [_, r, l, a, b]: [f64; 5] = state.q.into();
         let (sa, ca, sb, cb) = (a.sin(), a.cos(), b.sin(), b.cos());
         let m2 = p.payload_mass;
@@ -175,10 +175,10 @@ fn kinematic_closed_form_matches_the_partitioned_solve() {
         let (mut params, state) = random_case(&mut rng);
         params.swing_damping = rng.random_range(0.0..1e5);
         let u = [rng.random_range(-0.01..0.01), rng.random_range(-0.3..0.3), rng.random_range(-0.3..0.3)];
-        let (add, bdd) = dynamics::kinematic_swing(&params, &state, u);
-        let (mass, bias) = dynamics::mass_matrix_and_bias(&params, &state);
-        let rhs = dynamics::damping_forces(&params, &state.qd) - bias;
-        let full = dynamics::solve_partitioned(&mass, &rhs, [Some(u[0]), Some(u[1]), Some(u[2]), None, None]);
+        let (add, bdd) = physics::kinematic_swing(&params, &state, u);
+        let (mass, bias) = physics::mass_matrix_and_bias(&params, &state);
+        let rhs = physics::damping_forces(&params, &state.qd) - bias;
+        let full = physics::solve_partitioned(&mass, &rhs, [Some(u[0]), Some(u[1]), Some(u[2]), None, None]);
         let scale = 1.0 + full[3].abs().max(full[4].abs());
         assert!((add - full[3]).abs() < 1e-11 * scale, "alpha: {add} vs {}", full[3]);
         assert!((bdd - full[4]).abs() < 1e-11 * scale, "beta: {bdd} vs {}", full[4]);
@@ -194,8 +194,8 @@ fn mixed_drives_are_consistent_with_the_full_solve() {
     for _ in 0..100 {
         let (params, state) = random_case(&mut rng);
         let forces = [rng.random_range(-1e5..1e5), rng.random_range(-1e4..1e4), -params.payload_mass * params.gravity];
-        let all_force = dynamics::accelerations(&params, [DriveKind::Force; 3], &state, forces);
-        let mixed = dynamics::accelerations(
+        let all_force = physics::accelerations(&params, [DriveKind::Force; 3], &state, forces);
+        let mixed = physics::accelerations(
             &params,
             [DriveKind::Force, DriveKind::Force, DriveKind::Kinematic],
             &state,

@@ -3,14 +3,8 @@
 use std::f64::consts::PI;
 
 use cranegym_env::Dist;
-use cranegym_env::config::EnvConfig;
-use cranegym_env::controller::{Controller, Operator};
-use cranegym_env::env::CraneEnv;
-use cranegym_env::evaluation::Evaluation;
-use cranegym_env::metrics::{Recorder, Sample};
-use cranegym_env::profile::Trapezoid;
-use cranegym_env::shaper::{DEFAULT_V_TOL, Shaper, ShaperFilter, ShaperKind};
-use cranegym_env::task::Cause;
+use cranegym_env::shaping::{DEFAULT_V_TOL, Shaper, ShaperFilter, ShaperKind, Trapezoid};
+use cranegym_env::{Cause, Controller, CraneEnv, EnvConfig, Evaluation, Operator, Recorder, Sample};
 
 const OMEGA: f64 = 1.3;
 

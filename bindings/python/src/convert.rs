@@ -1,7 +1,6 @@
 //! Conversions between Python values and core types.
 
-use cranegym_env::batch::StepOutput;
-use cranegym_env::params::{CraneParams, DriveKind};
+use cranegym_env::{CraneParams, DriveKind, StepOutput};
 use numpy::ndarray::Dimension;
 use numpy::{Element, PyReadonlyArray, PyReadwriteArray, PyReadwriteArray1, PyReadwriteArray2, PyUntypedArrayMethods};
 use pyo3::exceptions::{PyTypeError, PyValueError};

@@ -8,17 +8,12 @@ mod convert;
 mod errors;
 mod remote;
 
-use cranegym_env::batch::{AutoReset, Batch as CoreBatch, INFO_FIELDS};
-use cranegym_env::config::{self, EnvConfig};
-use cranegym_env::controller::{Controller, Lqr, LqrGains, Operator, PolicyController};
-use cranegym_env::dynamics::{CraneState, Vec5};
-use cranegym_env::evaluation::{Evaluation as CoreEvaluation, TRACE_FIELDS};
-use cranegym_env::metrics::EpisodeMetrics;
-use cranegym_env::params::CraneParams;
-use cranegym_env::policy::Mlp;
-use cranegym_env::shaper::{DEFAULT_V_TOL, Shaper, ShaperKind};
-use cranegym_env::simulate::DEFAULT_SUBSTEPS;
-use cranegym_env::task::{Cause, observation_names, observation_size};
+use cranegym_env::shaping::{DEFAULT_V_TOL, Shaper, ShaperKind};
+use cranegym_env::{
+    AutoReset, Batch as CoreBatch, Cause, Controller, CraneParams, CraneState, DEFAULT_SUBSTEPS, EnvConfig, EpisodeMetrics,
+    Evaluation as CoreEvaluation, INFO_FIELDS, Lqr, LqrGains, Mlp, Operator, PolicyController, TRACE_FIELDS, Vec5, observation_names,
+    observation_size,
+};
 use numpy::ndarray::Array2;
 use numpy::{
     IntoPyArray, PyArray1, PyArray2, PyReadonlyArray1, PyReadonlyArray2, PyReadonlyArray3, PyReadwriteArray1, PyReadwriteArray2,
@@ -55,21 +50,22 @@ fn load_config(config: &str, overrides: Option<&Bound<'_, PyDict>>) -> Result<St
 #[pyo3(signature = (*layers))]
 fn merge_overrides(layers: Vec<Bound<'_, PyDict>>) -> Result<String> {
     let tables = layers.iter().map(dict_to_toml).collect::<PyResult<Vec<_>>>()?;
-    toml::to_string(&config::merge_overrides(tables))
+    toml::to_string(&cranegym_env::merge_overrides(tables))
         .map_err(|e| cranegym_env::CraneError::invalid("overrides", e, "TOML-representable values").into())
 }
 
 /// Names of the compiled-in presets.
 #[pyfunction]
 fn presets() -> Vec<&'static str> {
-    config::preset_names()
+    cranegym_env::preset_names()
 }
 
 /// The TOML text of a compiled-in preset.
 #[pyfunction]
 fn preset_text(name: &str) -> Result<&'static str> {
-    config::preset_text(name).ok_or_else(|| {
-        cranegym_env::CraneError::UnknownName { kind: "preset", name: name.to_owned(), expected: config::preset_names().join(", ") }.into()
+    cranegym_env::preset_text(name).ok_or_else(|| {
+        cranegym_env::CraneError::UnknownName { kind: "preset", name: name.to_owned(), expected: cranegym_env::preset_names().join(", ") }
+            .into()
     })
 }
 
@@ -109,7 +105,7 @@ fn simulate<'py>(
     let flat = slice("inputs", &inputs)?;
     let rows: Vec<[f64; 3]> = flat.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect();
     let initial = CraneState { q: Vec5::from(q0), qd: Vec5::from(qd0) };
-    let mut simulation = cranegym_env::simulate::Simulation::new(&params, kinds, initial, dt, substeps)?;
+    let mut simulation = cranegym_env::Simulation::new(&params, kinds, initial, dt, substeps)?;
     let mut states = cranegym_env::limits::try_vec("inputs", rows.len() + 1)?;
     states.push(initial.to_array());
     // In chunks, so that Ctrl-C interrupts a long simulation.
@@ -256,7 +252,7 @@ impl Batch {
         })
     }
 
-    /// Steps every env; see `cranegym_env::batch::StepOutput` for the
+    /// Steps every env; see `cranegym_env::StepOutput` for the
     /// buffers.
     #[allow(clippy::too_many_arguments)]
     fn step(
@@ -540,7 +536,7 @@ fn residual_vibration(kind: &str, omega_design: f64, omegas: Vec<f64>, zeta: f64
 /// The evaluation suites as TOML text (`configs/suites.toml`).
 #[pyfunction]
 fn suites_text() -> &'static str {
-    config::SUITES
+    cranegym_env::SUITES
 }
 
 /// The names of the episode-end causes, indexed by their code in `infos`.

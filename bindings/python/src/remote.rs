@@ -3,7 +3,7 @@
 
 use std::time::Duration;
 
-use cranegym_env::batch::{INFO_FIELDS, StepOutput};
+use cranegym_env::{INFO_FIELDS, StepOutput};
 use cranegym_shm::client::{Pending, Reply, WAIT_SLICE};
 use cranegym_shm::protocol::{RequestHeader, ResponseHeader, Status, command, flag, join_f64, pack_text, step_response_len, unpack_text};
 use cranegym_shm::server::{MAX_SESSIONS, MAX_SPIN_US};

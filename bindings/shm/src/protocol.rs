@@ -16,7 +16,7 @@
 //! different versions refuse each other's service at open; the `version`
 //! field is checked on every request too.
 
-use cranegym_env::batch::AutoReset;
+use cranegym_env::AutoReset;
 use iceoryx2::config::Config;
 use iceoryx2::prelude::*;
 
@@ -249,7 +249,7 @@ pub fn decode(
 }
 
 /// Number of `f64` fields per env in a `STEP` response's infos.
-pub const INFO_WORDS: usize = 2 * cranegym_env::batch::INFO_FIELDS.len();
+pub const INFO_WORDS: usize = 2 * cranegym_env::INFO_FIELDS.len();
 
 /// Words of a `STEP` response for `n` envs of observation length `d`.
 pub fn step_response_len(n: usize, d: usize) -> usize {

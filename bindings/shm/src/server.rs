@@ -15,9 +15,8 @@ use std::collections::HashMap;
 use std::panic::AssertUnwindSafe;
 use std::time::{Duration, Instant};
 
-use cranegym_env::batch::{AutoReset, Batch, INFO_FIELDS, StepOutput};
-use cranegym_env::config::EnvConfig;
 use cranegym_env::limits::{MAX_ENVS, MAX_THREADS, check_count, try_filled};
+use cranegym_env::{AutoReset, Batch, EnvConfig, INFO_FIELDS, StepOutput};
 use iceoryx2::active_request::ActiveRequest;
 use iceoryx2::identifiers::UniqueClientId;
 use iceoryx2::port::listener::Listener;

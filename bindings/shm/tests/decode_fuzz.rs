@@ -3,8 +3,7 @@
 //! refused with a status and a message; nothing panics, and an `OPEN`'s
 //! config text — mutated arbitrarily — either builds a batch or is an error.
 
-use cranegym_env::batch::{AutoReset, Batch};
-use cranegym_env::config::EnvConfig;
+use cranegym_env::{AutoReset, Batch, EnvConfig};
 use cranegym_shm::protocol::{PROTOCOL_VERSION, Request, RequestHeader, Status, command, decode, flag, pack_text, unpack_text};
 use proptest::prelude::*;
 

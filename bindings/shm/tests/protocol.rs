@@ -8,8 +8,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::thread::JoinHandle;
 use std::time::Duration;
 
-use cranegym_env::batch::{AutoReset, Batch, INFO_FIELDS, StepOutput};
-use cranegym_env::config::EnvConfig;
+use cranegym_env::{AutoReset, Batch, EnvConfig, INFO_FIELDS, StepOutput};
 use cranegym_shm::protocol::{PROTOCOL_VERSION, RequestHeader, Status, command, flag, join_f64, pack_text, step_response_len, unpack_text};
 use cranegym_shm::{Client, Server, ServerConfig, ShmError};
 

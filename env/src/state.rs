@@ -1,0 +1,38 @@
+//! What one control step advances ([`EnvState`]), apart from the
+//! per-episode constants of [`crate::episode::Episode`]: the step is a
+//! function of `(config, episode, state, action)` alone
+//! ([`crate::env::step`]).
+
+use crate::drive::DriveState;
+use crate::dynamics::CraneState;
+use crate::operator::Operator;
+
+/// Everything a step advances.
+#[derive(Debug, Clone, PartialEq)]
+pub struct EnvState {
+    /// Mechanical state.
+    pub crane: CraneState,
+    /// Drive states.
+    pub drives: DriveState,
+    /// Time since the episode started [s].
+    pub time: f64,
+    /// Steps taken in this episode.
+    pub steps: u32,
+    /// The action applied at the last step (after delay), per axis; zero for
+    /// uncommanded axes.
+    pub previous_action: [f64; 3],
+    /// Actions waiting out the configured delay, oldest first.
+    pub delayed: Vec<[f64; 3]>,
+    /// Time the success tolerances have been held [s].
+    pub hold: f64,
+    /// Sum of rewards so far.
+    pub episode_return: f64,
+    /// Largest swing angle `max(|α|, |β|)` so far [rad].
+    pub peak_swing: f64,
+    /// Target minus payload in bridge components `(e_r, e_t)` [m], as of the
+    /// last step (computed once for reward and observation).
+    pub payload_error: (f64, f64),
+    /// The shaped operator whose command a residual action corrects
+    /// (`action_mode = "residual"`; `None` otherwise).
+    pub operator: Option<Operator>,
+}
