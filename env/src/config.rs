@@ -1,4 +1,5 @@
-//! Environment configuration: the TOML schema of `configs/*.toml`, presets,
+//! Environment configuration: the TOML schema of the presets
+//! (`env/presets/*.toml`) and of config files, presets,
 //! overrides and validation.
 //!
 //! A config has five sections: `[crane]` ([`CraneParams`], concrete values),
@@ -26,11 +27,11 @@ use crate::params::{Axis, CraneParams, DriveSet};
 use crate::shaper::ShaperKind;
 use crate::simulate::{DEFAULT_SUBSTEPS, validate_resolution, validate_step};
 
-/// The presets compiled into the library, by name.
+/// The presets compiled into the library (`env/presets/`), by name.
 pub const PRESETS: &[(&str, &str)] = &[
-    ("polar_crane", include_str!("../../configs/polar_crane.toml")),
-    ("polar_crane_kinematic", include_str!("../../configs/polar_crane_kinematic.toml")),
-    ("tower_crane", include_str!("../../configs/tower_crane.toml")),
+    ("polar_crane", include_str!("../presets/polar_crane.toml")),
+    ("polar_crane_kinematic", include_str!("../presets/polar_crane_kinematic.toml")),
+    ("tower_crane", include_str!("../presets/tower_crane.toml")),
 ];
 
 /// The evaluation's scenario suites (`configs/suites.toml`), as TOML text.
@@ -392,9 +393,27 @@ impl EnvConfig {
         // The shortest rope and strongest gravity any episode may draw.
         let ((rope_min, _), (_, gravity)) = (self.support("rope_min"), self.support("gravity"));
         validate_resolution(self.sim.dt, self.sim.substeps, rope_min, gravity).map_err(|e| prefix(e, "sim."))?;
+        self.validate_drives()?;
+        self.validate_randomize()?;
+        self.validate_task()
+    }
+
+    /// Smallest and largest value of a crane parameter over the randomization.
+    pub fn support(&self, name: &str) -> (f64, f64) {
+        match self.randomize.get(name) {
+            Some(dist) => dist.support(),
+            None => {
+                let v = self.crane.field(name).unwrap_or(f64::NAN);
+                (v, v)
+            }
+        }
+    }
+
+    /// Each drive, and a force hoist that holds the heaviest payload.
+    fn validate_drives(&self) -> Result<()> {
         let h = self.sim.substep();
-        for (axis, drive) in Axis::ALL.iter().zip(self.drives.axes()) {
-            drive.validate(*axis, h)?;
+        for axis in Axis::ALL {
+            self.drives[axis].validate(axis, h)?;
         }
         if self.drives.hoist.kind == crate::params::DriveKind::Force {
             let (_, heaviest) = self.support("payload_mass");
@@ -407,6 +426,12 @@ impl EnvConfig {
                 ));
             }
         }
+        Ok(())
+    }
+
+    /// Each randomized parameter: a known name, a valid distribution, and a
+    /// valid crane at both ends of its support.
+    fn validate_randomize(&self) -> Result<()> {
         for (name, dist) in &self.randomize {
             let field = format!("randomize.{name}");
             if CraneParams::NAMES.iter().all(|n| n != name) {
@@ -429,21 +454,22 @@ impl EnvConfig {
                 })?;
             }
         }
-        self.validate_task()
+        Ok(())
     }
 
-    /// Smallest and largest value of a crane parameter over the randomization.
-    pub fn support(&self, name: &str) -> (f64, f64) {
-        match self.randomize.get(name) {
-            Some(dist) => dist.support(),
-            None => {
-                let v = self.crane.field(name).unwrap_or(f64::NAN);
-                (v, v)
-            }
-        }
-    }
-
+    /// Checks `[task]`: the horizon, the scales and weights, the
+    /// distributions, and that every start and target the distributions can
+    /// draw lies inside the crane's limits.
     fn validate_task(&self) -> Result<()> {
+        self.validate_horizon()?;
+        self.validate_scales()?;
+        self.validate_task_distributions()?;
+        self.validate_reach()
+    }
+
+    /// The time limit: at least one control period, at most
+    /// [`MAX_EPISODE_STEPS`] of them.
+    fn validate_horizon(&self) -> Result<()> {
         let t = &self.task;
         if !(t.time_limit >= self.sim.dt && t.time_limit / self.sim.dt <= MAX_EPISODE_STEPS) {
             return Err(CraneError::invalid(
@@ -456,6 +482,12 @@ impl EnvConfig {
                 ),
             ));
         }
+        Ok(())
+    }
+
+    /// Tolerances, scales, weights, the swing limit, the delay and the repeat.
+    fn validate_scales(&self) -> Result<()> {
+        let t = &self.task;
         for (field, value) in [
             ("task.position_tolerance", t.position_tolerance),
             ("task.swing_tolerance", t.swing_tolerance),
@@ -495,6 +527,13 @@ impl EnvConfig {
         if !(1..=100).contains(&t.action_repeat) {
             return Err(CraneError::invalid("task.action_repeat", t.action_repeat, "1 to 100 control periods"));
         }
+        Ok(())
+    }
+
+    /// The distributions of the start, the target and the rope estimate, and
+    /// the residual operator's shaper.
+    fn validate_task_distributions(&self) -> Result<()> {
+        let t = &self.task;
         let dists = [
             ("task.start.slew", &t.start.slew),
             ("task.start.trolley", &t.start.trolley),
@@ -514,6 +553,14 @@ impl EnvConfig {
         if low <= -1.0 {
             return Err(CraneError::invalid("task.rope_estimate_error", low, "relative errors > -1 (a positive estimated length)"));
         }
+        Ok(())
+    }
+
+    /// Every start and target inside the trolley travel and the rope limits
+    /// of every crane the randomization can draw, and every initial swing
+    /// inside the swing limit.
+    fn validate_reach(&self) -> Result<()> {
+        let t = &self.task;
         let (trolley_min, _) = self.support("trolley_min");
         let (_, trolley_max) = self.support("trolley_max");
         let (_, rope_min) = self.support("rope_min");

@@ -1,10 +1,11 @@
 //! Physical parameters of the crane and its drives.
 //!
 //! [`CraneParams`] holds the rigid-body and limit parameters of one episode
-//! (`docs/model.md`, "Parameters"); [`DriveParams`] the speed-reference drive of one axis.
-//! Their `impl Default` blocks are the one table of defaults: the polar crane
-//! of a ~1000 MW plant (the study's Table 1), mirrored by
-//! `configs/polar_crane.toml` (a test checks they agree).
+//! (`docs/model.md`, "Parameters"); [`DriveParams`] the speed-reference
+//! drive of one axis. Their `impl Default` blocks are the one table of
+//! defaults: the polar crane of a ~1000 MW plant (the study's Table 1),
+//! mirrored by the preset `env/presets/polar_crane.toml` (a test checks they
+//! agree).
 //!
 //! Choices where the study is silent (masses, accelerations) are documented
 //! on the field.

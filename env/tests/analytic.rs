@@ -1,4 +1,5 @@
-//! The analytic results of DESIGN §2.3, reproduced by the nonlinear simulator.
+//! The analytic results of `docs/model.md` ("Analytic checks"), reproduced by
+//! the nonlinear simulator.
 //!
 //! Tolerances are set well below the size of the effect a wrong sign or a
 //! missing term would have, and well above the integration error.

@@ -2,7 +2,7 @@
 
 use std::sync::Arc;
 
-use cranegym_env::{AutoReset, Batch, CraneEnv, CraneError, EnvConfig, INFO_FIELDS, StepOutput};
+use cranegym_env::{AutoReset, Batch, CraneEnv, CraneError, EnvConfig, INFO_FIELDS, StepOutput, observation_size};
 
 struct Buffers {
     obs: Vec<f32>,
@@ -48,26 +48,64 @@ fn short_episodes() -> EnvConfig {
     EnvConfig::load("polar_crane", Some("[task]\ntime_limit = 5.0".parse().expect("toml"))).expect("config")
 }
 
-fn rollout(config: EnvConfig, n: usize, threads: usize, steps: usize, mode: AutoReset) -> Vec<(Vec<f32>, Vec<f32>, Vec<u8>)> {
-    let mut batch = Batch::new(config, n, 42, Some(threads), mode).expect("batch");
+/// One step's outputs of a whole batch.
+#[derive(Debug, PartialEq)]
+struct StepRecord {
+    obs: Vec<f32>,
+    rewards: Vec<f32>,
+    terminated: Vec<u8>,
+    truncated: Vec<u8>,
+}
+
+const ROLLOUT_SEED: u64 = 42;
+
+fn rollout(config: EnvConfig, n: usize, threads: usize, steps: usize, mode: AutoReset) -> Vec<StepRecord> {
+    let mut batch = Batch::new(config, n, ROLLOUT_SEED, Some(threads), mode).expect("batch");
     let mut buffers = Buffers::new(&batch);
-    batch.reset(Some(42), None, &mut buffers.obs).expect("reset");
+    batch.reset(Some(ROLLOUT_SEED), None, &mut buffers.obs).expect("reset");
     (0..steps)
         .map(|k| {
             batch.step(&actions(n, batch.action_size(), k), buffers.output()).expect("step");
-            (buffers.obs.clone(), buffers.rewards.clone(), buffers.truncated.clone())
+            StepRecord {
+                obs: buffers.obs.clone(),
+                rewards: buffers.rewards.clone(),
+                terminated: buffers.terminated.clone(),
+                truncated: buffers.truncated.clone(),
+            }
         })
         .collect()
 }
 
 #[test]
 fn results_do_not_depend_on_the_thread_count() {
-    let one = rollout(short_episodes(), 256, 1, 120, AutoReset::SameStep);
-    let two = rollout(short_episodes(), 256, 2, 120, AutoReset::SameStep);
-    let three = rollout(short_episodes(), 256, 3, 120, AutoReset::SameStep);
+    let n = 256;
+    let one = rollout(short_episodes(), n, 1, 120, AutoReset::SameStep);
+    let two = rollout(short_episodes(), n, 2, 120, AutoReset::SameStep);
+    let three = rollout(short_episodes(), n, 3, 120, AutoReset::SameStep);
     assert!(one == two && two == three);
-    // 120 steps of 5 s episodes: every env went through two autoresets.
-    assert!(one.iter().filter(|(_, _, trunc)| trunc.contains(&1)).count() >= 2);
+    // 120 steps of episodes of at most 50: every env went through at least
+    // two autoresets, and each returned the first observation of the
+    // episode that env i alone (seeded seed + i) starts after the same
+    // actions.
+    let d = observation_size(&short_episodes());
+    for i in 0..n {
+        let mut env = CraneEnv::new(Arc::new(short_episodes()), ROLLOUT_SEED + i as u64);
+        let mut expected = vec![0.0f32; d];
+        let mut resets = 0;
+        for (k, record) in one.iter().enumerate() {
+            let t = env.step(&actions(n, 2, k)[i * 2..i * 2 + 2]);
+            let ended = record.terminated[i] == 1 || record.truncated[i] == 1;
+            assert_eq!(ended, t.terminated() || t.truncated(), "env {i}, step {k}");
+            if ended {
+                resets += 1;
+                env.reset(None);
+                env.observe(&mut expected);
+                assert_eq!(expected[d - 1], 1.0, "a fresh episode has all its time left");
+                assert_eq!(&record.obs[i * d..(i + 1) * d], &expected[..], "env {i}, autoreset at step {k}");
+            }
+        }
+        assert!(resets >= 2, "env {i} went through {resets} autoresets");
+    }
 }
 
 #[test]

@@ -101,8 +101,20 @@ fn distribution_syntax_errors_are_explained() {
 
 #[test]
 fn wrong_types_are_rejected() {
-    let msg = message(EnvConfig::load("polar_crane", overrides("[crane]\ngravity = \"9.81\"")));
-    assert!(msg.contains("gravity") || msg.contains("f64"), "{msg}");
-    let msg = message(EnvConfig::load("polar_crane", overrides("[drives.slew]\nkind = \"hydraulic\"")));
-    assert!(msg.contains("hydraulic") && msg.contains("kinematic"), "{msg}");
+    // The parser's message quotes the offending line of the merged document
+    // (key and value) and ends with the type it expected.
+    let expect_config_error = |text: &str, line: &str, expected: &str| match EnvConfig::load("polar_crane", overrides(text)) {
+        Err(CraneError::Config { source_name, message }) => {
+            assert_eq!(source_name, " in polar_crane");
+            assert!(message.lines().any(|l| l.ends_with(&format!("| {line}"))), "{message}");
+            assert_eq!(message.lines().last(), Some(expected), "{message}");
+        }
+        other => panic!("expected a configuration error for {text:?}, got {other:?}"),
+    };
+    expect_config_error("[crane]\ngravity = \"9.81\"", "gravity = \"9.81\"", "invalid type: string \"9.81\", expected f64");
+    expect_config_error(
+        "[drives.slew]\nkind = \"hydraulic\"",
+        "kind = \"hydraulic\"",
+        "unknown variant `hydraulic`, expected `kinematic` or `force`",
+    );
 }

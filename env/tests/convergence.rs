@@ -1,4 +1,4 @@
-//! Justifies the default substeps (DESIGN §2.2): over a 120 s episode of
+//! Justifies the default substeps (`docs/model.md`, "Integration and guards"): over a 120 s episode of
 //! hard full-speed moves, the swing angles at each preset's `dt` and
 //! substeps stay within 1e-4 rad of a converged solution (512 substeps), on
 //! the most demanding default scenario: the shortest default rope, the rated

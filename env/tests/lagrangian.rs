@@ -1,6 +1,6 @@
 //! The assembled mass matrix and bias terms against an independently computed
-//! Lagrangian: `T` and `V` are written out from their definitions (DESIGN
-//! §2.2, the energies in the inertial frame) and differentiated by complex
+//! Lagrangian: `T` and `V` are written out from their definitions (`docs/model.md`,
+//! "Equations of motion": the energies in the inertial frame) and differentiated by complex
 //! steps, which are exact to machine precision.
 
 use cranegym_env::physics::{self};
@@ -130,7 +130,7 @@ fn mass_matrix_and_bias_match_the_lagrangian() {
     }
 }
 
-/// DESIGN §2.2 lists the nonzero entries of `M`; the assembly must reproduce
+/// `docs/model.md` ("Equations of motion") lists the entries of `M`; the assembly must reproduce
 /// each formula (and zeros elsewhere).
 #[test]
 fn mass_matrix_matches_the_listed_entries() {
