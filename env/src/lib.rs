@@ -47,7 +47,6 @@ mod task;
 pub mod limits;
 
 pub use batch::{AutoReset, Batch, INFO_FIELDS, MIN_ENVS_PER_THREAD, StepOutput};
-pub use config::SUITES;
 pub use config::{
     ActionAxes, ActionMode, DEFAULT_PRESET, EnvConfig, PRESETS, ResidualConfig, RewardConfig, SimConfig, StartConfig, TargetConfig,
     TaskConfig, merge_overrides, preset_names, preset_text,
