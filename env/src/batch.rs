@@ -74,6 +74,33 @@ pub struct StepOutput<'a> {
     pub infos: &'a mut [f64],
 }
 
+impl StepOutput<'_> {
+    /// Checks the buffers' lengths for `n` envs of observation length
+    /// `obs_size`; every front end (in process or remote) checks with this.
+    pub fn check(&self, n: usize, obs_size: usize) -> Result<()> {
+        let info_size = INFO_FIELDS.len();
+        for (what, len, expected, shape) in [
+            ("observations", self.observations.len(), n * obs_size, format!("({n}, {obs_size})")),
+            ("final_observations", self.final_observations.len(), n * obs_size, format!("({n}, {obs_size})")),
+            ("rewards", self.rewards.len(), n, format!("({n},)")),
+            ("terminated", self.terminated.len(), n, format!("({n},)")),
+            ("truncated", self.truncated.len(), n, format!("({n},)")),
+            ("infos", self.infos.len(), n * info_size, format!("({n}, {info_size})")),
+        ] {
+            expect_len(what, len, expected, || shape.clone())?;
+        }
+        Ok(())
+    }
+}
+
+/// Checks a step's actions for `n` envs of `action_size` each: the shape,
+/// then that every entry is finite. The one action check of every front end
+/// (the in-process batch, the server, the remote client).
+pub fn check_actions(actions: &[f32], n: usize, action_size: usize) -> Result<()> {
+    expect_len("actions", actions.len(), n * action_size, || format!("({n}, {action_size})"))?;
+    check_finite("actions", actions.iter().map(|a| f64::from(*a)))
+}
+
 /// The environments of a batch and their threads.
 pub struct Batch {
     config: Arc<EnvConfig>,
@@ -312,19 +339,8 @@ impl Batch {
     pub fn step(&mut self, actions: &[f32], out: StepOutput<'_>) -> Result<()> {
         let n = self.len();
         let (action_size, obs_size) = (self.action_size(), self.observation_size());
-        expect_len("actions", actions.len(), n * action_size, || format!("({n}, {action_size})"))?;
-        let info_size = INFO_FIELDS.len();
-        for (what, len, expected, shape) in [
-            ("observations", out.observations.len(), n * obs_size, format!("({n}, {obs_size})")),
-            ("final_observations", out.final_observations.len(), n * obs_size, format!("({n}, {obs_size})")),
-            ("rewards", out.rewards.len(), n, format!("({n},)")),
-            ("terminated", out.terminated.len(), n, format!("({n},)")),
-            ("truncated", out.truncated.len(), n, format!("({n},)")),
-            ("infos", out.infos.len(), n * info_size, format!("({n}, {info_size})")),
-        ] {
-            expect_len(what, len, expected, || shape.clone())?;
-        }
-        check_finite("actions", actions.iter().map(|a| f64::from(*a)))?;
+        check_actions(actions, n, action_size)?;
+        out.check(n, obs_size)?;
         if self.autoreset == AutoReset::Disabled
             && let Some(i) = self.ended.iter().position(|e| *e)
         {

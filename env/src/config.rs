@@ -592,7 +592,11 @@ fn resolve(spec: &str, depth: usize) -> Result<toml::Table> {
     let (text, source) = match preset_text(spec) {
         Some(text) => (text.to_owned(), format!("preset `{spec}`")),
         None if spec.ends_with(".toml") || std::path::Path::new(spec).is_file() => {
-            let text = std::fs::read_to_string(spec).map_err(|e| CraneError::Io { path: spec.to_owned(), message: e.to_string() })?;
+            let text = std::fs::read_to_string(spec).map_err(|e| CraneError::Io {
+                path: spec.to_owned(),
+                message: e.to_string(),
+                kind: e.kind(),
+            })?;
             (text, format!("`{spec}`"))
         }
         None => {

@@ -94,6 +94,8 @@ pub enum CraneError {
         path: String,
         /// The operating system's message.
         message: String,
+        /// Its kind (the bindings raise `FileNotFoundError` for `NotFound`).
+        kind: std::io::ErrorKind,
     },
 }
 

@@ -30,7 +30,7 @@ pub mod shaper;
 pub mod simulate;
 pub mod task;
 
-pub use batch::{AutoReset, Batch, StepOutput};
+pub use batch::{AutoReset, Batch, StepOutput, check_actions};
 pub use config::EnvConfig;
 pub use dist::Dist;
 pub use dynamics::{CraneState, Fault};

@@ -1,14 +1,16 @@
 //! Conversions between Python values and core types.
 
-use cranegym_env::batch::StepOutput;
+use cranegym_env::StepOutput;
 use cranegym_env::params::{CraneParams, DriveKind};
-use numpy::ndarray::Dimension;
-use numpy::{Element, PyReadonlyArray, PyReadwriteArray, PyReadwriteArray1, PyReadwriteArray2, PyUntypedArrayMethods};
+use numpy::ndarray::{Array2, Dimension};
+use numpy::{
+    Element, IntoPyArray, PyArray2, PyReadonlyArray, PyReadwriteArray, PyReadwriteArray1, PyReadwriteArray2, PyUntypedArrayMethods,
+};
 use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::{PyBool, PyDict, PyFloat, PyInt, PyList, PyString, PyTuple};
 
-use crate::errors::{ConfigError, Result};
+use crate::errors::{ConfigError, InternalError, Result};
 
 /// A Python value as TOML: bool, int, float, str, dict, list or tuple
 /// (numpy scalars included, through `__index__` / `__float__`).
@@ -121,6 +123,15 @@ pub fn slice_mut<'a, T: Element, D: Dimension>(name: &str, a: &'a mut PyReadwrit
         return Err(PyValueError::new_err(format!("{name}: expected a C-contiguous array")));
     }
     a.as_slice_mut().map_err(|e| PyValueError::new_err(format!("{name}: {e}")))
+}
+
+/// A `(rows, cols)` array of the row-major `flat`; a length that does not
+/// fit is a bug of the caller.
+pub fn matrix<T: Element>(py: Python<'_>, rows: usize, cols: usize, flat: Vec<T>) -> Result<Bound<'_, PyArray2<T>>> {
+    let len = flat.len();
+    let array = Array2::from_shape_vec((rows, cols), flat)
+        .map_err(|e| InternalError::new_err(format!("internal error: {len} values do not make a ({rows}, {cols}) array: {e}")))?;
+    Ok(array.into_pyarray(py))
 }
 
 /// The output arrays of a batch step as the core's [`StepOutput`].

@@ -62,33 +62,29 @@ impl From<Error> for PyErr {
     fn from(e: Error) -> PyErr {
         match e {
             Error::Py(e) => e,
-            Error::Shm(e) => {
-                let message = e.to_string();
-                match e {
-                    ShmError::Timeout(..) => PyTimeoutError::new_err(message),
-                    ShmError::Rejected { status: Status::UnknownSession, .. } => StateError::new_err(message),
-                    ShmError::Rejected { status: Status::Rejected, message: ref m } if m.starts_with("non-finite") => {
-                        NonFiniteError::new_err(message)
-                    }
-                    ShmError::Rejected { status: Status::Rejected | Status::BadRequest, .. } => ConfigError::new_err(message),
-                    _ => RemoteError::new_err(message),
-                }
-            }
-            Error::Core(e) => {
-                let message = e.to_string();
-                match e {
-                    CraneError::InvalidValue { .. } | CraneError::UnknownName { .. } | CraneError::Config { .. } => {
-                        ConfigError::new_err(message)
-                    }
-                    CraneError::Shape { .. } => ShapeError::new_err(message),
-                    CraneError::NonFinite { .. } | CraneError::ControllerOutput { .. } => NonFiniteError::new_err(message),
-                    CraneError::Simulation { .. } => SimulationError::new_err(message),
-                    CraneError::State(_) => StateError::new_err(message),
-                    CraneError::Io { message: ref os, .. } if os.contains("No such file") => PyFileNotFoundError::new_err(message),
-                    CraneError::Io { .. } => PyOSError::new_err(message),
-                }
-            }
+            Error::Shm(e @ ShmError::Rejected { status, .. }) => exception(status, e.to_string()),
+            Error::Shm(e @ ShmError::Timeout(..)) => PyTimeoutError::new_err(e.to_string()),
+            Error::Shm(e) => RemoteError::new_err(e.to_string()),
+            Error::Core(e @ CraneError::Io { kind: std::io::ErrorKind::NotFound, .. }) => PyFileNotFoundError::new_err(e.to_string()),
+            Error::Core(e @ CraneError::Io { .. }) => PyOSError::new_err(e.to_string()),
+            // The same kind raises the same class in process as through a
+            // server: both go through the wire's status.
+            Error::Core(e) => exception(Status::of(&e), e.to_string()),
         }
+    }
+}
+
+/// The exception class of each kind of error: the one table for the core's
+/// errors and the server's refusals.
+fn exception(status: Status, message: String) -> PyErr {
+    match status {
+        Status::Rejected | Status::BadRequest => ConfigError::new_err(message),
+        Status::Shape => ShapeError::new_err(message),
+        Status::NonFinite => NonFiniteError::new_err(message),
+        Status::Simulation => SimulationError::new_err(message),
+        Status::State | Status::UnknownSession => StateError::new_err(message),
+        Status::Internal => InternalError::new_err(message),
+        Status::VersionMismatch | Status::Ok => RemoteError::new_err(message),
     }
 }
 

@@ -1,21 +1,24 @@
 //! The client of the shared-memory server (`cranegym-shm`) as a batch with
-//! the same buffers and semantics as the in-process [`crate::Batch`].
+//! the same buffers and semantics as the in-process [`crate::batch::Batch`]:
+//! requests and replies go through the protocol's encode and decode, the
+//! server checks the inputs by the batch's own rules.
 
+use std::borrow::Cow;
 use std::time::Duration;
 
-use cranegym_env::batch::{INFO_FIELDS, StepOutput};
+use cranegym_env::limits::{MAX_ENVS, MAX_THREADS};
+use cranegym_env::{CraneError, StepOutput};
 use cranegym_shm::client::{Pending, Reply, WAIT_SLICE};
-use cranegym_shm::protocol::{RequestHeader, ResponseHeader, Status, command, flag, join_f64, pack_text, step_response_len, unpack_text};
+use cranegym_shm::protocol::{Request, ResponseHeader, StepLayout, decode_reply, decode_reset, decode_step};
 use cranegym_shm::server::{MAX_SESSIONS, MAX_SPIN_US};
 use cranegym_shm::{Client, Server, ServerConfig, ShmError};
 use numpy::{PyReadonlyArray1, PyReadonlyArray2, PyReadwriteArray1, PyReadwriteArray2};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
-use cranegym_env::limits::{MAX_ENVS, MAX_THREADS};
-
-use crate::convert::{self, Seeds, count, seeds, slice, slice_mut, step_output};
-use crate::errors::{Result, ShapeError, StateError, exclusive, guard};
+use crate::convert::{self, count};
+use crate::errors::{Result, StateError, exclusive, guard};
+use crate::front::{self, Front};
 
 /// A timeout in seconds as a `Duration`: `Duration::from_secs_f64` panics on
 /// values it cannot hold (1e20 s), so this checks first and names the
@@ -24,7 +27,7 @@ fn duration(name: &str, seconds: f64) -> Result<Duration> {
     Duration::try_from_secs_f64(seconds)
         .ok()
         .filter(|d| !d.is_zero())
-        .ok_or_else(|| cranegym_env::CraneError::invalid(name, seconds, "a finite time > 0 s (at most about 1.8e19 s)").into())
+        .ok_or_else(|| CraneError::invalid(name, seconds, "a finite time > 0 s (at most about 1.8e19 s)").into())
 }
 
 /// A session on a server: a batch of envs served from another process.
@@ -47,17 +50,11 @@ impl RemoteBatch {
     }
 
     /// Sends a request and waits for its response in slices, checking for
-    /// Ctrl-C between them; `read` consumes the payload.
-    fn call<T>(
-        &mut self,
-        py: Python<'_>,
-        header: RequestHeader,
-        payload: &[f32],
-        read: impl FnOnce(&ResponseHeader, &[f32]) -> Result<T>,
-    ) -> Result<T> {
+    /// Ctrl-C between them; `read` decodes the payload of an `Ok` reply.
+    fn call<T>(&mut self, py: Python<'_>, request: &Request<'_>, read: impl FnOnce(&ResponseHeader, &[f32]) -> Result<T>) -> Result<T> {
         let (timeout, spin) = (self.timeout, self.spin);
         let client = self.client()?;
-        let mut pending: Pending = client.send(header, payload)?;
+        let mut pending: Pending = client.request(request)?;
         let start = std::time::Instant::now();
         let client: &Client = client;
         let mut first = true;
@@ -70,18 +67,83 @@ impl RemoteBatch {
             });
             pending = back;
             if let Some(reply) = reply? {
-                let h = *reply.user_header();
-                if h.status != Status::Ok as u32 {
-                    let message = unpack_text(reply.payload(), h.text_bytes as usize).unwrap_or_default();
-                    return Err(ShmError::Rejected { status: Status::from_code(h.status).unwrap_or(Status::BadRequest), message }.into());
-                }
-                return read(&h, reply.payload());
+                let header = *reply.user_header();
+                decode_reply(&header, reply.payload()).map_err(|(status, message)| ShmError::Rejected { status, message })?;
+                return read(&header, reply.payload());
             }
             py.check_signals()?;
             if start.elapsed() > timeout {
                 return Err(ShmError::Timeout(client.service().to_owned(), timeout).into());
             }
         }
+    }
+
+    /// One `RESET` request (`seed`: the seed and whether every reset env
+    /// gets exactly it).
+    fn reset_request(&mut self, py: Python<'_>, obs: &mut [f32], seed: Option<(u64, bool)>, mask: Option<&[bool]>) -> Result<()> {
+        let n = self.num_envs;
+        expect("observations", obs.len(), n * self.observation_size, || format!("({n}, {})", self.observation_size))?;
+        if let Some(mask) = mask {
+            expect("mask", mask.len(), n, || format!("({n},)"))?;
+        }
+        let request = Request::Reset { session: self.session, seed, mask: mask.map(Cow::Borrowed) };
+        self.call(py, &request, |_, payload| Ok(decode_reset(payload, mask, obs)?))
+    }
+
+    fn close_session(&mut self, py: Python<'_>) -> Result<()> {
+        if self.client.is_none() {
+            return Ok(());
+        }
+        let result = self.call(py, &Request::Close { session: self.session }, |_, _| Ok(()));
+        self.client = None;
+        // A dead server has nothing left to free.
+        match result {
+            Err(crate::errors::Error::Shm(ShmError::ServerDied(_) | ShmError::NoServer(_))) => Ok(()),
+            other => other,
+        }
+    }
+}
+
+impl Front for RemoteBatch {
+    const WHAT: &'static str = "remote environment";
+
+    fn len(&self) -> Result<usize> {
+        Ok(self.num_envs)
+    }
+
+    fn reset_base(&mut self, py: Python<'_>, seed: Option<u64>, mask: Option<&[bool]>, observations: &mut [f32]) -> Result<()> {
+        self.reset_request(py, observations, seed.map(|s| (s, false)), mask)
+    }
+
+    /// The envs without a seed in one request, then one request per seeded
+    /// env, each giving exactly its seed.
+    fn reset_each(&mut self, py: Python<'_>, seeds: &[Option<u64>], mask: Option<&[bool]>, observations: &mut [f32]) -> Result<()> {
+        let n = self.num_envs;
+        expect("seed", seeds.len(), n, || format!("({n},)"))?;
+        if let Some(mask) = mask {
+            expect("mask", mask.len(), n, || format!("({n},)"))?;
+        }
+        let selected = |i: usize| mask.is_none_or(|m| m.get(i).copied().unwrap_or(false));
+        let stream: Vec<bool> = (0..n).map(|i| selected(i) && seeds[i].is_none()).collect();
+        if stream.contains(&true) {
+            self.reset_request(py, observations, None, Some(&stream))?;
+        }
+        for (i, seed) in seeds.iter().enumerate() {
+            if let (Some(seed), true) = (seed, selected(i)) {
+                let only: Vec<bool> = (0..n).map(|j| j == i).collect();
+                self.reset_request(py, observations, Some((*seed, true)), Some(&only))?;
+            }
+        }
+        Ok(())
+    }
+
+    /// The actions go to the server as they are: it checks them by the
+    /// batch's rule and refuses them with the batch's error. The output
+    /// buffers are checked here, before anything is stepped.
+    fn step_with(&mut self, py: Python<'_>, actions: &[f32], out: StepOutput<'_>) -> Result<()> {
+        let layout = StepLayout { num_envs: self.num_envs, observation_size: self.observation_size };
+        out.check(layout.num_envs, layout.observation_size)?;
+        self.call(py, &Request::Step { session: self.session, actions }, |_, payload| Ok(decode_step(layout, payload, out)?))
     }
 }
 
@@ -104,12 +166,8 @@ impl RemoteBatch {
         let num_envs = num_envs.map_or(Ok(1), |n| count(n, "num_envs", 1, MAX_ENVS))?;
         let seed = seed.map_or(Ok(0), |s| convert::seed(s, "seed", num_envs - 1))?;
         let spin_us = spin_us.map_or(Ok(50), |s| count(s, "spin_us", 0, MAX_SPIN_US))? as u64;
-        let loaded = crate::load(config, overrides)?;
-        let mode = match crate::autoreset_mode(autoreset)? {
-            cranegym_env::AutoReset::NextStep => 0,
-            cranegym_env::AutoReset::SameStep => 1,
-            cranegym_env::AutoReset::Disabled => 2,
-        };
+        let loaded = crate::config::load(config, overrides)?;
+        let autoreset = crate::batch::autoreset_mode(autoreset)?;
         let timeout = duration("timeout", timeout)?;
         let text = loaded.to_toml_string();
         let client = py.detach(|| Client::connect(service, timeout))?;
@@ -121,19 +179,11 @@ impl RemoteBatch {
             action_size: 0,
             timeout,
             spin: Duration::from_micros(spin_us),
-            config_toml: text.clone(),
+            config_toml: text,
             dt: loaded.sim.dt,
         };
-        let header = RequestHeader {
-            command: command::OPEN,
-            num_envs: num_envs as u32,
-            seed,
-            text_bytes: text.len() as u32,
-            flags: mode << flag::AUTORESET_SHIFT,
-            ..RequestHeader::default()
-        };
-        let (session, d, k) =
-            batch.call(py, header, &pack_text(&text), |h, _| Ok((h.session, h.observation_size as usize, h.action_size as usize)))?;
+        let request = Request::Open { num_envs, seed, autoreset, config: Cow::Owned(batch.config_toml.clone()) };
+        let (session, d, k) = batch.call(py, &request, |h, _| Ok((h.session, h.observation_size as usize, h.action_size as usize)))?;
         batch.session = session;
         batch.observation_size = d;
         batch.action_size = k;
@@ -187,33 +237,11 @@ impl RemoteBatch {
     fn reset(
         slf: &Bound<'_, Self>,
         py: Python<'_>,
-        mut observations: PyReadwriteArray2<'_, f32>,
+        observations: PyReadwriteArray2<'_, f32>,
         seed: Option<&Bound<'_, PyAny>>,
         mask: Option<PyReadonlyArray1<'_, bool>>,
     ) -> Result<()> {
-        let mut this = exclusive(slf, "remote environment")?;
-        let n = this.num_envs;
-        let mask = mask.as_ref().map(|m| slice("mask", m)).transpose()?;
-        let obs = slice_mut("observations", &mut observations)?;
-        match seeds(seed, n)? {
-            Seeds::Stream => this.reset_masked(py, obs, None, mask),
-            Seeds::Base(seed) => this.reset_masked(py, obs, Some((seed, 0)), mask),
-            // One request per seeded env, each giving exactly its seed.
-            Seeds::Each(each) => {
-                let selected = |i: usize| mask.is_none_or(|m| m[i]);
-                let stream: Vec<bool> = (0..n).map(|i| selected(i) && each[i].is_none()).collect();
-                if stream.contains(&true) {
-                    this.reset_masked(py, obs, None, Some(&stream))?;
-                }
-                for (i, s) in each.iter().enumerate() {
-                    if let (Some(s), true) = (s, selected(i)) {
-                        let only: Vec<bool> = (0..n).map(|j| j == i).collect();
-                        this.reset_masked(py, obs, Some((*s, flag::EXACT_SEED)), Some(&only))?;
-                    }
-                }
-                Ok(())
-            }
-        }
+        front::reset(slf, py, observations, seed, mask)
     }
 
     /// As `Batch.step`.
@@ -229,16 +257,7 @@ impl RemoteBatch {
         final_observations: PyReadwriteArray2<'_, f32>,
         infos: PyReadwriteArray2<'_, f64>,
     ) -> Result<()> {
-        exclusive(slf, "remote environment")?.step_into(
-            py,
-            actions,
-            observations,
-            rewards,
-            terminated,
-            truncated,
-            final_observations,
-            infos,
-        )
+        front::step(slf, py, actions, observations, rewards, terminated, truncated, final_observations, infos)
     }
 
     /// Closes the session on the server (it frees the envs) and disconnects.
@@ -251,126 +270,9 @@ impl RemoteBatch {
     }
 }
 
-impl RemoteBatch {
-    /// Resets the envs where `mask` is true (all without one); `seed` is
-    /// `(seed, extra flags)`.
-    fn reset_masked(&mut self, py: Python<'_>, obs: &mut [f32], seed: Option<(u64, u32)>, mask: Option<&[bool]>) -> Result<()> {
-        let n = self.num_envs;
-        expect("observations", obs.len(), n * self.observation_size)?;
-        let mask_words: Option<Vec<f32>> = match mask {
-            Some(m) => {
-                expect("mask", m.len(), n)?;
-                Some(m.iter().map(|b| f32::from(u8::from(*b))).collect())
-            }
-            None => None,
-        };
-        let mut flags = 0;
-        if let Some((_, extra)) = seed {
-            flags |= flag::HAS_SEED | extra;
-        }
-        if mask_words.is_some() {
-            flags |= flag::HAS_MASK;
-        }
-        let header = RequestHeader {
-            command: command::RESET,
-            session: self.session,
-            num_envs: n as u32,
-            flags,
-            seed: seed.map_or(0, |(s, _)| s),
-            ..RequestHeader::default()
-        };
-        let mask_ref = mask_words.as_deref();
-        self.call(py, header, mask_ref.unwrap_or(&[]), |_, payload| {
-            expect("reset response", payload.len(), obs.len())?;
-            match mask_ref {
-                // Only the masked rows were reset; keep the others.
-                Some(mask) => {
-                    let d = obs.len() / n;
-                    for (i, m) in mask.iter().enumerate() {
-                        if *m != 0.0 {
-                            obs[i * d..(i + 1) * d].copy_from_slice(&payload[i * d..(i + 1) * d]);
-                        }
-                    }
-                }
-                None => obs.copy_from_slice(payload),
-            }
-            Ok(())
-        })
-    }
-
-    #[allow(clippy::too_many_arguments)]
-    fn step_into(
-        &mut self,
-        py: Python<'_>,
-        actions: PyReadonlyArray2<'_, f32>,
-        mut observations: PyReadwriteArray2<'_, f32>,
-        mut rewards: PyReadwriteArray1<'_, f32>,
-        mut terminated: PyReadwriteArray1<'_, u8>,
-        mut truncated: PyReadwriteArray1<'_, u8>,
-        mut final_observations: PyReadwriteArray2<'_, f32>,
-        mut infos: PyReadwriteArray2<'_, f64>,
-    ) -> Result<()> {
-        let (n, d) = (self.num_envs, self.observation_size);
-        let actions = slice("actions", &actions)?;
-        expect("actions", actions.len(), n * self.action_size)?;
-        if let Some(index) = actions.iter().position(|a| !a.is_finite()) {
-            return Err(cranegym_env::CraneError::NonFinite { what: "actions", index, value: f64::from(actions[index]) }.into());
-        }
-        let out = step_output(&mut observations, &mut rewards, &mut terminated, &mut truncated, &mut final_observations, &mut infos)?;
-        let StepOutput { observations: obs, rewards, terminated, truncated, final_observations: final_obs, infos } = out;
-        for (what, len, want) in [
-            ("observations", obs.len(), n * d),
-            ("final_observations", final_obs.len(), n * d),
-            ("rewards", rewards.len(), n),
-            ("terminated", terminated.len(), n),
-            ("truncated", truncated.len(), n),
-            ("infos", infos.len(), n * INFO_FIELDS.len()),
-        ] {
-            expect(what, len, want)?;
-        }
-        let header = RequestHeader { command: command::STEP, session: self.session, num_envs: n as u32, ..RequestHeader::default() };
-        self.call(py, header, actions, |_, payload| {
-            expect("step response", payload.len(), step_response_len(n, d))?;
-            let (o, rest) = payload.split_at(n * d);
-            let (r, rest) = rest.split_at(n);
-            let (te, rest) = rest.split_at(n);
-            let (tr, rest) = rest.split_at(n);
-            let (fo, inf) = rest.split_at(n * d);
-            obs.copy_from_slice(o);
-            rewards.copy_from_slice(r);
-            for i in 0..n {
-                terminated[i] = u8::from(te[i] != 0.0);
-                truncated[i] = u8::from(tr[i] != 0.0);
-            }
-            final_obs.copy_from_slice(fo);
-            for (slot, words) in infos.iter_mut().zip(inf.chunks_exact(2)) {
-                *slot = join_f64([words[0], words[1]]);
-            }
-            Ok(())
-        })
-    }
-
-    fn close_session(&mut self, py: Python<'_>) -> Result<()> {
-        if self.client.is_none() {
-            return Ok(());
-        }
-        let header = RequestHeader { command: command::CLOSE, session: self.session, ..RequestHeader::default() };
-        let result = self.call(py, header, &[], |_, _| Ok(()));
-        self.client = None;
-        // A dead server has nothing left to free.
-        match result {
-            Err(crate::errors::Error::Shm(ShmError::ServerDied(_) | ShmError::NoServer(_))) => Ok(()),
-            other => other,
-        }
-    }
-}
-
-fn expect(what: &'static str, got: usize, expected: usize) -> Result<()> {
-    if got == expected {
-        Ok(())
-    } else {
-        Err(ShapeError::new_err(format!("wrong shape for `{what}`: expected {expected} elements, got {got}")).into())
-    }
+/// Checks a buffer's length for `what` of `shape` (`n × d` elements).
+fn expect(what: &'static str, got: usize, expected: usize, shape: impl FnOnce() -> String) -> Result<()> {
+    if got == expected { Ok(()) } else { Err(CraneError::Shape { what, expected: shape(), got: format!("{got} elements") }.into()) }
 }
 
 /// `(sessions, clients)` of the server on `service`.
@@ -380,7 +282,8 @@ pub fn server_status(py: Python<'_>, service: &str, timeout: f64) -> Result<(u32
     let timeout = duration("timeout", timeout)?;
     let status = py.detach(|| -> std::result::Result<(u32, u32), ShmError> {
         let mut client = Client::connect(service, timeout)?;
-        let reply = client.call(RequestHeader { command: command::STATUS, ..RequestHeader::default() }, &[], timeout)?;
+        let (header, payload) = Request::Status.encode();
+        let reply = client.call(header, &payload, timeout)?;
         let h = reply.user_header();
         Ok((h.sessions, h.clients))
     })?;

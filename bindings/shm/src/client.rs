@@ -11,7 +11,9 @@ use iceoryx2::prelude::*;
 use iceoryx2::response::Response;
 
 use crate::ShmError;
-use crate::protocol::{Ipc, PROTOCOL_VERSION, RequestHeader, ResponseHeader, Rpc, ServiceNames, create_node, open_events, open_rpc};
+use crate::protocol::{
+    Ipc, PROTOCOL_VERSION, Request, RequestHeader, ResponseHeader, Rpc, ServiceNames, create_node, open_events, open_rpc,
+};
 
 /// A request in flight.
 pub type Pending = PendingResponse<Ipc, [f32], RequestHeader, [f32], ResponseHeader>;
@@ -42,7 +44,7 @@ impl std::fmt::Debug for Client {
 impl Client {
     /// Connects to the server of `service`, waiting up to `timeout` for one.
     pub fn connect(service: &str, timeout: Duration) -> Result<Self, ShmError> {
-        let node = create_node("cranegym-client")?;
+        let node = create_node("cranegym-client", SignalHandlingMode::Disabled)?;
         let names = ServiceNames::new(service)?;
         let rpc = open_rpc(&node, &names)?;
         let port = rpc
@@ -89,6 +91,12 @@ impl Client {
         }
         self.requests.notify().map_err(|e| ShmError::Ipc(format!("notify: {e:?}")))?;
         Ok(pending)
+    }
+
+    /// Encodes and sends a request.
+    pub fn request(&mut self, request: &Request<'_>) -> Result<Pending, ShmError> {
+        let (header, payload) = request.encode();
+        self.send(header, &payload)
     }
 
     /// Waits up to `wait` (busy-polling the first `spin`) for the response to

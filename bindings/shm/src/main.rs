@@ -1,12 +1,11 @@
 //! `cranegym-server`: serves cranegym environments over iceoryx2 shared memory.
 //!
 //! Settings come from `--config FILE` (default: the built-in defaults, which
-//! `configs/server.toml` mirrors), then from flags.
+//! `configs/server.toml` mirrors), then from flags. SIGINT and SIGTERM stop
+//! it cleanly: it answers no more requests, frees its services and exits 0.
 
 use std::path::PathBuf;
 use std::process::ExitCode;
-use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, Ordering};
 
 use clap::Parser;
 use cranegym_shm::{Server, ServerConfig};
@@ -70,8 +69,9 @@ fn main() -> ExitCode {
         config.adaptive_spin = false;
     }
     cranegym_shm::protocol::set_log_level(&args.log_level);
-    let stop = Arc::new(AtomicBool::new(false));
-    let mut server = match Server::new(config.clone()) {
+    // iceoryx2's signal handler is in place from here on: a signal ends
+    // `run`, and dropping the server frees its services.
+    let mut server = match Server::stopping_on_signals(config.clone()) {
         Ok(server) => server,
         Err(e) => {
             eprintln!("cranegym-server: {e}");
@@ -79,9 +79,13 @@ fn main() -> ExitCode {
         }
     };
     eprintln!("cranegym-server: serving {:?} (pid {})", config.service, std::process::id());
-    let flag = stop.clone();
-    match server.run(move || flag.load(Ordering::Relaxed)) {
-        Ok(()) => ExitCode::SUCCESS,
+    let result = server.run(|| false);
+    drop(server);
+    match result {
+        Ok(()) => {
+            eprintln!("cranegym-server: stopped");
+            ExitCode::SUCCESS
+        }
         Err(e) => {
             eprintln!("cranegym-server: {e}");
             ExitCode::FAILURE

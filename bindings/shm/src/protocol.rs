@@ -7,21 +7,31 @@
 //! |---|---|---|
 //! | `OPEN` | the env config as TOML text (bytes packed 4 per `f32` word) | — |
 //! | `RESET` | optional reset mask (`n` words, 0 or 1) | observations `n × d` |
-//! | `STEP` | actions `n × k` | observations `n × d`, rewards `n`, terminated `n`, truncated `n`, final observations `n × d`, infos `n × 8` as `f64` (2 words each) |
+//! | `STEP` | actions `n × k` | [`StepLayout`]: observations `n × d`, rewards `n`, terminated `n`, truncated `n`, final observations `n × d`, infos `n × 8` as `f64` (2 words each) |
 //! | `CLOSE` | — | — |
 //! | `STATUS` | — | — (`sessions` and `clients` in the header) |
 //!
-//! A response whose status is not [`Status::Ok`] carries its error message
-//! as text. Header type names carry the protocol version, so binaries of
+//! Both sides go through this module: the client encodes a [`Request`] and
+//! decodes its reply ([`decode_reply`], [`decode_step`], [`decode_reset`]);
+//! the server decodes the request ([`decode`]) and encodes the reply
+//! ([`encode_step`], [`encode_refusal`]). A response whose status is not
+//! [`Status::Ok`] carries its error message as text; its status says which
+//! kind of error it is, so the client raises what the in-process batch
+//! would. Header type names carry the protocol version, so binaries of
 //! different versions refuse each other's service at open; the `version`
 //! field is checked on every request too.
 
-use cranegym_env::batch::AutoReset;
+use std::borrow::Cow;
+
+use cranegym_env::batch::INFO_FIELDS;
+use cranegym_env::limits::try_filled;
+use cranegym_env::{AutoReset, CraneError, StepOutput, check_actions};
 use iceoryx2::config::Config;
 use iceoryx2::prelude::*;
 
-/// Protocol version; bump on any change of the headers or payload layouts.
-pub const PROTOCOL_VERSION: u32 = 1;
+/// Protocol version; bump on any change of the headers, payload layouts or
+/// status codes.
+pub const PROTOCOL_VERSION: u32 = 2;
 
 /// Service flavour: ports are `Send + Sync` (needed inside a pyo3 class) and
 /// interoperate with `ipc::Service` peers.
@@ -50,11 +60,16 @@ pub mod flag {
     /// `RESET` with `HAS_SEED`: every reset env gets `seed` itself rather
     /// than `seed + i` (per-env seeds, one env per request).
     pub const EXACT_SEED: u32 = 4;
-    /// `OPEN`: autoreset mode bits (0 next-step, 1 same-step, 2 disabled).
+    /// `OPEN`: autoreset mode bits, the mode's index in
+    /// [`AUTORESET_MODES`](super::AUTORESET_MODES).
     pub const AUTORESET_SHIFT: u32 = 8;
 }
 
-/// Response status.
+/// The autoreset modes on the wire: a mode's code is its index.
+pub const AUTORESET_MODES: [AutoReset; 3] = [AutoReset::NextStep, AutoReset::SameStep, AutoReset::Disabled];
+
+/// Response status: `Ok`, or the kind of error, with a stable code. The
+/// client's bindings map each kind to one exception class.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 #[repr(u32)]
 pub enum Status {
@@ -62,27 +77,64 @@ pub enum Status {
     Ok = 0,
     /// The request's protocol version differs from the server's.
     VersionMismatch = 1,
-    /// Unknown command, wrong payload length, or a limit exceeded.
+    /// Unknown command, wrong payload length, or a server limit exceeded.
     BadRequest = 2,
-    /// No session with that id (closed, never opened, or freed).
+    /// No session with that id (closed, never opened, freed, or another
+    /// client's).
     UnknownSession = 3,
-    /// The env config or an argument was rejected (message attached).
+    /// An invalid value, an unknown name or an invalid env config.
     Rejected = 4,
+    /// An array of the wrong shape (the actions).
+    Shape = 5,
+    /// A NaN or infinite input (the actions).
+    NonFinite = 6,
+    /// The simulated state left the model's domain.
+    Simulation = 7,
+    /// Not allowed in the session's state (stepping an ended episode
+    /// without autoreset).
+    State = 8,
+    /// A bug in the server (a caught panic; the session is closed).
+    Internal = 9,
 }
 
 impl Status {
+    /// Every status, in code order.
+    pub const ALL: [Status; 10] = [
+        Status::Ok,
+        Status::VersionMismatch,
+        Status::BadRequest,
+        Status::UnknownSession,
+        Status::Rejected,
+        Status::Shape,
+        Status::NonFinite,
+        Status::Simulation,
+        Status::State,
+        Status::Internal,
+    ];
+
     /// The status of a raw code.
     pub fn from_code(code: u32) -> Option<Self> {
-        [Status::Ok, Status::VersionMismatch, Status::BadRequest, Status::UnknownSession, Status::Rejected]
-            .into_iter()
-            .find(|s| *s as u32 == code)
+        Self::ALL.into_iter().find(|s| *s as u32 == code)
+    }
+
+    /// The status that carries a core error.
+    pub fn of(error: &CraneError) -> Self {
+        match error {
+            CraneError::InvalidValue { .. } | CraneError::UnknownName { .. } | CraneError::Config { .. } | CraneError::Io { .. } => {
+                Status::Rejected
+            }
+            CraneError::Shape { .. } => Status::Shape,
+            CraneError::NonFinite { .. } | CraneError::ControllerOutput { .. } => Status::NonFinite,
+            CraneError::Simulation { .. } => Status::Simulation,
+            CraneError::State(_) => Status::State,
+        }
     }
 }
 
 /// Header of every request.
 #[derive(Debug, Default, Clone, Copy, ZeroCopySend)]
 #[repr(C)]
-#[type_name("cranegym::RequestHeader.v1")]
+#[type_name("cranegym::RequestHeader.v2")]
 pub struct RequestHeader {
     /// [`PROTOCOL_VERSION`] of the sender.
     pub version: u32,
@@ -92,7 +144,7 @@ pub struct RequestHeader {
     pub session: u64,
     /// Sequence number, echoed in the response.
     pub sequence: u64,
-    /// `OPEN`: number of envs; otherwise the session's, for checking.
+    /// `OPEN`: number of envs (ignored otherwise).
     pub num_envs: u32,
     /// Bit set of [`flag`].
     pub flags: u32,
@@ -107,7 +159,7 @@ pub struct RequestHeader {
 /// Header of every response.
 #[derive(Debug, Default, Clone, Copy, ZeroCopySend)]
 #[repr(C)]
-#[type_name("cranegym::ResponseHeader.v1")]
+#[type_name("cranegym::ResponseHeader.v2")]
 pub struct ResponseHeader {
     /// [`PROTOCOL_VERSION`] of the server.
     pub version: u32,
@@ -131,11 +183,11 @@ pub struct ResponseHeader {
     pub clients: u32,
 }
 
-/// A request the server can act on, decoded and checked against the
-/// protocol and the server's limits; everything that depends on the
-/// session's sizes is checked too (through the `sizes` lookup).
+/// A request: what the client encodes ([`Request::encode`]) and the server
+/// decodes ([`decode`]), checked against the protocol and the server's
+/// limits.
 #[derive(Debug, Clone, PartialEq)]
-pub enum Request {
+pub enum Request<'a> {
     /// Open a session of `num_envs` envs with the config `config` (TOML).
     Open {
         /// Envs of the session, within the server's limit.
@@ -145,7 +197,7 @@ pub enum Request {
         /// Autoreset mode.
         autoreset: AutoReset,
         /// The env config, as TOML text.
-        config: String,
+        config: Cow<'a, str>,
     },
     /// Reset a session's envs.
     Reset {
@@ -154,12 +206,15 @@ pub enum Request {
         /// The seed, with whether every env gets exactly it.
         seed: Option<(u64, bool)>,
         /// Which envs to reset (all without a mask).
-        mask: Option<Vec<bool>>,
+        mask: Option<Cow<'a, [bool]>>,
     },
-    /// Step a session's envs with the request payload as actions.
+    /// Step a session's envs.
     Step {
         /// The session.
         session: u64,
+        /// The actions, `n × k` (checked by the batch's own rule,
+        /// [`check_actions`]).
+        actions: &'a [f32],
     },
     /// Close a session.
     Close {
@@ -170,18 +225,63 @@ pub enum Request {
     Status,
 }
 
+impl<'a> Request<'a> {
+    /// The request's header (version set, sequence left to the client) and
+    /// payload (the actions of a `STEP` borrowed, not copied).
+    pub fn encode(&self) -> (RequestHeader, Cow<'a, [f32]>) {
+        let header = RequestHeader { version: PROTOCOL_VERSION, ..RequestHeader::default() };
+        match self {
+            Request::Open { num_envs, seed, autoreset, config } => {
+                let mode = AUTORESET_MODES.iter().position(|m| m == autoreset).unwrap_or_default() as u32;
+                let header = RequestHeader {
+                    command: command::OPEN,
+                    num_envs: u32::try_from(*num_envs).unwrap_or(u32::MAX),
+                    seed: *seed,
+                    text_bytes: u32::try_from(config.len()).unwrap_or(u32::MAX),
+                    flags: mode << flag::AUTORESET_SHIFT,
+                    ..header
+                };
+                (header, Cow::Owned(pack_text(config)))
+            }
+            Request::Reset { session, seed, mask } => {
+                let mut flags = 0;
+                if let Some((_, exact)) = seed {
+                    flags |= flag::HAS_SEED | if *exact { flag::EXACT_SEED } else { 0 };
+                }
+                if mask.is_some() {
+                    flags |= flag::HAS_MASK;
+                }
+                let words = mask.as_ref().map_or_else(Vec::new, |m| m.iter().map(|b| f32::from(u8::from(*b))).collect());
+                let header =
+                    RequestHeader { command: command::RESET, session: *session, flags, seed: seed.map_or(0, |(s, _)| s), ..header };
+                (header, Cow::Owned(words))
+            }
+            Request::Step { session, actions } => {
+                (RequestHeader { command: command::STEP, session: *session, ..header }, Cow::Borrowed(actions))
+            }
+            Request::Close { session } => (RequestHeader { command: command::CLOSE, session: *session, ..header }, Cow::Borrowed(&[])),
+            Request::Status => (RequestHeader { command: command::STATUS, ..header }, Cow::Borrowed(&[])),
+        }
+    }
+}
+
 /// An error status and its message.
 pub type Refusal = (Status, String);
+
+/// The refusal that carries a core error.
+pub fn refusal(error: CraneError) -> Refusal {
+    (Status::of(&error), error.to_string())
+}
 
 /// Decodes a request. `sizes(session)` gives an open session's `(envs,
 /// action length)`. Never panics and allocates no more than the payload
 /// holds: every size in the header is checked before use.
-pub fn decode(
+pub fn decode<'a>(
     header: &RequestHeader,
-    payload: &[f32],
+    payload: &'a [f32],
     max_envs: usize,
     sizes: impl Fn(u64) -> Option<(usize, usize)>,
-) -> Result<Request, Refusal> {
+) -> Result<Request<'a>, Refusal> {
     if header.version != PROTOCOL_VERSION {
         return Err((
             Status::VersionMismatch,
@@ -194,66 +294,225 @@ pub fn decode(
             .ok_or_else(|| (Status::UnknownSession, format!("no session {session} on this server (closed, freed, or never opened)")))
     };
     match header.command {
-        command::OPEN => {
-            let num_envs = header.num_envs as usize;
-            if num_envs == 0 || num_envs > max_envs {
-                return Err((Status::BadRequest, format!("num_envs: expected 1 to {max_envs} (the server's --max-envs), got {num_envs}")));
-            }
-            if header.seed.checked_add(num_envs as u64 - 1).is_none() {
-                return Err((
-                    Status::Rejected,
-                    format!("seed: expected a seed <= 2**64 - {num_envs} for {num_envs} envs, got {}", header.seed),
-                ));
-            }
-            let Some(config) = unpack_text(payload, header.text_bytes as usize) else {
-                return Err((Status::BadRequest, "open payload: the config is not UTF-8 text of the stated length".to_owned()));
-            };
-            let autoreset = match (header.flags >> flag::AUTORESET_SHIFT) & 0xff {
-                0 => AutoReset::NextStep,
-                1 => AutoReset::SameStep,
-                2 => AutoReset::Disabled,
-                other => return Err((Status::BadRequest, format!("unknown autoreset mode {other}"))),
-            };
-            Ok(Request::Open { num_envs, seed: header.seed, autoreset, config })
-        }
+        command::OPEN => decode_open(header, payload, max_envs),
         command::STATUS => Ok(Request::Status),
         command::CLOSE => known().map(|_| Request::Close { session }),
         command::RESET => {
             let (n, _) = known()?;
-            let has_mask = header.flags & flag::HAS_MASK != 0;
-            let expected = if has_mask { n } else { 0 };
-            if payload.len() != expected {
-                return Err((Status::BadRequest, format!("reset payload: expected {expected} words, got {}", payload.len())));
-            }
-            let seed = (header.flags & flag::HAS_SEED != 0).then_some((header.seed, header.flags & flag::EXACT_SEED != 0));
-            if let Some((seed, false)) = seed
-                && seed.checked_add(n as u64 - 1).is_none()
-            {
-                return Err((Status::Rejected, format!("seed: expected a seed <= 2**64 - {n} for {n} envs, got {seed}")));
-            }
-            let mask = has_mask.then(|| payload.iter().map(|v| *v != 0.0).collect());
-            Ok(Request::Reset { session, seed, mask })
+            decode_reset_request(header, payload, n)
         }
         command::STEP => {
             let (n, k) = known()?;
-            if payload.len() != n * k {
-                return Err((Status::BadRequest, format!("step payload: expected {n} x {k} actions, got {} words", payload.len())));
-            }
-            if let Some(i) = payload.iter().position(|a| !a.is_finite()) {
-                return Err((Status::Rejected, format!("non-finite value in `actions` at index {i}: {}", payload[i])));
-            }
-            Ok(Request::Step { session })
+            check_actions(payload, n, k).map_err(refusal)?;
+            Ok(Request::Step { session, actions: payload })
         }
         other => Err((Status::BadRequest, format!("unknown command {other}"))),
     }
 }
 
-/// Number of `f64` fields per env in a `STEP` response's infos.
-pub const INFO_WORDS: usize = 2 * cranegym_env::batch::INFO_FIELDS.len();
+fn decode_open<'a>(header: &RequestHeader, payload: &[f32], max_envs: usize) -> Result<Request<'a>, Refusal> {
+    let num_envs = header.num_envs as usize;
+    if num_envs == 0 || num_envs > max_envs {
+        return Err((Status::BadRequest, format!("num_envs: expected 1 to {max_envs} (the server's --max-envs), got {num_envs}")));
+    }
+    if header.seed.checked_add(num_envs as u64 - 1).is_none() {
+        return Err((Status::Rejected, format!("seed: expected a seed <= 2**64 - {num_envs} for {num_envs} envs, got {}", header.seed)));
+    }
+    let Some(config) = unpack_text(payload, header.text_bytes as usize) else {
+        return Err((Status::BadRequest, "open payload: the config is not UTF-8 text of the stated length".to_owned()));
+    };
+    let code = (header.flags >> flag::AUTORESET_SHIFT) & 0xff;
+    let Some(autoreset) = AUTORESET_MODES.get(code as usize).copied() else {
+        return Err((Status::BadRequest, format!("unknown autoreset mode {code}: expected 0 to {}", AUTORESET_MODES.len() - 1)));
+    };
+    Ok(Request::Open { num_envs, seed: header.seed, autoreset, config: Cow::Owned(config) })
+}
 
-/// Words of a `STEP` response for `n` envs of observation length `d`.
-pub fn step_response_len(n: usize, d: usize) -> usize {
-    n * (2 * d + 3 + INFO_WORDS)
+fn decode_reset_request<'a>(header: &RequestHeader, payload: &[f32], n: usize) -> Result<Request<'a>, Refusal> {
+    let has_mask = header.flags & flag::HAS_MASK != 0;
+    let expected = if has_mask { n } else { 0 };
+    if payload.len() != expected {
+        return Err((Status::BadRequest, format!("reset payload: expected {expected} words, got {}", payload.len())));
+    }
+    let seed = (header.flags & flag::HAS_SEED != 0).then_some((header.seed, header.flags & flag::EXACT_SEED != 0));
+    if let Some((seed, false)) = seed
+        && seed.checked_add(n as u64 - 1).is_none()
+    {
+        return Err((Status::Rejected, format!("seed: expected a seed <= 2**64 - {n} for {n} envs, got {seed}")));
+    }
+    let mask = has_mask.then(|| Cow::Owned(payload.iter().map(|v| *v != 0.0).collect()));
+    Ok(Request::Reset { session: header.session, seed, mask })
+}
+
+/// The response header to `request`: status `Ok`, its session and sequence.
+pub fn response_header(request: &RequestHeader) -> ResponseHeader {
+    ResponseHeader {
+        version: PROTOCOL_VERSION,
+        status: Status::Ok as u32,
+        session: request.session,
+        sequence: request.sequence,
+        ..ResponseHeader::default()
+    }
+}
+
+/// Writes a refusal into a response header; returns the payload (the
+/// message as text).
+pub fn encode_refusal(header: &mut ResponseHeader, (status, message): &Refusal) -> Vec<f32> {
+    header.status = *status as u32;
+    header.text_bytes = u32::try_from(message.len()).unwrap_or(u32::MAX);
+    pack_text(message)
+}
+
+/// `Ok` for a response with status `Ok`, else its refusal (an unknown code,
+/// from a newer server, is a bad request).
+pub fn decode_reply(header: &ResponseHeader, payload: &[f32]) -> Result<(), Refusal> {
+    match Status::from_code(header.status) {
+        Some(Status::Ok) => Ok(()),
+        status => Err((
+            status.unwrap_or(Status::BadRequest),
+            unpack_text(payload, header.text_bytes as usize).unwrap_or_else(|| format!("status {} without a message", header.status)),
+        )),
+    }
+}
+
+/// Number of `f32` words per env of a `STEP` response's infos (`f64`
+/// fields, 2 words each).
+const INFO_WORDS: usize = 2 * INFO_FIELDS.len();
+
+/// The layout of a `STEP` response for `num_envs` envs of observation
+/// length `observation_size`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct StepLayout {
+    /// Envs.
+    pub num_envs: usize,
+    /// Observation length.
+    pub observation_size: usize,
+}
+
+impl StepLayout {
+    /// Lengths of the parts in order: observations, rewards, terminated,
+    /// truncated, final observations, infos.
+    fn parts(self) -> [usize; 6] {
+        let (n, d) = (self.num_envs, self.observation_size);
+        [n * d, n, n, n, n * d, n * INFO_WORDS]
+    }
+
+    /// Words of the response.
+    pub fn len(self) -> usize {
+        self.parts().iter().sum()
+    }
+
+    /// Whether the response is empty (no envs).
+    pub fn is_empty(self) -> bool {
+        self.len() == 0
+    }
+
+    fn check(self, payload: usize) -> Result<(), CraneError> {
+        let expected = self.len();
+        if payload == expected {
+            Ok(())
+        } else {
+            Err(CraneError::Shape { what: "step response", expected: format!("{expected} words"), got: format!("{payload} words") })
+        }
+    }
+}
+
+/// The typed step outputs that travel as `f32` words (flags as 0 or 1,
+/// infos as two words each): the batch writes them here, [`encode_step`]
+/// converts them. One per session, so nothing is allocated per step.
+#[derive(Debug)]
+pub struct StepScratch {
+    terminated: Vec<u8>,
+    truncated: Vec<u8>,
+    infos: Vec<f64>,
+}
+
+impl StepScratch {
+    /// Scratch for `num_envs` envs (fallible: a session this process cannot
+    /// hold is refused).
+    pub fn new(num_envs: usize) -> Result<Self, CraneError> {
+        Ok(Self {
+            terminated: try_filled("num_envs", num_envs, 0)?,
+            truncated: try_filled("num_envs", num_envs, 0)?,
+            infos: try_filled("num_envs", num_envs.saturating_mul(INFO_FIELDS.len()), 0.0)?,
+        })
+    }
+}
+
+/// Writes a `STEP` response into `payload` ([`StepLayout::len`] words):
+/// `step` fills the outputs — observations, rewards and final observations
+/// straight into the payload, flags and infos into `scratch` — which are
+/// then converted to words.
+pub fn encode_step(
+    layout: StepLayout,
+    payload: &mut [f32],
+    scratch: &mut StepScratch,
+    step: impl FnOnce(StepOutput<'_>) -> Result<(), CraneError>,
+) -> Result<(), CraneError> {
+    layout.check(payload.len())?;
+    let mut rest = payload;
+    let [observations, rewards, terminated, truncated, final_observations, infos] = layout.parts().map(|len| {
+        let (part, tail) = std::mem::take(&mut rest).split_at_mut(len);
+        rest = tail;
+        part
+    });
+    let StepScratch { terminated: term, truncated: trunc, infos: info } = scratch;
+    step(StepOutput { observations, rewards, terminated: term, truncated: trunc, final_observations, infos: info })?;
+    for (word, flag) in terminated.iter_mut().zip(term.iter()).chain(truncated.iter_mut().zip(trunc.iter())) {
+        *word = f32::from(*flag);
+    }
+    for (words, value) in infos.chunks_exact_mut(2).zip(info.iter()) {
+        words.copy_from_slice(&split_f64(*value));
+    }
+    Ok(())
+}
+
+/// Reads a `STEP` response into the caller's buffers (checked by the
+/// batch's own rule, [`StepOutput::check`]).
+pub fn decode_step(layout: StepLayout, payload: &[f32], out: StepOutput<'_>) -> Result<(), CraneError> {
+    layout.check(payload.len())?;
+    out.check(layout.num_envs, layout.observation_size)?;
+    let mut rest = payload;
+    let [observations, rewards, terminated, truncated, final_observations, infos] = layout.parts().map(|len| {
+        let (part, tail) = rest.split_at(len);
+        rest = tail;
+        part
+    });
+    out.observations.copy_from_slice(observations);
+    out.rewards.copy_from_slice(rewards);
+    for (flag, word) in out.terminated.iter_mut().zip(terminated).chain(out.truncated.iter_mut().zip(truncated)) {
+        *flag = u8::from(*word != 0.0);
+    }
+    out.final_observations.copy_from_slice(final_observations);
+    for (value, words) in out.infos.iter_mut().zip(infos.chunks_exact(2)) {
+        *value = join_f64([words[0], words[1]]);
+    }
+    Ok(())
+}
+
+/// Reads a `RESET` response (the observations of all `n` envs, `n × d`)
+/// into `observations`, only the rows where `mask` is true if given (the
+/// others were not reset and keep their values).
+pub fn decode_reset(payload: &[f32], mask: Option<&[bool]>, observations: &mut [f32]) -> Result<(), CraneError> {
+    let shape =
+        |what, expected: usize, got: usize| CraneError::Shape { what, expected: format!("{expected} words"), got: format!("{got} words") };
+    if payload.len() != observations.len() {
+        return Err(shape("reset response", observations.len(), payload.len()));
+    }
+    let Some(mask) = mask else {
+        observations.copy_from_slice(payload);
+        return Ok(());
+    };
+    if mask.is_empty() || observations.len() % mask.len() != 0 {
+        return Err(shape("mask", observations.len(), mask.len()));
+    }
+    let d = observations.len() / mask.len();
+    for ((row, reset), selected) in observations.chunks_exact_mut(d).zip(payload.chunks_exact(d)).zip(mask) {
+        if *selected {
+            row.copy_from_slice(reset);
+        }
+    }
+    Ok(())
 }
 
 /// Packs text into `f32` words (4 bytes each, little-endian, zero padded),
@@ -281,14 +540,14 @@ pub fn unpack_text(words: &[f32], bytes: usize) -> Option<String> {
 
 /// An `f64` as two `f32` words (low, high), bit for bit.
 #[inline]
-pub fn split_f64(value: f64) -> [f32; 2] {
+fn split_f64(value: f64) -> [f32; 2] {
     let bits = value.to_bits();
     [f32::from_bits(bits as u32), f32::from_bits((bits >> 32) as u32)]
 }
 
 /// The `f64` of two words written by [`split_f64`].
 #[inline]
-pub fn join_f64(words: [f32; 2]) -> f64 {
+fn join_f64(words: [f32; 2]) -> f64 {
     f64::from_bits(u64::from(words[0].to_bits()) | (u64::from(words[1].to_bits()) << 32))
 }
 
@@ -362,13 +621,14 @@ pub fn open_events(node: &Node<Ipc>, name: &ServiceName) -> Result<Events, crate
         .map_err(|e| crate::ShmError::Setup(format!("cannot open event service {:?}: {e:?}", name.as_str())))
 }
 
-/// A node with signal handling disabled (the host process owns its signals).
-pub fn create_node(name: &str) -> Result<Node<Ipc>, crate::ShmError> {
+/// A node; `signals` is `Disabled` where the host process owns its signals
+/// (a client, a server inside Python).
+pub fn create_node(name: &str, signals: SignalHandlingMode) -> Result<Node<Ipc>, crate::ShmError> {
     let node_name = NodeName::new(name).map_err(|e| crate::ShmError::Setup(format!("invalid node name {name:?}: {e:?}")))?;
     NodeBuilder::new()
         .name(&node_name)
         .config(&ipc_config())
-        .signal_handling_mode(SignalHandlingMode::Disabled)
+        .signal_handling_mode(signals)
         .create::<Ipc>()
         .map_err(|e| crate::ShmError::Setup(format!("cannot create iceoryx2 node: {e:?}")))
 }

@@ -15,21 +15,21 @@ use std::collections::HashMap;
 use std::panic::AssertUnwindSafe;
 use std::time::{Duration, Instant};
 
-use cranegym_env::batch::{AutoReset, Batch, INFO_FIELDS, StepOutput};
-use cranegym_env::config::EnvConfig;
-use cranegym_env::limits::{MAX_ENVS, MAX_THREADS, check_count, try_filled};
+use cranegym_env::limits::{MAX_ENVS, MAX_THREADS, check_count};
+use cranegym_env::{AutoReset, Batch, EnvConfig};
 use iceoryx2::active_request::ActiveRequest;
 use iceoryx2::identifiers::UniqueClientId;
 use iceoryx2::port::listener::Listener;
 use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::server::Server as ServerPort;
 use iceoryx2::prelude::*;
+use iceoryx2::waitset::WaitSetRunResult;
 use serde::{Deserialize, Serialize};
 
 use crate::ShmError;
 use crate::protocol::{
-    Ipc, PROTOCOL_VERSION, Request as Decoded, RequestHeader, ResponseHeader, Rpc, ServiceNames, Status, create_node, decode, open_events,
-    open_rpc, pack_text, split_f64, step_response_len,
+    Ipc, Refusal, Request as Decoded, RequestHeader, ResponseHeader, Rpc, ServiceNames, Status, StepLayout, StepScratch, create_node,
+    decode, encode_refusal, encode_step, open_events, open_rpc, refusal, response_header,
 };
 
 /// Most sessions a server holds (`max_sessions`): each session is at least
@@ -109,19 +109,44 @@ type Request = ActiveRequest<Ipc, [f32], RequestHeader, [f32], ResponseHeader>;
 struct Session {
     batch: Batch,
     owner: UniqueClientId,
-    terminated: Vec<u8>,
-    truncated: Vec<u8>,
-    infos: Vec<f64>,
+    scratch: StepScratch,
 }
 
 impl Session {
-    /// Writes the batch's sizes into a response header; returns `(n, d)`.
-    fn describe(&self, header: &mut ResponseHeader) -> (usize, usize) {
+    /// Writes the batch's sizes into a response header; returns the layout
+    /// of its step responses.
+    fn describe(&self, header: &mut ResponseHeader) -> StepLayout {
         let (n, d) = (self.batch.len(), self.batch.observation_size());
         header.num_envs = n as u32;
         header.observation_size = d as u32;
         header.action_size = self.batch.action_size() as u32;
-        (n, d)
+        StepLayout { num_envs: n, observation_size: d }
+    }
+
+    /// Resets the envs straight into the response's payload.
+    fn reset(&mut self, request: &Request, seed: Option<(u64, bool)>, mask: Option<&[bool]>) -> Result<(), Refusal> {
+        let mut header = response_header(request.user_header());
+        let layout = self.describe(&mut header);
+        let n = layout.num_envs;
+        let mut response = request.loan_slice(n * layout.observation_size).map_err(transport)?;
+        *response.user_header_mut() = header;
+        match seed {
+            Some((seed, true)) => self.batch.reset_each(&vec![Some(seed); n], mask, response.payload_mut()),
+            other => self.batch.reset(other.map(|(seed, _)| seed), mask, response.payload_mut()),
+        }
+        .map_err(refusal)?;
+        response.send().map_err(transport)
+    }
+
+    /// Steps the envs straight into the response's payload.
+    fn step(&mut self, request: &Request, actions: &[f32]) -> Result<(), Refusal> {
+        let mut header = response_header(request.user_header());
+        let layout = self.describe(&mut header);
+        let mut response = request.loan_slice(layout.len()).map_err(transport)?;
+        *response.user_header_mut() = header;
+        let batch = &mut self.batch;
+        encode_step(layout, response.payload_mut(), &mut self.scratch, |out| batch.step(actions, out)).map_err(refusal)?;
+        response.send().map_err(transport)
     }
 }
 
@@ -148,6 +173,10 @@ pub struct Server {
     sessions: Sessions,
     /// When the next housekeeping is due (kept across calls of `run`).
     next_housekeeping: Instant,
+    /// Whether SIGINT and SIGTERM end `run` (iceoryx2's signal handler).
+    signals: SignalHandlingMode,
+    /// A termination request came before `run`.
+    terminating: bool,
 }
 
 impl std::fmt::Debug for Server {
@@ -156,25 +185,36 @@ impl std::fmt::Debug for Server {
     }
 }
 
-fn respond_error<E: std::fmt::Debug>(e: E) -> ShmError {
-    ShmError::Ipc(format!("respond: {e:?}"))
-}
-
-/// The reply to one request, before it is written.
-enum Reply {
-    Empty { session: u64, num_envs: usize, observation_size: usize, action_size: usize },
-    Observations { session: u64, seed: Option<(u64, bool)>, mask: Option<Vec<bool>> },
-    Step { session: u64 },
-    Status,
-    Error(Status, String),
+/// A failed response loan or send, as the refusal its client gets where it
+/// can still receive one.
+fn transport<E: std::fmt::Debug>(e: E) -> Refusal {
+    (Status::Internal, format!("the server could not respond: {e:?}"))
 }
 
 impl Server {
-    /// Creates the services and the server port. A server whose previous
-    /// instance was killed reclaims its stale resources here.
+    /// Creates the services and the server port; signals are left to the
+    /// host process (Python's `cranegym serve` checks them between calls of
+    /// [`Server::run`]). A server whose previous instance was killed
+    /// reclaims its stale resources here.
     pub fn new(config: ServerConfig) -> Result<Self, ShmError> {
+        Self::with_signals(config, SignalHandlingMode::Disabled)
+    }
+
+    /// As [`Server::new`], and SIGINT or SIGTERM end [`Server::run`]
+    /// cleanly, through iceoryx2's signal handler, which is installed before
+    /// this returns (for a process that owns its signals: the
+    /// `cranegym-server` binary).
+    pub fn stopping_on_signals(config: ServerConfig) -> Result<Self, ShmError> {
+        let mut server = Self::with_signals(config, SignalHandlingMode::HandleTerminationRequests)?;
+        // `Node::wait` checks for a termination request, which installs the
+        // handler on first use; a request already caught ends `run` at once.
+        server.terminating = server.ports._node.wait(Duration::ZERO).is_err();
+        Ok(server)
+    }
+
+    fn with_signals(config: ServerConfig, signals: SignalHandlingMode) -> Result<Self, ShmError> {
         config.validate()?;
-        let node = create_node("cranegym-server")?;
+        let node = create_node("cranegym-server", signals)?;
         let names = ServiceNames::new(&config.service)?;
         let rpc = open_rpc(&node, &names)?;
         let port =
@@ -193,14 +233,21 @@ impl Server {
             ports: Ports { rpc, port, requests, responses, _node: node },
             sessions: Sessions { config, open: HashMap::new(), next: 1 },
             next_housekeeping: Instant::now(),
+            signals,
+            terminating: false,
         })
     }
 
-    /// Serves until `stop()` returns true (checked at least every 100 ms).
+    /// Serves until `stop()` returns true (checked at least every 100 ms),
+    /// or, for a server [stopping on signals](Server::stopping_on_signals),
+    /// until SIGINT or SIGTERM.
     pub fn run(&mut self, mut stop: impl FnMut() -> bool) -> Result<(), ShmError> {
-        let Self { ports, sessions, next_housekeeping } = self;
+        let Self { ports, sessions, next_housekeeping, signals, terminating } = self;
+        if *terminating {
+            return Ok(());
+        }
         let waitset = WaitSetBuilder::new()
-            .signal_handling_mode(SignalHandlingMode::Disabled)
+            .signal_handling_mode(*signals)
             .create::<Ipc>()
             .map_err(|e| ShmError::Setup(format!("cannot create a WaitSet: {e:?}")))?;
         let request_guard = waitset.attach_notification(&ports.requests).map_err(|e| ShmError::Setup(format!("{e:?}")))?;
@@ -241,7 +288,7 @@ impl Server {
                 }
             }
             let mut woken = false;
-            waitset
+            let result = waitset
                 .wait_and_process_once_with_timeout(
                     |id| {
                         woken |= id.has_event_from(&request_guard);
@@ -250,6 +297,12 @@ impl Server {
                     tick.min(Duration::from_millis(100)),
                 )
                 .map_err(|e| ShmError::Ipc(format!("WaitSet: {e:?}")))?;
+            // A signal that interrupted the wait (`Interrupt`) is reported as
+            // a `TerminationRequest` by the next wait if it was SIGINT or
+            // SIGTERM (and only when this server handles them).
+            if result == WaitSetRunResult::TerminationRequest {
+                return Ok(());
+            }
             if woken {
                 // Consume every notification, or the WaitSet fires at once again.
                 ports.requests.try_wait(|_| {}).map_err(|e| ShmError::Ipc(format!("listener: {e:?}")))?;
@@ -273,17 +326,19 @@ impl Sessions {
         while let Some(request) = ports.port.receive().map_err(|e| ShmError::Ipc(format!("receive: {e:?}")))? {
             let header = *request.user_header();
             let failure = match std::panic::catch_unwind(AssertUnwindSafe(|| self.answer(ports, &request))) {
-                Ok(Ok(())) => None,
-                Ok(Err(e)) => Some(e.to_string()),
+                Ok(result) => result.err(),
                 Err(panic) => {
                     // The session's state is unknown after a panic: free it.
                     self.open.remove(&header.session);
-                    Some(format!("internal error in the server (session {} closed): {}", header.session, panic_message(&panic)))
+                    let message = format!("internal error in the server (session {} closed): {}", header.session, panic_message(&panic));
+                    Some((Status::Internal, message))
                 }
             };
-            if let Some(message) = failure {
-                eprintln!("cranegym-server: request {} of session {}: {message}", header.sequence, header.session);
-                let _ = respond(&request, &header, Reply::Error(Status::Rejected, message));
+            if let Some(refused) = failure {
+                if refused.0 == Status::Internal {
+                    eprintln!("cranegym-server: request {} of session {}: {}", header.sequence, header.session, refused.1);
+                }
+                let _ = send_refusal(&request, &refused);
             }
             served += 1;
         }
@@ -309,156 +364,93 @@ impl Sessions {
         self.open.retain(|_, session| live.contains(&session.owner));
     }
 
-    fn answer(&mut self, ports: &Ports, request: &Request) -> Result<(), ShmError> {
+    /// Answers one request: decode, then the command's own step. A refusal
+    /// is sent by the caller.
+    fn answer(&mut self, ports: &Ports, request: &Request) -> Result<(), Refusal> {
         let header = *request.user_header();
-        let reply = self.handle(&header, request.payload(), request.origin());
-        let mut response_header = response_header(&header);
-        match reply {
-            Reply::Status => {
-                response_header.sessions = self.open.len() as u32;
-                response_header.clients = ports.rpc.dynamic_config().number_of_clients() as u32;
-                let mut response = request.loan_slice(0).map_err(respond_error)?;
-                *response.user_header_mut() = response_header;
-                response.send().map_err(respond_error)?;
+        match self.decode(&header, request.payload(), request.origin())? {
+            Decoded::Open { num_envs, seed, autoreset, config } => {
+                let response = self.open_session(&header, num_envs, seed, autoreset, &config, request.origin())?;
+                send_empty(request, response)
             }
-            Reply::Observations { session, seed, mask } => {
-                let s = self.open.get_mut(&session).ok_or_else(|| ShmError::Ipc("session vanished".into()))?;
-                let (n, d) = s.describe(&mut response_header);
-                let mut response = request.loan_slice(n * d).map_err(respond_error)?;
-                *response.user_header_mut() = response_header;
-                let result = match seed {
-                    Some((seed, true)) => s.batch.reset_each(&vec![Some(seed); n], mask.as_deref(), response.payload_mut()),
-                    other => s.batch.reset(other.map(|(seed, _)| seed), mask.as_deref(), response.payload_mut()),
-                };
-                result.map_err(|e| ShmError::Ipc(e.to_string()))?;
-                response.send().map_err(respond_error)?;
+            Decoded::Status => {
+                let mut response = response_header(&header);
+                response.sessions = self.open.len() as u32;
+                response.clients = ports.rpc.dynamic_config().number_of_clients() as u32;
+                send_empty(request, response)
             }
-            Reply::Step { session } => {
-                let s = self.open.get_mut(&session).ok_or_else(|| ShmError::Ipc("session vanished".into()))?;
-                let (n, d) = s.describe(&mut response_header);
-                let mut response = request.loan_slice(step_response_len(n, d)).map_err(respond_error)?;
-                *response.user_header_mut() = response_header;
-                let payload = response.payload_mut();
-                let (observations, rest) = payload.split_at_mut(n * d);
-                let (rewards, rest) = rest.split_at_mut(n);
-                let (terminated, rest) = rest.split_at_mut(n);
-                let (truncated, rest) = rest.split_at_mut(n);
-                let (final_observations, infos) = rest.split_at_mut(n * d);
-                let out = StepOutput {
-                    observations,
-                    rewards,
-                    terminated: &mut s.terminated,
-                    truncated: &mut s.truncated,
-                    final_observations,
-                    infos: &mut s.infos,
-                };
-                s.batch.step(request.payload(), out).map_err(|e| ShmError::Ipc(e.to_string()))?;
-                for i in 0..n {
-                    terminated[i] = f32::from(s.terminated[i]);
-                    truncated[i] = f32::from(s.truncated[i]);
-                }
-                for (words, value) in infos.chunks_exact_mut(2).zip(&s.infos) {
-                    words.copy_from_slice(&split_f64(*value));
-                }
-                response.send().map_err(respond_error)?;
-            }
-            other => respond(request, &header, other)?,
-        }
-        Ok(())
-    }
-
-    /// Decodes and checks a request and performs what needs no response
-    /// buffer.
-    fn handle(&mut self, header: &RequestHeader, payload: &[f32], origin: UniqueClientId) -> Reply {
-        let sizes = |id: u64| self.open.get(&id).map(|s| (s.batch.len(), s.batch.action_size()));
-        let request = match decode(header, payload, self.config.max_envs, sizes) {
-            Ok(request) => request,
-            Err((status, message)) => return Reply::Error(status, message),
-        };
-        let session = header.session;
-        if !matches!(request, Decoded::Open { .. } | Decoded::Status) && self.open.get(&session).is_some_and(|s| s.owner != origin) {
-            return Reply::Error(Status::UnknownSession, format!("session {session} belongs to another client"));
-        }
-        match request {
-            Decoded::Open { num_envs, seed, autoreset, config } => self.open_session(num_envs, seed, autoreset, &config, origin),
-            Decoded::Status => Reply::Status,
             Decoded::Close { session } => {
                 self.open.remove(&session);
-                Reply::Empty { session, num_envs: 0, observation_size: 0, action_size: 0 }
+                send_empty(request, response_header(&header))
             }
-            Decoded::Reset { session, seed, mask } => Reply::Observations { session, seed, mask },
-            Decoded::Step { session } => Reply::Step { session },
+            Decoded::Reset { session, seed, mask } => self.session(session)?.reset(request, seed, mask.as_deref()),
+            Decoded::Step { session, actions } => self.session(session)?.step(request, actions),
         }
     }
 
-    fn open_session(&mut self, num_envs: usize, seed: u64, autoreset: AutoReset, text: &str, origin: UniqueClientId) -> Reply {
+    /// Decodes and checks a request, including that its session is the
+    /// client's own.
+    fn decode<'a>(&self, header: &RequestHeader, payload: &'a [f32], origin: UniqueClientId) -> Result<Decoded<'a>, Refusal> {
+        let sizes = |id: u64| self.open.get(&id).map(|s| (s.batch.len(), s.batch.action_size()));
+        let request = decode(header, payload, self.config.max_envs, sizes)?;
+        let session = header.session;
+        if !matches!(request, Decoded::Open { .. } | Decoded::Status) && self.open.get(&session).is_some_and(|s| s.owner != origin) {
+            return Err((Status::UnknownSession, format!("session {session} belongs to another client")));
+        }
+        Ok(request)
+    }
+
+    fn session(&mut self, id: u64) -> Result<&mut Session, Refusal> {
+        self.open.get_mut(&id).ok_or_else(|| (Status::UnknownSession, format!("no session {id} on this server")))
+    }
+
+    /// Opens a session; returns the response header that announces it.
+    fn open_session(
+        &mut self,
+        header: &RequestHeader,
+        num_envs: usize,
+        seed: u64,
+        autoreset: AutoReset,
+        text: &str,
+        origin: UniqueClientId,
+    ) -> Result<ResponseHeader, Refusal> {
         if self.open.len() >= self.config.max_sessions {
-            return Reply::Error(
+            return Err((
                 Status::BadRequest,
                 format!("the server has its maximum of {} sessions (--max-sessions)", self.config.max_sessions),
-            );
+            ));
         }
-        let config = match EnvConfig::from_toml_str(text) {
-            Ok(config) => config,
-            Err(e) => return Reply::Error(Status::Rejected, e.to_string()),
-        };
+        let config = EnvConfig::from_toml_str(text).map_err(refusal)?;
         let threads = (self.config.threads > 0).then_some(self.config.threads);
         // Fallible allocation throughout: a session this process cannot hold
         // is refused, and the other sessions go on.
-        let session = Batch::new(config, num_envs, seed, threads, autoreset).and_then(|batch| {
-            Ok(Session {
-                terminated: try_filled("num_envs", num_envs, 0)?,
-                truncated: try_filled("num_envs", num_envs, 0)?,
-                infos: try_filled("num_envs", num_envs * INFO_FIELDS.len(), 0.0)?,
-                batch,
-                owner: origin,
-            })
-        });
-        let session_data = match session {
-            Ok(session) => session,
-            Err(e) => return Reply::Error(Status::Rejected, e.to_string()),
-        };
+        let batch = Batch::new(config, num_envs, seed, threads, autoreset).map_err(refusal)?;
+        let session = Session { scratch: StepScratch::new(num_envs).map_err(refusal)?, batch, owner: origin };
         let id = self.next;
         self.next += 1;
-        let (observation_size, action_size) = (session_data.batch.observation_size(), session_data.batch.action_size());
-        self.open.insert(id, session_data);
-        Reply::Empty { session: id, num_envs, observation_size, action_size }
+        let mut response = response_header(header);
+        session.describe(&mut response);
+        response.session = id;
+        self.open.insert(id, session);
+        Ok(response)
     }
 }
 
-fn response_header(header: &RequestHeader) -> ResponseHeader {
-    ResponseHeader {
-        version: PROTOCOL_VERSION,
-        status: Status::Ok as u32,
-        session: header.session,
-        sequence: header.sequence,
-        ..ResponseHeader::default()
-    }
+/// Sends a response without payload.
+fn send_empty(request: &Request, header: ResponseHeader) -> Result<(), Refusal> {
+    let mut response = request.loan_slice(0).map_err(transport)?;
+    *response.user_header_mut() = header;
+    response.send().map_err(transport)
 }
 
-/// Sends a reply that carries no batch data: an error message or an empty
-/// acknowledgement.
-fn respond(request: &Request, header: &RequestHeader, reply: Reply) -> Result<(), ShmError> {
-    let mut response_header = response_header(header);
-    let text = match reply {
-        Reply::Error(status, message) => {
-            response_header.status = status as u32;
-            response_header.text_bytes = message.len() as u32;
-            pack_text(&message)
-        }
-        Reply::Empty { session, num_envs, observation_size, action_size } => {
-            response_header.session = session;
-            response_header.num_envs = num_envs as u32;
-            response_header.observation_size = observation_size as u32;
-            response_header.action_size = action_size as u32;
-            Vec::new()
-        }
-        _ => return Err(ShmError::Ipc("a batch reply needs its session".to_owned())),
-    };
-    let mut response = request.loan_slice(text.len()).map_err(respond_error)?;
-    *response.user_header_mut() = response_header;
+/// Sends a refusal: its status and its message as text.
+fn send_refusal(request: &Request, refused: &Refusal) -> Result<(), Refusal> {
+    let mut header = response_header(request.user_header());
+    let text = encode_refusal(&mut header, refused);
+    let mut response = request.loan_slice(text.len()).map_err(transport)?;
+    *response.user_header_mut() = header;
     response.payload_mut().copy_from_slice(&text);
-    response.send().map_err(respond_error)
+    response.send().map_err(transport)
 }
 
 fn panic_message(panic: &Box<dyn std::any::Any + Send>) -> String {

@@ -65,8 +65,9 @@ proptest! {
                 prop_assert!((1..=MAX_ENVS).contains(&num_envs));
                 prop_assert!(seed.checked_add(num_envs as u64 - 1).is_some());
             }
-            Ok(Request::Step { session }) => {
+            Ok(Request::Step { session, actions }) => {
                 prop_assert_eq!(session, 1);
+                prop_assert_eq!(actions, &payload[..]);
                 prop_assert_eq!(payload.len(), 8);
                 prop_assert!(payload.iter().all(|a| a.is_finite()));
             }

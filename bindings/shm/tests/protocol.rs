@@ -8,9 +8,13 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::thread::JoinHandle;
 use std::time::Duration;
 
-use cranegym_env::batch::{AutoReset, Batch, INFO_FIELDS, StepOutput};
-use cranegym_env::config::EnvConfig;
-use cranegym_shm::protocol::{PROTOCOL_VERSION, RequestHeader, Status, command, flag, join_f64, pack_text, step_response_len, unpack_text};
+use std::borrow::Cow;
+
+use cranegym_env::batch::INFO_FIELDS;
+use cranegym_env::{AutoReset, Batch, EnvConfig, StepOutput};
+use cranegym_shm::protocol::{
+    PROTOCOL_VERSION, Request, RequestHeader, Status, StepLayout, command, decode_reply, decode_step, flag, pack_text, unpack_text,
+};
 use cranegym_shm::{Client, Server, ServerConfig, ShmError};
 
 const TIMEOUT: Duration = Duration::from_secs(5);
@@ -52,18 +56,11 @@ fn config_text() -> String {
 }
 
 fn open(client: &mut Client, num_envs: u32, seed: u64) -> (u64, usize, usize) {
-    let text = config_text();
-    let header = RequestHeader {
-        command: command::OPEN,
-        num_envs,
-        seed,
-        text_bytes: text.len() as u32,
-        flags: 1 << flag::AUTORESET_SHIFT,
-        ..RequestHeader::default()
-    };
-    let reply = client.call(header, &pack_text(&text), TIMEOUT).expect("open");
+    let request = Request::Open { num_envs: num_envs as usize, seed, autoreset: AutoReset::SameStep, config: Cow::Owned(config_text()) };
+    let (header, payload) = request.encode();
+    let reply = client.call(header, &payload, TIMEOUT).expect("open");
     let h = *reply.user_header();
-    assert_eq!(h.status, Status::Ok as u32, "{:?}", unpack_text(reply.payload(), h.text_bytes as usize));
+    assert_eq!(decode_reply(&h, reply.payload()), Ok(()));
     (h.session, h.observation_size as usize, h.action_size as usize)
 }
 
@@ -94,37 +91,47 @@ fn remote_steps_equal_in_process_steps() {
     let (mut rewards, mut term, mut trunc) = (vec![0.0; n as usize], vec![0u8; n as usize], vec![0u8; n as usize]);
     let mut final_obs = vec![0.0; n as usize * d];
     let mut infos = vec![0.0; n as usize * INFO_FIELDS.len()];
+    let (mut remote_obs, mut remote_rewards, mut remote_term, mut remote_trunc) =
+        (vec![0.0; n as usize * d], vec![0.0; n as usize], vec![0u8; n as usize], vec![0u8; n as usize]);
+    let (mut remote_final, mut remote_infos) = (vec![0.0; n as usize * d], vec![0.0; n as usize * INFO_FIELDS.len()]);
+    let layout = StepLayout { num_envs: n as usize, observation_size: d };
+    let mut truncations = 0;
     for step in 0..40 {
         let actions: Vec<f32> = (0..n as usize * k).map(|i| ((i * 31 + step * 7) % 11) as f32 / 5.0 - 1.0).collect();
-        let header = RequestHeader { command: command::STEP, session, num_envs: n, ..RequestHeader::default() };
-        let reply = client.call(header, &actions, TIMEOUT).expect("step");
-        let payload = reply.payload();
-        assert_eq!(payload.len(), step_response_len(n as usize, d));
-        local
-            .step(
-                &actions,
-                StepOutput {
-                    observations: &mut obs,
-                    rewards: &mut rewards,
-                    terminated: &mut term,
-                    truncated: &mut trunc,
-                    final_observations: &mut final_obs,
-                    infos: &mut infos,
-                },
-            )
-            .expect("local step");
-        let nd = n as usize * d;
-        let n = n as usize;
-        assert_eq!(&payload[..nd], &obs[..]);
-        assert_eq!(&payload[nd..nd + n], &rewards[..]);
-        let truncated: Vec<f32> = trunc.iter().map(|t| f32::from(*t)).collect();
-        assert_eq!(&payload[nd + 2 * n..nd + 3 * n], &truncated[..]);
+        let (header, payload) = Request::Step { session, actions: &actions }.encode();
+        let reply = client.call(header, &payload, TIMEOUT).expect("step");
+        let remote = StepOutput {
+            observations: &mut remote_obs,
+            rewards: &mut remote_rewards,
+            terminated: &mut remote_term,
+            truncated: &mut remote_trunc,
+            final_observations: &mut remote_final,
+            infos: &mut remote_infos,
+        };
+        decode_step(layout, reply.payload(), remote).expect("decode");
+        let local_out = StepOutput {
+            observations: &mut obs,
+            rewards: &mut rewards,
+            terminated: &mut term,
+            truncated: &mut trunc,
+            final_observations: &mut final_obs,
+            infos: &mut infos,
+        };
+        local.step(&actions, local_out).expect("local step");
+        assert_eq!(remote_obs, obs);
+        assert_eq!(remote_rewards, rewards);
+        assert_eq!(remote_term, term);
+        assert_eq!(remote_trunc, trunc);
+        assert_eq!(remote_infos, infos);
         if trunc.contains(&1) {
-            assert_eq!(&payload[nd + 3 * n..2 * nd + 3 * n], &final_obs[..]);
-            let remote_infos: Vec<f64> = payload[2 * nd + 3 * n..].chunks_exact(2).map(|w| join_f64([w[0], w[1]])).collect();
-            assert_eq!(remote_infos, infos);
+            truncations += 1;
+            // Final observations are written only where an episode ended.
+            for i in (0..n as usize).filter(|i| trunc[*i] == 1 || term[*i] == 1) {
+                assert_eq!(&remote_final[i * d..(i + 1) * d], &final_obs[i * d..(i + 1) * d]);
+            }
         }
     }
+    assert!(truncations > 0, "the 3 s time limit must end episodes within 40 steps");
 }
 
 #[test]
@@ -151,14 +158,14 @@ fn malformed_and_mismatched_requests_get_an_error_status() {
         (
             RequestHeader { command: command::STEP, session, ..RequestHeader::default() },
             vec![0.0; 4 * k + 1],
-            Status::BadRequest,
-            "expected 4 x 2 actions",
+            Status::Shape,
+            "wrong shape for `actions`: expected (4, 2), got 9 elements",
         ),
         (
             RequestHeader { command: command::STEP, session, ..RequestHeader::default() },
             vec![f32::NAN; 4 * k],
-            Status::Rejected,
-            "non-finite",
+            Status::NonFinite,
+            "non-finite value in `actions` at index 0: NaN",
         ),
         (
             RequestHeader { command: command::RESET, session, flags: flag::HAS_MASK, ..RequestHeader::default() },

@@ -1,0 +1,243 @@
+//! The in-process batch class.
+
+use cranegym_env::limits::{MAX_ENVS, MAX_THREADS};
+use cranegym_env::params::CraneParams;
+use cranegym_env::task::observation_names;
+use cranegym_env::{AutoReset, Batch as CoreBatch, CraneError, StepOutput};
+use numpy::{PyArray2, PyReadonlyArray1, PyReadonlyArray2, PyReadwriteArray1, PyReadwriteArray2};
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+
+use crate::convert::{self, count, matrix};
+use crate::errors::{self, Result, StateError, exclusive, guard};
+use crate::front::{self, Front};
+
+/// The autoreset mode of its name.
+pub(crate) fn autoreset_mode(name: &str) -> Result<AutoReset> {
+    match name {
+        "next_step" => Ok(AutoReset::NextStep),
+        "same_step" => Ok(AutoReset::SameStep),
+        "disabled" => Ok(AutoReset::Disabled),
+        other => Err(CraneError::UnknownName {
+            kind: "autoreset mode",
+            name: other.to_owned(),
+            expected: "next_step, same_step, disabled".to_owned(),
+        }
+        .into()),
+    }
+}
+
+/// A batch of crane environments stepped in one call.
+///
+/// Buffers are allocated by the caller (the Python wrappers) and written in
+/// place; `step` and `reset` release the GIL.
+#[pyclass(module = "cranegym._native")]
+pub(crate) struct Batch {
+    inner: Option<CoreBatch>,
+}
+
+impl Batch {
+    fn get(&self) -> Result<&CoreBatch> {
+        self.inner.as_ref().ok_or_else(|| StateError::new_err("the environment is closed").into())
+    }
+
+    fn get_mut(&mut self) -> Result<&mut CoreBatch> {
+        self.inner.as_mut().ok_or_else(|| StateError::new_err("the environment is closed").into())
+    }
+}
+
+#[pymethods]
+impl Batch {
+    #[new]
+    #[pyo3(signature = (config = "polar_crane", num_envs = None, seed = None, num_threads = None, autoreset = "same_step", overrides = None))]
+    fn new(
+        py: Python<'_>,
+        config: &str,
+        num_envs: Option<&Bound<'_, PyAny>>,
+        seed: Option<&Bound<'_, PyAny>>,
+        num_threads: Option<&Bound<'_, PyAny>>,
+        autoreset: &str,
+        overrides: Option<&Bound<'_, PyDict>>,
+    ) -> Result<Self> {
+        let num_envs = num_envs.map_or(Ok(1), |n| count(n, "num_envs", 1, MAX_ENVS))?;
+        let seed = seed.map_or(Ok(0), |s| convert::seed(s, "seed", num_envs - 1))?;
+        let num_threads = threads(num_threads)?;
+        let config = crate::config::load(config, overrides)?;
+        let mode = autoreset_mode(autoreset)?;
+        // Builds the envs and starts the threads: without the GIL.
+        let batch = py.detach(|| guard(|| CoreBatch::new(config, num_envs, seed, num_threads, mode)))?;
+        Ok(Self { inner: Some(batch) })
+    }
+
+    /// Number of environments.
+    #[getter]
+    fn num_envs(&self) -> Result<usize> {
+        Ok(self.get()?.len())
+    }
+
+    /// Threads stepping the batch.
+    #[getter]
+    fn num_threads(&self) -> Result<usize> {
+        Ok(self.get()?.num_threads())
+    }
+
+    /// Length of one observation.
+    #[getter]
+    fn observation_size(&self) -> Result<usize> {
+        Ok(self.get()?.observation_size())
+    }
+
+    /// Length of one action.
+    #[getter]
+    fn action_size(&self) -> Result<usize> {
+        Ok(self.get()?.action_size())
+    }
+
+    /// Names of the observation entries.
+    #[getter]
+    fn observation_names(&self) -> Result<Vec<String>> {
+        Ok(observation_names(self.get()?.config()))
+    }
+
+    /// The configuration as TOML text.
+    #[getter]
+    fn config_toml(&self) -> Result<String> {
+        Ok(self.get()?.config().to_toml_string())
+    }
+
+    /// Control period [s].
+    #[getter]
+    fn dt(&self) -> Result<f64> {
+        Ok(self.get()?.config().sim.dt)
+    }
+
+    /// Whether `close` was called.
+    #[getter]
+    fn closed(&self) -> bool {
+        self.inner.is_none()
+    }
+
+    /// Resets all envs (or those where `mask` is true) and writes their
+    /// observations; env `i` is reseeded `seed + i` when a seed is given, or
+    /// `seed[i]` when a list of seeds (or `None`s) is.
+    #[pyo3(signature = (observations, seed = None, mask = None))]
+    fn reset(
+        slf: &Bound<'_, Self>,
+        py: Python<'_>,
+        observations: PyReadwriteArray2<'_, f32>,
+        seed: Option<&Bound<'_, PyAny>>,
+        mask: Option<PyReadonlyArray1<'_, bool>>,
+    ) -> Result<()> {
+        front::reset(slf, py, observations, seed, mask)
+    }
+
+    /// Steps every env; see `cranegym_env::StepOutput` for the buffers.
+    #[allow(clippy::too_many_arguments)]
+    fn step(
+        slf: &Bound<'_, Self>,
+        py: Python<'_>,
+        actions: PyReadonlyArray2<'_, f32>,
+        observations: PyReadwriteArray2<'_, f32>,
+        rewards: PyReadwriteArray1<'_, f32>,
+        terminated: PyReadwriteArray1<'_, u8>,
+        truncated: PyReadwriteArray1<'_, u8>,
+        final_observations: PyReadwriteArray2<'_, f32>,
+        infos: PyReadwriteArray2<'_, f64>,
+    ) -> Result<()> {
+        front::step(slf, py, actions, observations, rewards, terminated, truncated, final_observations, infos)
+    }
+
+    /// Mechanical states `(φ, r, l, α, β, φ̇, ṙ, l̇, α̇, β̇)`, shape `(n, 10)`.
+    fn states<'py>(&self, py: Python<'py>) -> Result<Bound<'py, PyArray2<f64>>> {
+        let batch = self.get()?;
+        let flat: Vec<f64> = batch.envs().iter().flat_map(|e| e.state().crane.to_array()).collect();
+        matrix(py, batch.len(), 10, flat)
+    }
+
+    /// Targets `(φ*, r*, l*)`, shape `(n, 3)`.
+    fn targets<'py>(&self, py: Python<'py>) -> Result<Bound<'py, PyArray2<f64>>> {
+        let batch = self.get()?;
+        let flat: Vec<f64> = batch
+            .envs()
+            .iter()
+            .flat_map(|e| {
+                let t = e.episode().target;
+                [t.slew, t.trolley, t.rope]
+            })
+            .collect();
+        matrix(py, batch.len(), 3, flat)
+    }
+
+    /// Env `index`'s episode: its sampled crane parameters, target, time and
+    /// step count.
+    fn episode<'py>(&self, py: Python<'py>, index: &Bound<'py, PyAny>) -> Result<Bound<'py, PyDict>> {
+        let batch = self.get()?;
+        let n = batch.len();
+        let out_of_range =
+            || pyo3::exceptions::PyIndexError::new_err(format!("env index {index}: expected an integer in [0, {}] for {n} envs", n - 1));
+        let index = match count(index, "index", 0, n - 1) {
+            Err(errors::Error::Py(e)) if e.is_instance_of::<errors::ConfigError>(py) => return Err(out_of_range().into()),
+            other => other?,
+        };
+        let env = batch.envs().get(index).ok_or_else(out_of_range)?;
+        let episode = env.episode();
+        let out = PyDict::new(py);
+        let params = PyDict::new(py);
+        for name in CraneParams::NAMES {
+            params.set_item(*name, episode.params.field(name))?;
+        }
+        out.set_item("params", params)?;
+        let t = episode.target;
+        out.set_item("target", (t.slew, t.trolley, t.rope))?;
+        out.set_item("time", env.state().time)?;
+        out.set_item("steps", env.state().steps)?;
+        Ok(out)
+    }
+
+    /// Releases the envs and threads; later calls raise `StateError`.
+    fn close(slf: &Bound<'_, Self>) -> Result<()> {
+        exclusive(slf, "environment")?.inner = None;
+        Ok(())
+    }
+
+    fn __repr__(&self) -> String {
+        match &self.inner {
+            Some(b) => format!(
+                "Batch(config={:?}, num_envs={}, num_threads={}, autoreset={:?})",
+                b.config().name,
+                b.len(),
+                b.num_threads(),
+                b.autoreset()
+            ),
+            None => "Batch(closed)".to_owned(),
+        }
+    }
+}
+
+/// Whether `num_threads` is `None` (all cores) or a thread count.
+pub(crate) fn threads(num_threads: Option<&Bound<'_, PyAny>>) -> Result<Option<usize>> {
+    num_threads.filter(|n| !n.is_none()).map(|n| count(n, "num_threads", 1, MAX_THREADS)).transpose()
+}
+
+impl Front for Batch {
+    const WHAT: &'static str = "environment";
+
+    fn len(&self) -> Result<usize> {
+        Ok(self.get()?.len())
+    }
+
+    fn reset_base(&mut self, py: Python<'_>, seed: Option<u64>, mask: Option<&[bool]>, observations: &mut [f32]) -> Result<()> {
+        let batch = self.get_mut()?;
+        py.detach(|| guard(|| batch.reset(seed, mask, observations)))
+    }
+
+    fn reset_each(&mut self, py: Python<'_>, seeds: &[Option<u64>], mask: Option<&[bool]>, observations: &mut [f32]) -> Result<()> {
+        let batch = self.get_mut()?;
+        py.detach(|| guard(|| batch.reset_each(seeds, mask, observations)))
+    }
+
+    fn step_with(&mut self, py: Python<'_>, actions: &[f32], out: StepOutput<'_>) -> Result<()> {
+        let batch = self.get_mut()?;
+        py.detach(|| guard(|| batch.step(actions, out)))
+    }
+}

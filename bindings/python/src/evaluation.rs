@@ -1,0 +1,163 @@
+//! The paired evaluation class.
+
+use cranegym_env::controller::{Controller, Lqr, LqrGains, Operator, PolicyController};
+use cranegym_env::evaluation::{Evaluation as CoreEvaluation, TRACE_FIELDS};
+use cranegym_env::limits::MAX_EPISODES;
+use cranegym_env::metrics::EpisodeMetrics;
+use cranegym_env::policy::Mlp;
+use cranegym_env::shaper::ShaperKind;
+use cranegym_env::task::observation_size;
+use numpy::{IntoPyArray, PyArray1, PyArray2, PyReadonlyArray1, PyReadonlyArray2, PyReadonlyArray3, PyUntypedArrayMethods};
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+
+use crate::CHUNK;
+use crate::batch::threads;
+use crate::convert::{self, count, matrix, slice};
+use crate::errors::{Result, ShapeError, exclusive, guard};
+
+/// A paired evaluation: scenarios seeded `seed + i`, run by Rust controllers
+/// or stepped with external actions, with the episode metrics of each.
+#[pyclass(module = "cranegym._native")]
+pub(crate) struct Evaluation {
+    inner: CoreEvaluation,
+}
+
+#[pymethods]
+impl Evaluation {
+    #[new]
+    #[pyo3(signature = (config = "polar_crane", episodes = None, seed = None, num_threads = None, traced = None, overrides = None))]
+    fn new(
+        py: Python<'_>,
+        config: &str,
+        episodes: Option<&Bound<'_, PyAny>>,
+        seed: Option<&Bound<'_, PyAny>>,
+        num_threads: Option<&Bound<'_, PyAny>>,
+        traced: Option<&Bound<'_, PyAny>>,
+        overrides: Option<&Bound<'_, PyDict>>,
+    ) -> Result<Self> {
+        let episodes = episodes.map_or(Ok(100), |n| count(n, "episodes", 1, MAX_EPISODES))?;
+        let seed = seed.map_or(Ok(0), |s| convert::seed(s, "seed", episodes - 1))?;
+        let num_threads = threads(num_threads)?;
+        let traced = traced.map_or(Ok(1), |n| count(n, "traced", 0, MAX_EPISODES))?;
+        let config = crate::config::load(config, overrides)?;
+        // Samples every scenario and starts the threads: without the GIL.
+        Ok(Self { inner: py.detach(|| guard(|| CoreEvaluation::new(config, episodes, seed, num_threads, traced)))? })
+    }
+
+    /// Number of scenarios.
+    #[getter]
+    fn episodes(&self) -> usize {
+        self.inner.len()
+    }
+
+    /// Length of one action.
+    #[getter]
+    fn action_size(&self) -> usize {
+        self.inner.config().task.axes.count()
+    }
+
+    /// Runs every scenario to its end under the operator's trapezoid moves,
+    /// shaped by `shaper` (`None`, `"zv"`, `"zvd"`, `"zvdd"`, `"ei"`,
+    /// `"ei2"`) designed from the rope length the controllers are told.
+    #[pyo3(signature = (shaper))]
+    fn run_operator(slf: &Bound<'_, Self>, py: Python<'_>, shaper: Option<&str>) -> Result<()> {
+        let mut this = exclusive(slf, "evaluation")?;
+        let kind = shaper.map(ShaperKind::parse).transpose()?;
+        let config = this.inner.config().clone();
+        // Checks the config once, before any scenario runs.
+        let controller = Operator::new(&config, kind)?;
+        this.run_chunked(py, |_| Ok(Box::new(controller.clone())))
+    }
+
+    /// Runs every scenario to its end under the gain-scheduled LQR:
+    /// `ropes` (increasing, shape `(k,)`) and `gains` (shape `(k, 2, 4)`:
+    /// slew and trolley axis, gains on position, speed, swing angle and
+    /// swing rate).
+    fn run_lqr(slf: &Bound<'_, Self>, py: Python<'_>, ropes: PyReadonlyArray1<'_, f64>, gains: PyReadonlyArray3<'_, f64>) -> Result<()> {
+        let mut this = exclusive(slf, "evaluation")?;
+        let ropes = slice("ropes", &ropes)?;
+        let k = ropes.len();
+        if gains.shape() != [k, 2, 4] {
+            return Err(ShapeError::new_err(format!("wrong shape for `gains`: expected ({k}, 2, 4), got {:?}", gains.shape())).into());
+        }
+        let flat = gains.as_slice().map_err(|_| ShapeError::new_err("`gains` must be C-contiguous"))?;
+        let schedule = ropes
+            .iter()
+            .zip(flat.chunks_exact(8))
+            .map(|(rope, g)| LqrGains { rope: *rope, gains: [[g[0], g[1], g[2], g[3]], [g[4], g[5], g[6], g[7]]] })
+            .collect::<Vec<_>>();
+        let config = this.inner.config().clone();
+        let controller = Lqr::new(&config, schedule)?;
+        this.run_chunked(py, |_| Ok(Box::new(controller.clone())))
+    }
+
+    /// Runs every scenario to its end under an exported policy MLP (the JSON
+    /// text `agents/train.py` writes).
+    fn run_policy(slf: &Bound<'_, Self>, py: Python<'_>, policy_json: &str) -> Result<()> {
+        let mut this = exclusive(slf, "evaluation")?;
+        let network = Mlp::from_json(policy_json)?;
+        let config = this.inner.config().clone();
+        // Checks the sizes once, before any scenario runs.
+        let controller = PolicyController::new(&config, network)?;
+        this.run_chunked(py, |_| Ok(Box::new(controller.clone())))
+    }
+
+    /// Current observations, shape `(episodes, obs_size)`.
+    fn observations<'py>(&self, py: Python<'py>) -> Result<Bound<'py, PyArray2<f32>>> {
+        let size = observation_size(self.inner.config());
+        let mut out = vec![0.0f32; self.inner.len() * size];
+        self.inner.observations(&mut out)?;
+        matrix(py, self.inner.len(), size, out)
+    }
+
+    /// Steps every unfinished scenario with its row of `actions`.
+    fn step(slf: &Bound<'_, Self>, py: Python<'_>, actions: PyReadonlyArray2<'_, f32>) -> Result<()> {
+        let mut this = exclusive(slf, "evaluation")?;
+        let actions = slice("actions", &actions)?;
+        let inner = &mut this.inner;
+        py.detach(|| guard(|| inner.step(actions)))
+    }
+
+    /// Which scenarios have ended, shape `(episodes,)`.
+    fn done<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<bool>> {
+        self.inner.done().into_pyarray(py)
+    }
+
+    /// Metrics, shape `(episodes, len(METRIC_NAMES))` (NaN rows for
+    /// scenarios still running), and the causes of the episode ends.
+    fn metrics<'py>(&self, py: Python<'py>) -> Result<(Bound<'py, PyArray2<f64>>, Vec<&'static str>)> {
+        let rows = self.inner.metrics();
+        let flat: Vec<f64> = rows.iter().flat_map(|m| m.map_or([f64::NAN; 10], |m| m.values())).collect();
+        let causes = rows.iter().map(|m| m.map_or("running", |m| m.cause.name())).collect();
+        Ok((matrix(py, rows.len(), EpisodeMetrics::NAMES.len(), flat)?, causes))
+    }
+
+    /// The trace of scenario `index` (`TRACE_FIELDS` columns), or `None`.
+    fn trace<'py>(&self, py: Python<'py>, index: usize) -> Result<Option<Bound<'py, PyArray2<f64>>>> {
+        let Some(rows) = self.inner.trace(index) else { return Ok(None) };
+        Ok(Some(matrix(py, rows.len(), TRACE_FIELDS.len(), rows.iter().flatten().copied().collect())?))
+    }
+
+    /// Initial mechanical states and sampled payload masses of the scenarios
+    /// (identical for every controller of the same config and seed).
+    fn scenarios<'py>(&self, py: Python<'py>) -> Result<Bound<'py, PyArray2<f64>>> {
+        let flat: Vec<f64> = self.inner.scenarios().into_iter().flatten().collect();
+        matrix(py, self.inner.len(), 11, flat)
+    }
+}
+
+impl Evaluation {
+    /// Runs the scenarios in chunks of [`CHUNK`] with the controllers
+    /// `make(i)` builds for scenario `i`, checking for Ctrl-C between chunks.
+    fn run_chunked(&mut self, py: Python<'_>, make: impl Fn(usize) -> Result<Box<dyn Controller>>) -> Result<()> {
+        let n = self.inner.len();
+        for first in (0..n).step_by(CHUNK) {
+            let mut controllers = (first..(first + CHUNK).min(n)).map(&make).collect::<Result<Vec<_>>>()?;
+            let inner = &mut self.inner;
+            py.detach(|| guard(|| inner.run_range(first, &mut controllers)))?;
+            py.check_signals()?;
+        }
+        Ok(())
+    }
+}
