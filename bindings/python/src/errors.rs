@@ -13,6 +13,11 @@
 //!   caught before it reaches Python as pyo3's `PanicException`, a
 //!   `BaseException` that `except Exception` would miss;
 //! - file errors are `OSError` (`FileNotFoundError` for a missing file).
+//!
+//! A server's refusal carries the kind of its error as a status code
+//! (`cranegym_shm::protocol::Status`); the core's errors are given the same
+//! status, and one table ([`exception`]) picks the class for both, so the
+//! same input raises the same class in process and through a server.
 
 use cranegym_env::CraneError;
 use cranegym_shm::ShmError;
