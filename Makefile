@@ -10,7 +10,7 @@ export PYO3_PYTHON := $(abspath $(PY))
 export VIRTUAL_ENV := $(abspath $(VENV))
 export PATH := $(abspath $(BIN)):$(PATH)
 
-.PHONY: all install demo curves test test-rust test-python bench bench-remote soak reproduce clean
+.PHONY: all install demo curves test test-rust test-python bench bench-remote bench-ray tune soak reproduce clean
 
 all: demo
 
@@ -19,9 +19,10 @@ $(BIN)/activate:
 	$(PY) -m pip install --quiet "maturin>=1.9.4,<2" "pytest>=8" "hypothesis>=6.100"
 
 # Build the extension in release mode and install the package with its
-# training and plotting extras (stable-baselines3, torch, matplotlib ...).
+# training, plotting and Ray extras (stable-baselines3, torch, matplotlib,
+# RLlib and Tune ...).
 install: $(BIN)/activate
-	cd bindings/python && $(abspath $(BIN))/maturin develop --release --quiet --extras train,plot
+	cd bindings/python && $(abspath $(BIN))/maturin develop --release --quiet --extras train,plot,ray
 
 # The main job on the embedded default presets: reproduce the study, train
 # the default agents (runs/demo/), evaluate them against input shaping and
@@ -56,6 +57,18 @@ bench: install
 
 bench-remote: install
 	$(PY) -m agents.bench.remote
+
+# RLlib sampling on the native batch vs a SyncVectorEnv of single envs, at 1
+# and 2 env runners; a Tune sweep vs the same trials in a row; an RLlib PPO
+# learning curve.
+bench-ray: install
+	$(PY) -m agents.bench.ray_bench
+
+# A Tune sweep of a training preset's [tune] search space on a local Ray.
+PRESET ?= ppo
+SAMPLES ?= 4
+tune: install
+	$(PY) -m agents.tune --preset $(PRESET) --samples $(SAMPLES)
 
 # 40 s: clients stepping, one killed and restarted every 10 s; steps, errors,
 # sessions and the server's memory over time.

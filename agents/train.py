@@ -61,6 +61,7 @@ SECTIONS = {
     "hyperparameters",
     "schedules",
     "selection",
+    "tune",
 }
 # Seeds: training env i of a run seeded s starts its stream at
 # TRAIN_SEED + 1000 s + i, the selection's scenarios are SELECTION_SEED + i,
@@ -78,15 +79,20 @@ def load_preset(name_or_path: str) -> dict[str, Any]:
         available = ", ".join(sorted(p.stem for p in PRESETS.glob("*.toml")))
         raise FileNotFoundError(f"no training preset {name_or_path!r}; expected one of: {available}, or a .toml path")
     preset = tomllib.loads(path.read_text())
+    check_preset(preset, str(path))
+    return preset
+
+
+def check_preset(preset: dict[str, Any], source: str) -> None:
+    """Raises ``ValueError`` (prefixed ``source``) on unknown sections, algorithms or schedules."""
     unknown = set(preset) - SECTIONS
     if unknown:
-        raise ValueError(f"{path}: unknown keys {sorted(unknown)}; expected {sorted(SECTIONS)}")
+        raise ValueError(f"{source}: unknown keys {sorted(unknown)}; expected {sorted(SECTIONS)}")
     if preset["algorithm"] not in ALGORITHMS:
-        raise ValueError(f"{path}: algorithm {preset['algorithm']!r}, expected one of {sorted(ALGORITHMS)}")
+        raise ValueError(f"{source}: algorithm {preset['algorithm']!r}, expected one of {sorted(ALGORITHMS)}")
     for key, kind in preset.get("schedules", {}).items():
         if kind not in ("constant", "linear"):
-            raise ValueError(f"{path}: schedules.{key} = {kind!r}, expected 'constant' or 'linear'")
-    return preset
+            raise ValueError(f"{source}: schedules.{key} = {kind!r}, expected 'constant' or 'linear'")
 
 
 class LearningCurve(BaseCallback):
@@ -327,26 +333,31 @@ def write_csv(path: Path, rows: list[dict[str, Any]]) -> None:
         writer.writerows(rows)
 
 
-def train(preset: dict[str, Any], out: Path, timesteps: int | None = None, progress: bool = True, seed: int | None = None) -> dict[str, Any]:
-    """Trains from a preset; returns the learning curve, the selection rows and the paths written."""
-    out.mkdir(parents=True, exist_ok=True)
-    algorithm = ALGORITHMS[preset["algorithm"]]
-    seed = preset["seed"] if seed is None else seed
-    total = timesteps or preset["total_timesteps"]
-    torch.set_num_threads(1)
+def build_model(preset: dict[str, Any], seed: int, tensorboard_log: Path | None = None) -> tuple[Any, VecNormalize]:
+    """The untrained model of a preset on its training envs (seeded ``seed``), and those envs."""
     venv = make_env(preset, preset["num_envs"], TRAIN_SEED + 1000 * seed, training=True)
     policy = dict(preset["policy"])
     policy_kwargs = {"net_arch": list(policy.pop("net_arch")), "activation_fn": ACTIVATIONS[policy.pop("activation")], **policy}
-    model = algorithm(
+    model = ALGORITHMS[preset["algorithm"]](
         "MlpPolicy",
         venv,
         seed=seed,
         device="cpu",
         policy_kwargs=policy_kwargs,
-        tensorboard_log=str(out / "tb"),
+        tensorboard_log=None if tensorboard_log is None else str(tensorboard_log),
         verbose=0,
         **hyperparameters(preset, venv.action_space.shape[0]),
     )
+    return model, venv
+
+
+def train(preset: dict[str, Any], out: Path, timesteps: int | None = None, progress: bool = True, seed: int | None = None) -> dict[str, Any]:
+    """Trains from a preset; returns the learning curve, the selection rows, the kept score and the paths written."""
+    out.mkdir(parents=True, exist_ok=True)
+    seed = preset["seed"] if seed is None else seed
+    total = timesteps or preset["total_timesteps"]
+    torch.set_num_threads(1)
+    model, venv = build_model(preset, seed, out / "tb")
     curve = LearningCurve(every=preset["selection"]["every"] // 4)
     selection = Selection(preset, out, venv)
     start = time.perf_counter()
@@ -360,7 +371,7 @@ def train(preset: dict[str, Any], out: Path, timesteps: int | None = None, progr
     export_policy(model, venv, out / "last" / "policy.json", preset.get("controller"))
     write_csv(out / "learning_curve.csv", curve.rows)
     venv.close()
-    return {"curve": curve.rows, "selection": selection.rows, "seconds": elapsed, "timesteps": model.num_timesteps, "out": out}
+    return {"curve": curve.rows, "selection": selection.rows, "best": selection.best, "seconds": elapsed, "timesteps": model.num_timesteps, "out": out}
 
 
 def print_curve(result: dict[str, Any]) -> None:

@@ -1,0 +1,269 @@
+"""Sweeps a training preset's hyperparameters with Ray Tune: one SB3 training per trial.
+
+The search space is the preset's ``[tune]`` table: the preset's own keys,
+each set to one of Tune's sampling functions, e.g.::
+
+    [tune]
+    hyperparameters.learning_rate = { loguniform = [1.0e-4, 1.0e-3] }
+    hyperparameters.clip_range = { choice = [0.1, 0.2, 0.3] }
+    policy.log_std_init = { uniform = [-2.5, -1.0] }
+    env_overrides.task.reward.swing_weight = { grid_search = [0.05, 0.1, 0.2] }
+
+Kinds: ``uniform``, ``loguniform``, ``quniform`` (``[low, high, q]``),
+``randint``, ``lograndint`` (``[low, high)``), ``choice``, ``grid_search``
+(``ray.tune``'s functions of those names). Before any trial starts, every key
+is checked against the preset, and each kind's bounds or values are built
+into a model on the preset's envs: errors name the key, the value and what
+is allowed.
+
+Each trial trains with :func:`agents.train.train` and reports the kept
+policy's native paired-evaluation score (mean success rate over the
+selection suites, then mean settle time) with its run folder as the trial's
+checkpoint: Tune copies it, from the node that ran it, to
+``<out>/<name>/<name>_<trial id>/checkpoint_000000/<name>_<trial id>/`` (the
+layout ``cranegym evaluate --controllers`` accepts; ``<name>`` is the
+preset's). On a cluster ``--out`` must be storage every node reaches (NFS,
+or a ``s3://``/``gs://`` URI). The best trial is the one with the highest success
+rate, then the shortest settle time.
+
+Run: ``python -m agents.tune --preset ppo --samples 8 [--timesteps N]
+[--address ADDR] [--out DIR]``. Without ``--address`` it starts a local Ray
+instance with all of the machine's CPUs (one trial per ``--cpus-per-trial``);
+with it, it joins a running cluster (``ray start --head``). Needs
+``pip install cranegym[ray]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import copy
+import inspect
+import math
+import tempfile
+from pathlib import Path
+from typing import Any
+
+import ray
+from ray import tune
+
+from agents import train
+
+__all__ = ["DISTRIBUTIONS", "best_result", "preflight", "run_folder", "search_space", "sweep", "with_values"]
+
+# kind -> (ray.tune function, number of arguments (None: a non-empty list of values))
+DISTRIBUTIONS: dict[str, tuple[Any, int | None]] = {
+    "uniform": (tune.uniform, 2),
+    "loguniform": (tune.loguniform, 2),
+    "quniform": (tune.quniform, 3),
+    "randint": (tune.randint, 2),
+    "lograndint": (tune.lograndint, 2),
+    "choice": (tune.choice, None),
+    "grid_search": (tune.grid_search, None),
+}
+# Sections a trial may not change: its identity, and the search space itself.
+FIXED = {"name", "algorithm", "tune"}
+# Free-form sections: any key the env config accepts, checked by building the envs.
+ENV_SECTIONS = {"env_overrides", "controller"}
+
+
+def _is_distribution(value: Any) -> bool:
+    return isinstance(value, dict) and len(value) == 1 and next(iter(value)) in DISTRIBUTIONS
+
+
+def _leaves(table: dict[str, Any], path: tuple[str, ...] = ()) -> list[tuple[tuple[str, ...], str, Any]]:
+    """The ``(path, kind, arguments)`` of every distribution in a ``[tune]`` table."""
+    found = []
+    for key, value in table.items():
+        here = (*path, key)
+        if _is_distribution(value):
+            kind, arguments = next(iter(value.items()))
+            found.append((here, kind, arguments))
+        elif isinstance(value, dict) and value:
+            found.extend(_leaves(value, here))
+        else:
+            raise ValueError(
+                f"tune.{'.'.join(here)} = {value!r}: expected a table with one of {sorted(DISTRIBUTIONS)}, "
+                "e.g. { loguniform = [1.0e-4, 1.0e-3] }"
+            )
+    return found
+
+
+def _check_target(preset: dict[str, Any], path: tuple[str, ...]) -> None:
+    """Raises unless ``path`` names a key a trial may set in this preset."""
+    dotted = "tune." + ".".join(path)
+    sweepable = sorted(train.SECTIONS - FIXED)
+    if path[0] not in sweepable:
+        raise ValueError(f"{dotted}: section {path[0]!r} cannot be swept; expected one of {sweepable}")
+    if path[0] in ENV_SECTIONS:
+        return
+    if path[0] == "hyperparameters" and len(path) == 2:
+        algorithm = train.ALGORITHMS[preset["algorithm"]]
+        allowed = sorted(set(inspect.signature(algorithm.__init__).parameters) - {"self", "policy", "env", "seed", "device"})
+        allowed += ["action_noise_sigma"]
+        if path[1] not in allowed:
+            raise ValueError(f"{dotted}: not an argument of stable_baselines3.{algorithm.__name__}; expected one of {sorted(allowed)}")
+        return
+    node: Any = preset
+    for depth, key in enumerate(path):
+        if not isinstance(node, dict) or key not in node:
+            where = ".".join(path[:depth]) or "the preset"
+            keys = sorted(node) if isinstance(node, dict) else []
+            raise ValueError(f"{dotted}: {where} has no key {key!r}; expected one of {keys}")
+        node = node[key]
+
+
+def _candidates(dotted: str, kind: str, arguments: Any) -> list[Any]:
+    """The values a kind can take at its extremes (bounds) or all of them (lists); raises on bad arguments."""
+    arity = DISTRIBUTIONS[kind][1]
+    if arity is None:
+        if not isinstance(arguments, list) or not arguments:
+            raise ValueError(f"{dotted} = {{ {kind} = {arguments!r} }}: expected a non-empty list of values")
+        return list(arguments)
+    integer = kind in ("randint", "lograndint")
+    kinds = (int,) if integer else (int, float)
+    if (
+        not isinstance(arguments, list)
+        or len(arguments) != arity
+        or not all(isinstance(a, kinds) and not isinstance(a, bool) and math.isfinite(a) for a in arguments)
+    ):
+        what = "integers" if integer else "finite numbers"
+        shape = "[low, high, q]" if arity == 3 else "[low, high]"
+        raise ValueError(f"{dotted} = {{ {kind} = {arguments!r} }}: expected {arity} {what}, {shape}")
+    low, high = arguments[0], arguments[1]
+    if not low < high:
+        raise ValueError(f"{dotted} = {{ {kind} = {arguments!r} }}: expected low < high")
+    if kind.startswith("log") and low <= 0:
+        raise ValueError(f"{dotted} = {{ {kind} = {arguments!r} }}: expected 0 < low for a log scale")
+    if arity == 3 and not arguments[2] > 0:
+        raise ValueError(f"{dotted} = {{ {kind} = {arguments!r} }}: expected q > 0")
+    # randint's high is exclusive.
+    return [low, high - 1] if integer else [low, high]
+
+
+def search_space(preset: dict[str, Any]) -> tuple[dict[str, Any], dict[str, list[Any]]]:
+    """The preset's ``[tune]`` table as Tune's ``param_space`` (dotted keys), and each key's candidate values."""
+    table = preset.get("tune")
+    if not table:
+        raise ValueError(f"preset {preset.get('name')!r} has no [tune] search space; add one, e.g. [tune] hyperparameters.learning_rate = {{ loguniform = [1.0e-4, 1.0e-3] }}")
+    space, candidates = {}, {}
+    for path, kind, arguments in _leaves(table):
+        _check_target(preset, path)
+        dotted = ".".join(path)
+        candidates[dotted] = _candidates(f"tune.{dotted}", kind, arguments)
+        space[dotted] = DISTRIBUTIONS[kind][0](arguments) if DISTRIBUTIONS[kind][1] is None else DISTRIBUTIONS[kind][0](*arguments)
+    return space, candidates
+
+
+def with_values(preset: dict[str, Any], values: dict[str, Any]) -> dict[str, Any]:
+    """A copy of ``preset`` with the dotted keys of ``values`` set, without its ``[tune]`` table."""
+    config = copy.deepcopy({k: v for k, v in preset.items() if k != "tune"})
+    for dotted, value in values.items():
+        *parents, last = dotted.split(".")
+        node = config
+        for key in parents:
+            node = node.setdefault(key, {})
+        node[last] = value
+    return config
+
+
+def preflight(preset: dict[str, Any], candidates: dict[str, list[Any]]) -> None:
+    """Builds the model and envs of the preset with each candidate value; raises naming the first that fails."""
+    for dotted, values in candidates.items():
+        for value in values:
+            config = with_values(preset, {dotted: value})
+            where = f"tune.{dotted} = {value!r}"
+            train.check_preset(config, where)
+            try:
+                model, venv = train.build_model(config, config["seed"])
+            except Exception as error:  # any library's rejection, reported with the key that caused it
+                raise ValueError(f"{where}: the preset does not build with it: {type(error).__name__}: {error}") from error
+            venv.close()
+            del model
+
+
+def run_trial(params: dict[str, Any], preset: dict[str, Any], timesteps: int | None) -> None:
+    """One Tune trial: trains the preset with ``params`` and reports its kept score and run folder."""
+    config = with_values(preset, params)
+    with tempfile.TemporaryDirectory() as checkpoint:
+        # The run folder's name is the controller's name in `cranegym evaluate`.
+        out = Path(checkpoint) / run_name(preset, tune.get_context().get_trial_id())
+        result = train.train(config, out, timesteps, progress=False)
+        success, negated_settle = result["best"]
+        metrics = {"success_rate": success, "settle_time": -negated_settle, "timesteps": result["timesteps"]}
+        tune.report(metrics, checkpoint=tune.Checkpoint.from_directory(checkpoint))
+
+
+def run_name(preset: dict[str, Any], trial_id: str) -> str:
+    return f"{preset['name']}_{trial_id}"
+
+
+def run_folder(preset: dict[str, Any], result: tune.Result) -> Path:
+    """A finished trial's run folder (inside its checkpoint)."""
+    return Path(result.checkpoint.path) / run_name(preset, result.metrics["trial_id"])
+
+
+def best_result(results: tune.ResultGrid) -> tune.Result:
+    """The trial with the highest success rate, then the shortest settle time (the selection's order)."""
+    return max(results, key=lambda r: (r.metrics["success_rate"], -r.metrics["settle_time"]))
+
+
+def sweep(
+    preset: dict[str, Any],
+    samples: int,
+    out: str,
+    timesteps: int | None = None,
+    address: str | None = None,
+    cpus_per_trial: float = 1,
+) -> tune.ResultGrid:
+    """Runs ``samples`` draws of the preset's search space as Tune trials; results and run folders under ``out`` (a folder or URI).
+
+    Joins the cluster at ``address``, or an already initialized Ray, or
+    starts a local one with all of the machine's CPUs.
+    """
+    if samples < 1:
+        raise ValueError(f"samples: {samples}, expected at least 1")
+    space, candidates = search_space(preset)
+    preflight(preset, candidates)
+    if not ray.is_initialized():
+        ray.init(address=address)
+    trainable = tune.with_resources(tune.with_parameters(run_trial, preset=preset, timesteps=timesteps), {"cpu": cpus_per_trial})
+    tuner = tune.Tuner(
+        trainable,
+        param_space=space,
+        tune_config=tune.TuneConfig(num_samples=samples, trial_dirname_creator=lambda trial: run_name(preset, trial.trial_id)),
+        run_config=tune.RunConfig(name=preset["name"], storage_path=out if "://" in out else str(Path(out).resolve()), verbose=1),
+    )
+    results = tuner.fit()
+    if results.errors:
+        raise RuntimeError(f"{len(results.errors)} of {len(results)} trials failed; the first: {results.errors[0]}")
+    return results
+
+
+def print_results(preset: dict[str, Any], results: tune.ResultGrid) -> None:
+    print("\n| trial | " + " | ".join(results[0].config) + " | success rate | settle time [s] | run folder |")
+    print("|---|" + "---:|" * len(results[0].config) + "---:|---:|---|")
+    for result in sorted(results, key=lambda r: (-r.metrics["success_rate"], r.metrics["settle_time"])):
+        cells = " | ".join(f"{v:.4g}" if isinstance(v, float) else str(v) for v in result.config.values())
+        m = result.metrics
+        print(f"| {m['trial_id']} | {cells} | {m['success_rate']:.3f} | {m['settle_time']:.1f} | {run_folder(preset, result)} |")
+    best = best_result(results)
+    print(f"\nBest configuration: {best.config} (success rate {best.metrics['success_rate']:.3f}, settle time {best.metrics['settle_time']:.1f} s)")
+    print(f"Evaluate it: cranegym evaluate --controllers {run_folder(preset, best)}")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--preset", default="ppo", help="training preset name or .toml path (with a [tune] table)")
+    parser.add_argument("--samples", type=int, default=4, help="draws of the search space (Tune's num_samples)")
+    parser.add_argument("--timesteps", type=int, default=None, help="override total_timesteps of every trial")
+    parser.add_argument("--address", default=None, help="a running Ray cluster (e.g. 10.0.0.1:6379 or auto); default: a local instance")
+    parser.add_argument("--out", default=str(train.ROOT / "runs" / "tune"), help="Tune's storage path: a folder or a URI (default runs/tune)")
+    parser.add_argument("--cpus-per-trial", type=float, default=1, help="CPUs Ray reserves per trial")
+    args = parser.parse_args()
+    preset = train.load_preset(args.preset)
+    results = sweep(preset, args.samples, args.out, args.timesteps, args.address, args.cpus_per_trial)
+    print_results(preset, results)
+
+
+if __name__ == "__main__":
+    main()
