@@ -67,7 +67,8 @@ ENV_SECTIONS = {"env_overrides", "controller"}
 
 
 def _is_distribution(value: Any) -> bool:
-    return isinstance(value, dict) and len(value) == 1 and next(iter(value)) in DISTRIBUTIONS
+    """``{ kind = [arguments] }``: a one-key table of a list (a kind's name or a misspelt one)."""
+    return isinstance(value, dict) and len(value) == 1 and isinstance(next(iter(value.values())), list)
 
 
 def _leaves(table: dict[str, Any], path: tuple[str, ...] = ()) -> list[tuple[tuple[str, ...], str, Any]]:
@@ -75,15 +76,17 @@ def _leaves(table: dict[str, Any], path: tuple[str, ...] = ()) -> list[tuple[tup
     found = []
     for key, value in table.items():
         here = (*path, key)
+        dotted = "tune." + ".".join(here)
         if _is_distribution(value):
             kind, arguments = next(iter(value.items()))
+            if kind not in DISTRIBUTIONS:
+                raise ValueError(f"{dotted}: unknown kind {kind!r}; expected one of {sorted(DISTRIBUTIONS)}")
             found.append((here, kind, arguments))
         elif isinstance(value, dict) and value:
             found.extend(_leaves(value, here))
         else:
             raise ValueError(
-                f"tune.{'.'.join(here)} = {value!r}: expected a table with one of {sorted(DISTRIBUTIONS)}, "
-                "e.g. { loguniform = [1.0e-4, 1.0e-3] }"
+                f"{dotted} = {value!r}: expected a table with one of {sorted(DISTRIBUTIONS)}, e.g. {{ loguniform = [1.0e-4, 1.0e-3] }}"
             )
     return found
 
