@@ -28,8 +28,9 @@ rate, then the shortest settle time.
 
 Run: ``python -m agents.tune --preset ppo --samples 8 [--timesteps N]
 [--address ADDR] [--out DIR]``. Without ``--address`` it starts a local Ray
-instance with all of the machine's CPUs (one trial per ``--cpus-per-trial``);
-with it, it joins a running cluster (``ray start --head``). Needs
+instance with all of the machine's CPUs (one trial per ``--cpus-per-trial``),
+or joins the cluster in ``RAY_ADDRESS`` (set under ``ray job submit``); with
+it, it joins a running cluster (``ray start --head``). Needs
 ``pip install cranegym[ray]``.
 """
 
@@ -62,6 +63,8 @@ DISTRIBUTIONS: dict[str, tuple[Any, int | None]] = {
 }
 # Sections a trial may not change: its identity, and the search space itself.
 FIXED = {"name", "algorithm", "tune"}
+# Not shipped to a cluster with the code: builds, the venv, runs.
+WORKING_DIR_EXCLUDES = [".git", ".venv", "target", "runs", "results"]
 # Free-form sections: any key the env config accepts, checked by building the envs.
 ENV_SECTIONS = {"env_overrides", "controller"}
 
@@ -220,15 +223,18 @@ def sweep(
 ) -> tune.ResultGrid:
     """Runs ``samples`` draws of the preset's search space as Tune trials; results and run folders under ``out`` (a folder or URI).
 
-    Joins the cluster at ``address``, or an already initialized Ray, or
-    starts a local one with all of the machine's CPUs.
+    Uses an already initialized Ray, or joins the cluster at ``address``
+    (default ``RAY_ADDRESS``), or starts a local one with all of the
+    machine's CPUs.
     """
     if samples < 1:
         raise ValueError(f"samples: {samples}, expected at least 1")
     space, candidates = search_space(preset)
     preflight(preset, candidates)
     if not ray.is_initialized():
-        ray.init(address=address)
+        # A cluster's workers import agents/ from the repository shipped as
+        # the job's working directory (ray job submit --working-dir does it too).
+        ray.init(address=address, runtime_env={"working_dir": str(train.ROOT), "excludes": WORKING_DIR_EXCLUDES} if address else None)
     trainable = tune.with_resources(tune.with_parameters(run_trial, preset=preset, timesteps=timesteps), {"cpu": cpus_per_trial})
     tuner = tune.Tuner(
         trainable,
@@ -259,7 +265,7 @@ def main() -> None:
     parser.add_argument("--preset", default="ppo", help="training preset name or .toml path (with a [tune] table)")
     parser.add_argument("--samples", type=int, default=4, help="draws of the search space (Tune's num_samples)")
     parser.add_argument("--timesteps", type=int, default=None, help="override total_timesteps of every trial")
-    parser.add_argument("--address", default=None, help="a running Ray cluster (e.g. 10.0.0.1:6379 or auto); default: a local instance")
+    parser.add_argument("--address", default=None, help="a running Ray cluster (e.g. 10.0.0.1:6379 or auto); default: RAY_ADDRESS, else a local instance")
     parser.add_argument("--out", default=str(train.ROOT / "runs" / "tune"), help="Tune's storage path: a folder or a URI (default runs/tune)")
     parser.add_argument("--cpus-per-trial", type=float, default=1, help="CPUs Ray reserves per trial")
     args = parser.parse_args()

@@ -52,7 +52,7 @@ def sampling(native: bool, runners: int, envs: int, steps: int, repeats: int = 3
             start = time.perf_counter()
             sampled = sum(group.foreach_env_runner(sample, local_env_runner=False))
             rates.append(sampled / (time.perf_counter() - start))
-        step_time = statistics.mean(group.foreach_env_runner(lambda runner: runner.get_metrics()["env_step_timer"], local_env_runner=False))
+        step_time = statistics.mean(group.foreach_env_runner(lambda runner: runner.metrics.peek("env_step_timer"), local_env_runner=False))
         return statistics.median(rates), step_time
     finally:
         algo.stop()
