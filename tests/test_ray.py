@@ -89,10 +89,12 @@ def test_one_sac_iteration_trains_on_the_native_batch():
     algo = config.build_algo()
     try:
         assert type(algo.env_runner.env.unwrapped) is CraneVectorEnv
-        result = {}
-        while "qf_loss" not in result.get("learners", {}).get("default_policy", {}):
-            result = algo.train()
-        losses = result["learners"]["default_policy"]
+        # Iterations sample until the 64 steps before learning starts are in the buffer, then update.
+        for _ in range(20):
+            losses = algo.train().get("learners", {}).get("default_policy", {})
+            if "qf_loss" in losses:
+                break
+        assert algo.env_runner.num_env_steps_sampled_lifetime >= 64
         for key in ("qf_loss", "policy_loss", "alpha_loss"):
             assert math.isfinite(losses[key]), (key, losses[key])
     finally:
