@@ -150,7 +150,10 @@ def search_space(preset: dict[str, Any]) -> tuple[dict[str, Any], dict[str, list
     """The preset's ``[tune]`` table as Tune's ``param_space`` (dotted keys), and each key's candidate values."""
     table = preset.get("tune")
     if not table:
-        raise ValueError(f"preset {preset.get('name')!r} has no [tune] search space; add one, e.g. [tune] hyperparameters.learning_rate = {{ loguniform = [1.0e-4, 1.0e-3] }}")
+        raise ValueError(
+            f"preset {preset.get('name')!r} has no [tune] search space; add one, "
+            "e.g. [tune] hyperparameters.learning_rate = { loguniform = [1.0e-4, 1.0e-3] }"
+        )
     space, candidates = {}, {}
     for path, kind, arguments in _leaves(table):
         _check_target(preset, path)
@@ -256,7 +259,8 @@ def print_results(preset: dict[str, Any], results: tune.ResultGrid) -> None:
         m = result.metrics
         print(f"| {m['trial_id']} | {cells} | {m['success_rate']:.3f} | {m['settle_time']:.1f} | {run_folder(preset, result)} |")
     best = best_result(results)
-    print(f"\nBest configuration: {best.config} (success rate {best.metrics['success_rate']:.3f}, settle time {best.metrics['settle_time']:.1f} s)")
+    m = best.metrics
+    print(f"\nBest configuration: {best.config} (success rate {m['success_rate']:.3f}, settle time {m['settle_time']:.1f} s)")
     print(f"Evaluate it: cranegym evaluate --controllers {run_folder(preset, best)}")
 
 
@@ -265,8 +269,8 @@ def main() -> None:
     parser.add_argument("--preset", default="ppo", help="training preset name or .toml path (with a [tune] table)")
     parser.add_argument("--samples", type=int, default=4, help="draws of the search space (Tune's num_samples)")
     parser.add_argument("--timesteps", type=int, default=None, help="override total_timesteps of every trial")
-    parser.add_argument("--address", default=None, help="a running Ray cluster (e.g. 10.0.0.1:6379 or auto); default: RAY_ADDRESS, else a local instance")
-    parser.add_argument("--out", default=str(train.ROOT / "runs" / "tune"), help="Tune's storage path: a folder or a URI (default runs/tune)")
+    parser.add_argument("--address", default=None, help="a Ray cluster (e.g. 10.0.0.1:6379); default: RAY_ADDRESS, else a local instance")
+    parser.add_argument("--out", default=str(train.ROOT / "runs" / "tune"), help="Tune's storage path, a folder or a URI (default runs/tune)")
     parser.add_argument("--cpus-per-trial", type=float, default=1, help="CPUs Ray reserves per trial")
     args = parser.parse_args()
     preset = train.load_preset(args.preset)

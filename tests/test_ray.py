@@ -84,7 +84,9 @@ def test_one_ppo_iteration_samples_the_train_batch_on_the_native_batch(env_id):
 
 def test_one_sac_iteration_trains_on_the_native_batch():
     config = algorithm_config(IDS[0], "sac", num_envs_per_env_runner=4).training(
-        num_steps_sampled_before_learning_starts=64, train_batch_size_per_learner=32, replay_buffer_config={"type": "EpisodeReplayBuffer", "capacity": 10_000}
+        num_steps_sampled_before_learning_starts=64,
+        train_batch_size_per_learner=32,
+        replay_buffer_config={"type": "EpisodeReplayBuffer", "capacity": 10_000},
     )
     algo = config.build_algo()
     try:
@@ -106,7 +108,11 @@ def test_remote_env_runners_hold_native_batches_and_rllib_sync_the_single_envs()
         algo = ppo(IDS[0], num_env_runners=1, native=native).build_algo()
         try:
             (kind,) = algo.env_runner_group.foreach_env_runner(
-                lambda runner: (type(runner.env.unwrapped), runner.env.unwrapped.num_envs, [type(e.unwrapped) for e in getattr(runner.env.unwrapped, "envs", [])]),
+                lambda runner: (
+                    type(runner.env.unwrapped),
+                    runner.env.unwrapped.num_envs,
+                    [type(e.unwrapped) for e in getattr(runner.env.unwrapped, "envs", [])],
+                ),
                 local_env_runner=False,
             )
         finally:
@@ -177,9 +183,13 @@ def test_a_two_trial_sweep_writes_both_run_folders_with_their_scores(tmp_path):
         metrics, _, _, _ = evaluation.run_controller("nominal", folder, 8, train.SELECTION_SEED, traced=0)
         assert result.metrics["success_rate"] == float(np.mean(metrics[:, evaluation.METRIC_NAMES.index("success_rate")]))
     best = sweeps.best_result(results)
-    assert all((best.metrics["success_rate"], -best.metrics["settle_time"]) >= (r.metrics["success_rate"], -r.metrics["settle_time"]) for r in results)
+    def score(result):
+        return result.metrics["success_rate"], -result.metrics["settle_time"]
+
+    assert all(score(best) >= score(r) for r in results)
     # `cranegym evaluate --controllers` takes the run folders.
-    assert cli.main(["evaluate", "--suites", "nominal", "--episodes", "2", "--out", str(tmp_path / "eval"), "--controllers", *map(str, folders)]) == 0
+    arguments = ["evaluate", "--suites", "nominal", "--episodes", "2", "--out", str(tmp_path / "eval"), "--controllers", *map(str, folders)]
+    assert cli.main(arguments) == 0
     names = {row["controller"] for row in csv.DictReader((tmp_path / "eval" / "results.csv").open())}
     assert names == {f.name for f in folders}
 

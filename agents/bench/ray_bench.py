@@ -38,7 +38,10 @@ ENV_ID = "cranegym/PolarCrane-v0"
 
 
 def sampling(native: bool, runners: int, envs: int, steps: int, repeats: int = 3) -> tuple[float, float]:
-    """Env steps/s of ``runners`` remote env runners sampling ``steps`` each in parallel (median of ``repeats``), and the mean ``env.step`` time [s] of one vector step."""
+    """Env steps/s of ``runners`` remote env runners sampling ``steps`` each in parallel (median of ``repeats``).
+
+    Also returns the mean time [s] of one vector ``env.step``.
+    """
     algo = algorithm_config(ENV_ID, num_env_runners=runners, num_envs_per_env_runner=envs, native=native).build_algo()
     try:
 
@@ -59,7 +62,10 @@ def sampling(native: bool, runners: int, envs: int, steps: int, repeats: int = 3
 
 
 def small_ppo(trials: int, timesteps: int) -> dict:
-    """The ``ppo`` preset with 16 envs, an update every 1024 steps, one selection on 50 nominal scenarios, a grid of ``trials`` learning rates."""
+    """The ``ppo`` preset with 16 envs, an update every 1024 steps, one selection on 50 nominal scenarios.
+
+    Its search space: a grid of ``trials`` learning rates.
+    """
     preset = sweeps.with_values(
         train.load_preset("ppo"),
         {
@@ -103,7 +109,8 @@ def learning_curve(iterations: int) -> list[tuple[int, int, float, float]]:
     try:
         for iteration in range(1, iterations + 1):
             runners = algo.train()["env_runners"]
-            rows.append((iteration, int(runners["num_env_steps_sampled_lifetime"]), int(runners["num_episodes_lifetime"]), float(runners.get("episode_return_mean", float("nan")))))
+            steps, episodes = int(runners["num_env_steps_sampled_lifetime"]), int(runners["num_episodes_lifetime"])
+            rows.append((iteration, steps, episodes, float(runners.get("episode_return_mean", float("nan")))))
             print(f"  iteration {rows[-1][0]}: {rows[-1][1]} env steps, {rows[-1][2]} episodes, mean return {rows[-1][3]:.1f}", flush=True)
     finally:
         algo.stop()
@@ -115,14 +122,14 @@ def main() -> None:
     parser.add_argument("--envs", type=int, default=64, help="envs per env runner")
     parser.add_argument("--steps", type=int, default=4096, help="env steps per env runner per timed sample")
     parser.add_argument("--trials", type=int, default=4)
-    parser.add_argument("--trial-timesteps", type=int, default=65_536, help="steps per trial: long enough that a trial outlasts its process start")
+    parser.add_argument("--trial-timesteps", type=int, default=65_536, help="steps per trial (outlasting a trial's process start)")
     parser.add_argument("--iterations", type=int, default=15, help="PPO iterations of the learning curve")
     args = parser.parse_args()
     ray.init(num_cpus=os.cpu_count(), include_dashboard=False, log_to_driver=False)
     print(f"Ray {ray.__version__}, {os.cpu_count()} CPUs, {args.envs} envs per env runner, {args.steps} steps per runner per sample")
 
     rates = {(native, runners): sampling(native, runners, args.envs, args.steps) for runners in (1, 2) for native in (True, False)}
-    print("\n| env runners | native batch [steps/s] | SyncVectorEnv of CraneEnv [steps/s] | ratio | env.step of a vector step, native / sync [ms] |")
+    print("\n| env runners | native batch [steps/s] | SyncVectorEnv of CraneEnv [steps/s] | ratio | env.step, native / sync [ms] |")
     print("|---:|---:|---:|---:|---:|")
     for runners in (1, 2):
         (native, native_step), (sync, sync_step) = rates[True, runners], rates[False, runners]
