@@ -190,7 +190,7 @@ impl Default for TargetConfig {
     }
 }
 
-/// Reward weights and scales (see [`crate::task`] for the formula).
+/// Reward weights and scales (`docs/task.md`, "Reward", for the formula).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct RewardConfig {
