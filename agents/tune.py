@@ -40,6 +40,7 @@ import argparse
 import copy
 import inspect
 import math
+import os
 import tempfile
 from pathlib import Path
 from typing import Any
@@ -234,10 +235,13 @@ def sweep(
         raise ValueError(f"samples: {samples}, expected at least 1")
     space, candidates = search_space(preset)
     preflight(preset, candidates)
-    if not ray.is_initialized():
+    if not ray.is_initialized() and address:
         # A cluster's workers import agents/ from the repository shipped as
         # the job's working directory (ray job submit --working-dir does it too).
-        ray.init(address=address, runtime_env={"working_dir": str(train.ROOT), "excludes": WORKING_DIR_EXCLUDES} if address else None)
+        ray.init(address=address, runtime_env={"working_dir": str(train.ROOT), "excludes": WORKING_DIR_EXCLUDES})
+    elif not ray.is_initialized():
+        # Not ray.init()'s default, which joins the last cluster started on the machine.
+        ray.init(address=os.environ.get("RAY_ADDRESS", "local"))
     trainable = tune.with_resources(tune.with_parameters(run_trial, preset=preset, timesteps=timesteps), {"cpu": cpus_per_trial})
     tuner = tune.Tuner(
         trainable,

@@ -49,7 +49,8 @@ TWO_LEARNING_RATES = "[tune]\nhyperparameters.learning_rate = { grid_search = [1
 
 @pytest.fixture(scope="module", autouse=True)
 def local_ray():
-    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
+    # address="local": a new instance even when the machine runs a cluster.
+    ray.init(address="local", num_cpus=2, include_dashboard=False, log_to_driver=False)
     yield
     ray.shutdown()
 

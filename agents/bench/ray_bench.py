@@ -125,7 +125,7 @@ def main() -> None:
     parser.add_argument("--trial-timesteps", type=int, default=65_536, help="steps per trial (outlasting a trial's process start)")
     parser.add_argument("--iterations", type=int, default=15, help="PPO iterations of the learning curve")
     args = parser.parse_args()
-    ray.init(num_cpus=os.cpu_count(), include_dashboard=False, log_to_driver=False)
+    ray.init(address="local", num_cpus=os.cpu_count(), include_dashboard=False, log_to_driver=False)
     print(f"Ray {ray.__version__}, {os.cpu_count()} CPUs, {args.envs} envs per env runner, {args.steps} steps per runner per sample")
 
     rates = {(native, runners): sampling(native, runners, args.envs, args.steps) for runners in (1, 2) for native in (True, False)}
