@@ -356,7 +356,9 @@ def build_model(preset: dict[str, Any], seed: int, tensorboard_log: Path | None 
     return model, venv
 
 
-def train(preset: dict[str, Any], out: Path, timesteps: int | None = None, progress: bool = True, seed: int | None = None) -> dict[str, Any]:
+def train(
+    preset: dict[str, Any], out: Path, timesteps: int | None = None, progress: bool = True, seed: int | None = None
+) -> dict[str, Any]:
     """Trains from a preset; returns the learning curve, the selection rows, the kept score and the paths written."""
     out.mkdir(parents=True, exist_ok=True)
     seed = preset["seed"] if seed is None else seed
@@ -376,7 +378,14 @@ def train(preset: dict[str, Any], out: Path, timesteps: int | None = None, progr
     export_policy(model, venv, out / "last" / "policy.json", preset.get("controller"))
     write_csv(out / "learning_curve.csv", curve.rows)
     venv.close()
-    return {"curve": curve.rows, "selection": selection.rows, "best": selection.best, "seconds": elapsed, "timesteps": model.num_timesteps, "out": out}
+    return {
+        "curve": curve.rows,
+        "selection": selection.rows,
+        "best": selection.best,
+        "seconds": elapsed,
+        "timesteps": model.num_timesteps,
+        "out": out,
+    }
 
 
 def print_curve(result: dict[str, Any]) -> None:

@@ -105,7 +105,7 @@ def _check_target(preset: dict[str, Any], path: tuple[str, ...]) -> None:
         return
     if path[0] == "hyperparameters" and len(path) == 2:
         algorithm = train.ALGORITHMS[preset["algorithm"]]
-        allowed = sorted(set(inspect.signature(algorithm.__init__).parameters) - {"self", "policy", "env", "seed", "device"})
+        allowed = sorted(set(inspect.signature(algorithm).parameters) - {"policy", "env", "seed", "device"})
         allowed += ["action_noise_sigma"]
         if path[1] not in allowed:
             raise ValueError(f"{dotted}: not an argument of stable_baselines3.{algorithm.__name__}; expected one of {sorted(allowed)}")
@@ -274,7 +274,9 @@ def main() -> None:
     parser.add_argument("--samples", type=int, default=4, help="draws of the search space (Tune's num_samples)")
     parser.add_argument("--timesteps", type=int, default=None, help="override total_timesteps of every trial")
     parser.add_argument("--address", default=None, help="a Ray cluster (e.g. 10.0.0.1:6379); default: RAY_ADDRESS, else a local instance")
-    parser.add_argument("--out", default=str(train.ROOT / "runs" / "tune"), help="Tune's storage path, a folder or a URI (default runs/tune)")
+    parser.add_argument(
+        "--out", default=str(train.ROOT / "runs" / "tune"), help="Tune's storage path, a folder or a URI (default runs/tune)"
+    )
     parser.add_argument("--cpus-per-trial", type=float, default=1, help="CPUs Ray reserves per trial")
     args = parser.parse_args()
     preset = train.load_preset(args.preset)

@@ -174,7 +174,7 @@ def test_a_two_trial_sweep_writes_both_run_folders_with_their_scores(tmp_path):
     assert len(results) == 2 and not results.errors
     assert sorted(r.config["hyperparameters.learning_rate"] for r in results) == [1.0e-4, 1.0e-3]
     folders = [sweeps.run_folder(preset, r) for r in results]
-    for result, folder in zip(results, folders):
+    for result, folder in zip(results, folders, strict=True):
         assert result.metrics["timesteps"] == 2048
         for name in ("model.zip", "vecnormalize.pkl", "policy.json", "selection.csv", "learning_curve.csv", "last/policy.json"):
             assert (folder / name).is_file(), folder / name
@@ -184,6 +184,7 @@ def test_a_two_trial_sweep_writes_both_run_folders_with_their_scores(tmp_path):
         metrics, _, _, _ = evaluation.run_controller("nominal", folder, 8, train.SELECTION_SEED, traced=0)
         assert result.metrics["success_rate"] == float(np.mean(metrics[:, evaluation.METRIC_NAMES.index("success_rate")]))
     best = sweeps.best_result(results)
+
     def score(result):
         return result.metrics["success_rate"], -result.metrics["settle_time"]
 
@@ -200,16 +201,35 @@ def test_a_two_trial_sweep_writes_both_run_folders_with_their_scores(tmp_path):
     [
         ("", r"has no \[tune\] search space"),
         ("[tune]\nname = { choice = ['a', 'b'] }\n", r"tune.name: section 'name' cannot be swept; expected one of \["),
-        ("[tune]\nhyperparameters.learnin_rate = { choice = [1.0e-4] }\n", r"tune.hyperparameters.learnin_rate: not an argument of stable_baselines3.PPO; expected one of \[.*'learning_rate'"),
-        ("[tune]\npolicy.net_arc = { choice = [[8]] }\n", r"tune.policy.net_arc: policy has no key 'net_arc'; expected one of \['activation', 'net_arch'\]"),
-        ("[tune]\nhyperparameters.learning_rate = { normal = [0.0, 1.0] }\n", r"tune.hyperparameters.learning_rate: unknown kind 'normal'; expected one of \['choice', 'grid_search'"),
+        (
+            "[tune]\nhyperparameters.learnin_rate = { choice = [1.0e-4] }\n",
+            r"tune.hyperparameters.learnin_rate: not an argument of stable_baselines3.PPO; expected one of \[.*'learning_rate'",
+        ),
+        (
+            "[tune]\npolicy.net_arc = { choice = [[8]] }\n",
+            r"tune.policy.net_arc: policy has no key 'net_arc'; expected one of \['activation', 'net_arch'\]",
+        ),
+        (
+            "[tune]\nhyperparameters.learning_rate = { normal = [0.0, 1.0] }\n",
+            r"tune.hyperparameters.learning_rate: unknown kind 'normal'; expected one of \['choice', 'grid_search'",
+        ),
         ("[tune]\nhyperparameters.learning_rate = 0.001\n", r"tune.hyperparameters.learning_rate = 0.001: expected a table with one of"),
         ("[tune]\nhyperparameters.learning_rate = { loguniform = [0.0, 1.0e-3] }\n", r"loguniform = \[0.0, 0.001\] \}: expected 0 < low"),
-        ("[tune]\nhyperparameters.gamma = { uniform = [0.99, 0.9] }\n", r"tune.hyperparameters.gamma = \{ uniform = \[0.99, 0.9\] \}: expected low < high"),
+        (
+            "[tune]\nhyperparameters.gamma = { uniform = [0.99, 0.9] }\n",
+            r"tune.hyperparameters.gamma = \{ uniform = \[0.99, 0.9\] \}: expected low < high",
+        ),
         ("[tune]\nhyperparameters.n_epochs = { randint = [1.5, 4] }\n", r"randint = \[1.5, 4\] \}: expected 2 integers, \[low, high\]"),
         ("[tune]\nhyperparameters.clip_range = { choice = [] }\n", r"choice = \[\] \}: expected a non-empty list"),
-        ("[tune]\nenv_overrides.task.no_such_key = { choice = [1.0] }\n", r"tune.env_overrides.task.no_such_key = 1.0: the preset does not build with it: ConfigError: (?s:.*)unknown field `no_such_key`, expected one of `time_limit`"),
-        ("[tune]\nhyperparameters.batch_size = { choice = [256, 1] }\n", r"tune.hyperparameters.batch_size = 1: the preset does not build with it"),
+        (
+            "[tune]\nenv_overrides.task.no_such_key = { choice = [1.0] }\n",
+            r"tune.env_overrides.task.no_such_key = 1.0: the preset does not build with it: ConfigError: "
+            r"(?s:.*)unknown field `no_such_key`, expected one of `time_limit`",
+        ),
+        (
+            "[tune]\nhyperparameters.batch_size = { choice = [256, 1] }\n",
+            r"tune.hyperparameters.batch_size = 1: the preset does not build with it",
+        ),
     ],
 )
 def test_a_bad_search_space_fails_before_any_trial(tmp_path, tune_table, message):

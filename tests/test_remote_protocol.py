@@ -22,7 +22,7 @@ def start_server(service, *extra):
     process = subprocess.Popen(
         [sys.executable, "-m", "cranegym", "serve", "--service", service, "--threads", "1", *extra], stdout=subprocess.PIPE, text=True
     )
-    assert process.stdout.readline().strip() == "ready"
+    assert process.stdout is not None and process.stdout.readline().strip() == "ready"
     return process
 
 
@@ -69,8 +69,8 @@ def test_bad_actions_raise_the_in_process_exception_through_the_server(service):
     for batch in (local, remote):
         batch.reset(np.zeros((2, batch.observation_size), np.float32))
     for actions, kind, words in cases:
-        here = raised(lambda: local.step(actions, *buffers(local)))
-        there = raised(lambda: remote.step(actions, *buffers(remote)))
+        here = raised(lambda a=actions: local.step(a, *buffers(local)))
+        there = raised(lambda a=actions: remote.step(a, *buffers(remote)))
         assert here.type is kind and there.type is kind, (here, there)
         assert "server rejected the request" in str(there.value)
         for word in words:
@@ -80,7 +80,7 @@ def test_bad_actions_raise_the_in_process_exception_through_the_server(service):
     out_local, out_remote = buffers(local), buffers(remote)
     local.step(good, *out_local)
     remote.step(good, *out_remote)
-    for x, y in zip(out_local, out_remote):
+    for x, y in zip(out_local, out_remote, strict=True):
         np.testing.assert_array_equal(x, y)
 
 
@@ -104,7 +104,7 @@ def test_stepping_an_ended_episode_without_autoreset_is_a_state_error_through_th
         for _ in range(3):
             batch.step(np.zeros((2, 2), np.float32), *out)
         assert out[3].all()  # both envs truncated at the time limit
-        errors.append(raised(lambda: batch.step(np.zeros((2, 2), np.float32), *buffers(batch))))
+        errors.append(raised(lambda b=batch: b.step(np.zeros((2, 2), np.float32), *buffers(b))))
     for info in errors:
         assert info.type is cranegym.StateError
         assert "env 0's episode has ended; call reset()" in str(info.value)

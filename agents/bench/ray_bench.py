@@ -97,7 +97,7 @@ def sweep_versus_sequence(trials: int, timesteps: int) -> tuple[float, float]:
     return swept, sequence
 
 
-def learning_curve(iterations: int) -> list[tuple[int, int, float, float]]:
+def learning_curve(iterations: int) -> list[tuple[int, int, int, float]]:
     """(iteration, env steps, episodes so far, mean episode return) of an RLlib PPO run with the ``ppo`` preset's env settings."""
     preset = train.load_preset("ppo")
     env_kwargs = tomllib.loads(_native.merge_overrides(preset["env_overrides"], preset["controller"]))

@@ -57,7 +57,8 @@ class RunnerSeeds(VectorWrapper):
     def reset(self, *, seed: int | list[int | None] | None = None, options: dict[str, Any] | None = None) -> tuple[Any, dict[str, Any]]:
         if isinstance(seed, (int, np.integer)):
             seed = [int(seed) * self.num_envs + i for i in range(self.num_envs)]
-        return self.env.reset(seed=seed, options=options)
+        # gymnasium types VectorEnv.reset's seed as an int; its vector envs, ours included, take a list too.
+        return self.env.reset(seed=seed, options=options)  # type: ignore[arg-type]
 
 
 def make_env(env_config: dict[str, Any]) -> gym.Env | VectorEnv:
