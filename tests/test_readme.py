@@ -27,6 +27,9 @@ SMALLER = {
     "cranegym.CraneVecEnv(16, seed=0)": "cranegym.CraneVecEnv(2, seed=0)",
     "learn(200_000)": "learn(4_096)",
     "episodes=1000": "episodes=8",
+    "num_env_runners=2, num_envs_per_env_runner=64": "num_env_runners=0, num_envs_per_env_runner=4",
+    "train_batch_size_per_learner=8192": "train_batch_size_per_learner=256, minibatch_size=128, num_epochs=1",
+    "range(10)": "range(2)",
 }
 # What each block must have done, checked after it in the same interpreter.
 CHECKS = {
@@ -34,7 +37,9 @@ CHECKS = {
     'assert [(o.suite, o.controller) for o in results.outcomes][:2] == [("nominal", "unshaped"), ("nominal", "zv")]\n',
     # Both constructors opened a session (the private server has stopped since).
     1: "assert venv.num_envs == 64\n",
-    2: "",
+    # RLlib trained on the native batch (the local env runner samples when there are no remote ones).
+    2: "assert algo.iteration == 2 and type(algo.env_runner.env.unwrapped).__name__ == 'CraneVectorEnv'\n",
+    3: "",
 }
 PRELUDE = "import cranegym\n"
 
