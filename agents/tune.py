@@ -41,6 +41,7 @@ import copy
 import inspect
 import math
 import os
+import signal
 import tempfile
 from pathlib import Path
 from typing import Any
@@ -249,7 +250,13 @@ def sweep(
         tune_config=tune.TuneConfig(num_samples=samples, trial_dirname_creator=lambda trial: run_name(preset, trial.trial_id)),
         run_config=tune.RunConfig(name=preset["name"], storage_path=out if "://" in out else str(Path(out).resolve()), verbose=1),
     )
-    results = tuner.fit()
+    interrupt = signal.getsignal(signal.SIGINT)
+    try:
+        results = tuner.fit()
+    finally:
+        # Tune installs its own SIGINT handler for the run and leaves it in
+        # place; the caller's Ctrl-C must work again afterwards.
+        signal.signal(signal.SIGINT, interrupt)
     if results.errors:
         raise RuntimeError(f"{len(results.errors)} of {len(results)} trials failed; the first: {results.errors[0]}")
     return results

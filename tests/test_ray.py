@@ -2,6 +2,7 @@
 
 import csv
 import math
+import signal
 
 import numpy as np
 import pytest
@@ -170,8 +171,10 @@ def write_preset(tmp_path, text):
 
 def test_a_two_trial_sweep_writes_both_run_folders_with_their_scores(tmp_path):
     preset = write_preset(tmp_path, TINY_PRESET + TWO_LEARNING_RATES)
+    interrupt = signal.getsignal(signal.SIGINT)
     results = sweeps.sweep(preset, samples=1, out=str(tmp_path / "sweep"))
     assert len(results) == 2 and not results.errors
+    assert signal.getsignal(signal.SIGINT) is interrupt  # Tune's handler does not outlive the sweep
     assert sorted(r.config["hyperparameters.learning_rate"] for r in results) == [1.0e-4, 1.0e-3]
     folders = [sweeps.run_folder(preset, r) for r in results]
     for result, folder in zip(results, folders, strict=True):
