@@ -19,7 +19,8 @@
 //! kind of error it is, so the client raises what the in-process batch
 //! would. Header type names carry the protocol version, so binaries of
 //! different versions refuse each other's service at open; the `version`
-//! field is checked on every request too.
+//! field is checked on every request too. `docs/protocol.md` describes the
+//! protocol for readers of the repository.
 
 use std::borrow::Cow;
 
