@@ -1,7 +1,7 @@
 //! The `cranegym-server` binary stops cleanly on SIGTERM and SIGINT: it
 //! exits with status 0 and frees its iceoryx2 services, so that they are
-//! gone from iceoryx2's service list (a killed server's stay there until
-//! the next server on the name reclaims them).
+//! gone from iceoryx2's service list. A killed server cannot free them; the
+//! next server on the name takes it over.
 
 use std::io::{BufRead, BufReader};
 use std::process::{Child, Command, ExitStatus, Stdio};
@@ -111,12 +111,15 @@ fn sigint_stops_the_server_and_frees_its_services() {
 }
 
 #[test]
-fn a_killed_servers_services_stay_until_the_next_server_reclaims_them() {
+fn the_next_server_takes_over_the_name_of_a_killed_one() {
     let service = unique("KILL");
     let mut server = start(&service);
     signal(&server, "KILL");
     assert!(exit_of(&mut server).0.code().is_none(), "killed by a signal");
-    assert_eq!(listed(&service).len(), 3, "nothing freed the services of a killed server");
+    // Whether the dead node's services are still listed now depends on
+    // whether another iceoryx2 node (the other tests' servers run at the
+    // same time) has already cleaned up after it; either way the name must
+    // serve again, and a clean stop must leave nothing behind.
     let mut next = start(&service);
     signal(&next, "TERM");
     assert_eq!(exit_of(&mut next).0.code(), Some(0));
