@@ -17,10 +17,10 @@
 use std::sync::Arc;
 
 use crate::config::EnvConfig;
-use crate::env::{CraneEnv, Transition};
+use crate::env::CraneEnv;
 use crate::error::{CraneError, Result, check_finite};
 use crate::limits::{MAX_ENVS, MAX_THREADS, check_count, try_filled, try_vec};
-use crate::task::{Cause, observation_size};
+use crate::task::{Cause, equivalent_amplitude, observation_size};
 
 /// Smallest chunk worth a thread of its own (about 10 µs of work at the
 /// default settings, the cost of waking a worker).
@@ -41,7 +41,9 @@ pub enum AutoReset {
     Disabled,
 }
 
-/// Per-episode summary fields written to `infos`, one row per env.
+/// The fields of an env's `infos` row, written every step: the cause code
+/// ([`Cause`] as a number, 0 while running), then the episode so far — the
+/// summary at its end.
 pub const INFO_FIELDS: [&str; 8] = [
     "cause",
     "episode_return",
@@ -70,7 +72,9 @@ pub struct StepOutput<'a> {
     /// Last observation of an ended episode (written only where done under
     /// [`AutoReset::SameStep`]).
     pub final_observations: &'a mut [f32],
-    /// Episode summary ([`INFO_FIELDS`]) where done, zeros elsewhere.
+    /// The episode so far ([`INFO_FIELDS`], cause 0: running), its summary
+    /// where it ended; after a [`AutoReset::NextStep`] reset, the new
+    /// episode's start (0 steps).
     pub infos: &'a mut [f64],
 }
 
@@ -160,11 +164,11 @@ impl<'a> Lanes<'a> {
         for (i, env) in self.envs.iter_mut().enumerate() {
             let obs = &mut o.observations[i * obs_size..(i + 1) * obs_size];
             let info = &mut o.infos[i * info_size..(i + 1) * info_size];
-            info.fill(0.0);
             if self.ended[i] {
                 // NextStep: this step is the reset.
                 env.reset(None);
                 env.observe(obs);
+                write_info(env, Cause::Running, info);
                 self.ended[i] = false;
                 o.rewards[i] = 0.0;
                 o.terminated[i] = 0;
@@ -175,11 +179,11 @@ impl<'a> Lanes<'a> {
             o.rewards[i] = t.reward as f32;
             o.terminated[i] = u8::from(t.terminated());
             o.truncated[i] = u8::from(t.truncated());
+            write_info(env, t.cause, info);
             if t.cause == Cause::Running {
                 env.observe(obs);
                 continue;
             }
-            write_info(env, &t, info);
             match autoreset {
                 AutoReset::SameStep => {
                     env.observe(&mut o.final_observations[i * obs_size..(i + 1) * obs_size]);
@@ -195,17 +199,27 @@ impl<'a> Lanes<'a> {
     }
 }
 
-fn write_info(env: &CraneEnv, t: &Transition, info: &mut [f64]) {
+/// Writes env's info row ([`INFO_FIELDS`]) after a step: `cause` and the
+/// episode so far — its return, steps, the payload's distance to the target,
+/// its equivalent swing amplitude (and that amplitude as the payload's
+/// horizontal excursion in mm), the peak swing angle and the time. Written
+/// every step, so that every step's info has the same numeric fields (replay
+/// buffers store them all); where the episode ended, the row is its summary.
+/// The distance and swing are NaN only where the state left the model's
+/// domain (`invalid_state`).
+fn write_info(env: &CraneEnv, cause: Cause, info: &mut [f64]) {
     let state = env.state();
-    let rope = state.crane.q[crate::dynamics::L];
-    let residual_mm = if t.swing_amplitude.is_finite() { rope * t.swing_amplitude.sin() * 1000.0 } else { f64::NAN };
+    let crane = &state.crane;
+    let (ex, ey) = state.payload_error;
+    let swing = equivalent_amplitude(&env.episode().params, crane, &crane.swing_trig());
+    let swing_mm = if swing.is_finite() { crane.q[crate::dynamics::L] * swing.sin() * 1000.0 } else { f64::NAN };
     let values = [
-        f64::from(t.cause as u8),
+        f64::from(cause as u8),
         state.episode_return,
         f64::from(state.steps),
-        t.position_error,
-        t.swing_amplitude,
-        residual_mm,
+        (ex * ex + ey * ey).sqrt(),
+        swing,
+        swing_mm,
         state.peak_swing,
         state.time,
     ];

@@ -195,6 +195,43 @@ fn next_step_autoreset_ignores_the_action_of_the_reset_step() {
     assert!(ba.truncated.iter().chain(&ba.terminated).all(|f| *f == 0));
 }
 
+/// The info row of env 0 by field name.
+fn info_field(buffers: &Buffers, name: &str) -> f64 {
+    buffers.infos[INFO_FIELDS.iter().position(|f| *f == name).expect("an info field")]
+}
+
+#[test]
+fn every_step_writes_the_episode_so_far_into_the_info_row() {
+    let config = short_episodes();
+    let (dt, steps) = (config.sim.dt, (config.task.time_limit / config.sim.dt).round() as usize);
+    let mut batch = Batch::new(config, 1, 3, Some(1), AutoReset::NextStep).expect("batch");
+    let mut buffers = Buffers::new(&batch);
+    batch.reset(Some(3), None, &mut buffers.obs).expect("reset");
+    let mut episode_return = 0.0f64;
+    let mut peak = 0.0f64;
+    for k in 1..=steps {
+        batch.step(&[0.4, -0.6], buffers.output()).expect("step");
+        episode_return += f64::from(buffers.rewards[0]);
+        let swing = info_field(&buffers, "residual_swing");
+        peak = peak.max(info_field(&buffers, "peak_swing"));
+        let expected_cause = if k < steps { 0.0 } else { 2.0 }; // running, then time_limit
+        assert_eq!(info_field(&buffers, "cause"), expected_cause, "step {k}");
+        assert_eq!(info_field(&buffers, "episode_length"), k as f64);
+        assert!((info_field(&buffers, "episode_time") - k as f64 * dt).abs() < 1e-9);
+        // The return so far: the rewards' sum (each rounded to f32 on the way out).
+        assert!((info_field(&buffers, "episode_return") - episode_return).abs() < 1e-4 * k as f64);
+        let distance = info_field(&buffers, "final_position_error");
+        assert!(distance.is_finite() && distance > 0.0 && swing.is_finite() && swing > 0.0, "step {k}: {distance} m, {swing} rad");
+        assert_eq!(info_field(&buffers, "peak_swing"), peak, "the peak never decreases");
+    }
+    // The reset step: the new episode's start, with nothing accumulated.
+    batch.step(&[0.0, 0.0], buffers.output()).expect("step");
+    for (name, value) in [("cause", 0.0), ("episode_return", 0.0), ("episode_length", 0.0), ("episode_time", 0.0), ("residual_swing", 0.0)] {
+        assert_eq!(info_field(&buffers, name), value, "{name} after the reset");
+    }
+    assert!(info_field(&buffers, "final_position_error") > 0.0, "a fresh episode starts away from its target");
+}
+
 #[test]
 fn disabled_autoreset_refuses_to_step_an_ended_episode() {
     let config = short_episodes();
