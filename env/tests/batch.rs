@@ -226,7 +226,8 @@ fn every_step_writes_the_episode_so_far_into_the_info_row() {
     }
     // The reset step: the new episode's start, with nothing accumulated.
     batch.step(&[0.0, 0.0], buffers.output()).expect("step");
-    for (name, value) in [("cause", 0.0), ("episode_return", 0.0), ("episode_length", 0.0), ("episode_time", 0.0), ("residual_swing", 0.0)] {
+    for (name, value) in [("cause", 0.0), ("episode_return", 0.0), ("episode_length", 0.0), ("episode_time", 0.0), ("residual_swing", 0.0)]
+    {
         assert_eq!(info_field(&buffers, name), value, "{name} after the reset");
     }
     assert!(info_field(&buffers, "final_position_error") > 0.0, "a fresh episode starts away from its target");
