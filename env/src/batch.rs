@@ -20,6 +20,7 @@ use crate::config::EnvConfig;
 use crate::env::CraneEnv;
 use crate::error::{CraneError, Result, check_finite};
 use crate::limits::{MAX_ENVS, MAX_THREADS, check_count, try_filled, try_vec};
+use crate::snapshot;
 use crate::task::{Cause, equivalent_amplitude, observation_size};
 
 /// Smallest chunk worth a thread of its own (about 10 µs of work at the
@@ -236,30 +237,40 @@ impl Batch {
     /// [`MIN_ENVS_PER_THREAD`] envs).
     pub fn new(config: EnvConfig, num_envs: usize, seed: u64, num_threads: Option<usize>, autoreset: AutoReset) -> Result<Self> {
         check_count("num_envs", num_envs, 1, MAX_ENVS, "a number of environments")?;
-        let num_threads = match num_threads {
-            Some(n) => {
-                check_count("num_threads", n, 1, MAX_THREADS, "a number of threads")?;
-                n
-            }
-            None => std::thread::available_parallelism().map_or(1, |n| n.get()),
-        };
-        let num_threads = num_threads.min((num_envs / MIN_ENVS_PER_THREAD).max(1));
+        let num_threads = thread_count(num_threads, num_envs)?;
         env_seed("seed", seed, num_envs - 1)?;
         config.validate()?;
-        let pool = if num_threads > 1 {
-            let pool = rayon::ThreadPoolBuilder::new()
-                .num_threads(num_threads - 1)
-                .thread_name(|i| format!("cranegym-{i}"))
-                .build()
-                .map_err(|e| CraneError::State(format!("cannot start {} worker threads: {e}", num_threads - 1)))?;
-            Some(pool)
-        } else {
-            None
-        };
+        let pool = worker_pool(num_threads)?;
         let config = Arc::new(config);
         let mut envs = try_vec("num_envs", num_envs)?;
         envs.extend((0..num_envs).map(|i| CraneEnv::new(config.clone(), seed + i as u64)));
         let ended = try_filled("num_envs", num_envs, false)?;
+        Ok(Self { config, envs, ended, autoreset, pool, num_threads })
+    }
+
+    /// The batch's state as bytes: every env's RNG stream, episode and state,
+    /// and which envs' episodes have ended (not the config, threads or
+    /// autoreset mode; layout in the `snapshot` module's docs).
+    /// [`Batch::restore`] rebuilds a batch that continues bit for bit.
+    pub fn snapshot(&self) -> Result<Vec<u8>> {
+        snapshot::encode(&self.config, self.envs.iter().map(CraneEnv::record).collect(), self.ended.clone())
+    }
+
+    /// The batch of a [`Batch::snapshot`] taken of a batch of `config`, on
+    /// `num_threads` threads (as for [`Batch::new`]) with `autoreset`: every
+    /// step from here on returns what the snapshot's batch would have, bit
+    /// for bit, whatever the thread count.
+    ///
+    /// Bytes that are not a snapshot, of another format, or of a batch of
+    /// another config (its TOML text differs) are an [`CraneError::InvalidValue`]
+    /// of `snapshot` saying what does not match.
+    pub fn restore(config: EnvConfig, num_threads: Option<usize>, autoreset: AutoReset, snapshot: &[u8]) -> Result<Self> {
+        config.validate()?;
+        let (records, ended) = snapshot::decode(&config, snapshot)?;
+        let num_threads = thread_count(num_threads, records.len())?;
+        let pool = worker_pool(num_threads)?;
+        let config = Arc::new(config);
+        let envs = records.into_iter().map(|record| CraneEnv::from_record(config.clone(), record)).collect();
         Ok(Self { config, envs, ended, autoreset, pool, num_threads })
     }
 
@@ -381,6 +392,34 @@ impl Batch {
         }
         Ok(())
     }
+}
+
+/// The threads that step `num_envs` envs when `num_threads` are asked for
+/// (`None`: the available parallelism): no more than one per
+/// [`MIN_ENVS_PER_THREAD`] envs.
+fn thread_count(num_threads: Option<usize>, num_envs: usize) -> Result<usize> {
+    let num_threads = match num_threads {
+        Some(n) => {
+            check_count("num_threads", n, 1, MAX_THREADS, "a number of threads")?;
+            n
+        }
+        None => std::thread::available_parallelism().map_or(1, |n| n.get()),
+    };
+    Ok(num_threads.min((num_envs / MIN_ENVS_PER_THREAD).max(1)))
+}
+
+/// The `num_threads − 1` workers beside the calling thread (none for one
+/// thread).
+fn worker_pool(num_threads: usize) -> Result<Option<rayon::ThreadPool>> {
+    if num_threads <= 1 {
+        return Ok(None);
+    }
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(num_threads - 1)
+        .thread_name(|i| format!("cranegym-{i}"))
+        .build()
+        .map_err(|e| CraneError::State(format!("cannot start {} worker threads: {e}", num_threads - 1)))?;
+    Ok(Some(pool))
 }
 
 /// Checks that `seed + offset` (the seed of env `offset`) is a seed, so that

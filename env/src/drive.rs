@@ -17,11 +17,13 @@
 //!
 //! Drive states are integrated with the mechanics in the same RK4 step.
 
+use serde::{Deserialize, Serialize};
+
 use crate::config::ActionMode;
 use crate::params::{Axis, CraneParams, DriveKind, DriveParams, DriveSet};
 
 /// PI gains of the three axes.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 pub struct DriveGains {
     /// Proportional gains [N·s/m or N·m·s/rad].
     pub kp: [f64; 3],
@@ -47,7 +49,7 @@ impl DriveGains {
 }
 
 /// Internal states of the drives.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 pub struct DriveState {
     /// Shaped speed setpoint `w` of each force drive [m/s or rad/s].
     pub setpoint: [f64; 3],

@@ -21,6 +21,7 @@
 use std::f64::consts::TAU;
 
 use nalgebra::{SMatrix, SVector, Vector3};
+use serde::{Deserialize, Serialize};
 
 use crate::params::{CraneParams, DriveKind};
 
@@ -45,7 +46,7 @@ pub type Mat5 = SMatrix<f64, 5, 5>;
 pub const BETA_LIMIT: f64 = 85.0 * std::f64::consts::PI / 180.0;
 
 /// Mechanical state: generalised coordinates and their rates.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct CraneState {
     /// `(φ [rad], r [m], l [m], α [rad], β [rad])`.
     pub q: Vec5,

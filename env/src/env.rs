@@ -22,6 +22,7 @@ use crate::episode::{Episode, Target};
 use crate::integrator::{advance, advance_mechanics, mechanics, set_mechanics};
 use crate::operator::Operator;
 use crate::params::{Axis, DriveKind, DriveParams};
+use crate::snapshot::EnvRecord;
 use crate::state::EnvState;
 use crate::task::{self, Assessment, Cause, ObservationScales};
 
@@ -324,6 +325,18 @@ impl CraneEnv {
         let (episode, state) = sample_episode(&config, &mut rng);
         let scales = ObservationScales::new(&config);
         Self { config, scales, rng, episode, state }
+    }
+
+    /// The env of a snapshot's record, with its derived caches recomputed.
+    pub(crate) fn from_record(config: Arc<EnvConfig>, record: EnvRecord) -> Self {
+        let scales = ObservationScales::new(&config);
+        let EnvRecord { rng, episode, state } = record;
+        Self { config, scales, rng, episode, state }
+    }
+
+    /// What a snapshot stores of this env.
+    pub(crate) fn record(&self) -> EnvRecord {
+        EnvRecord { rng: self.rng.clone(), episode: self.episode, state: self.state.clone() }
     }
 
     /// Starts a new episode, reseeding the stream first if `seed` is given.

@@ -2,12 +2,14 @@
 //! its target. The env samples it ([`crate::env`]), the task scores against
 //! it ([`crate::task`]) and the controllers plan from it.
 
+use serde::{Deserialize, Serialize};
+
 use crate::drive::DriveGains;
 use crate::dynamics::{CraneState, L};
 use crate::params::CraneParams;
 
 /// The target of an episode.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Target {
     /// Slew angle φ* [rad].
     pub slew: f64,
@@ -18,7 +20,7 @@ pub struct Target {
 }
 
 /// Everything fixed for the duration of an episode.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Episode {
     /// The crane parameters drawn for this episode.
     pub params: CraneParams,

@@ -14,7 +14,8 @@
 //!
 //! The crate root holds the environment API: configurations ([`EnvConfig`]),
 //! one env ([`CraneEnv`], or the functional [`sample_episode`] / [`step`]),
-//! the batch ([`Batch`]), the paired evaluation ([`Evaluation`]) with its
+//! the batch ([`Batch`], with its snapshots: [`Batch::snapshot`],
+//! [`Batch::restore`]), the paired evaluation ([`Evaluation`]) with its
 //! controllers ([`Operator`], [`Lqr`], [`PolicyController`]) and the
 //! open-loop [`simulate`]. Three namespaces hold the rest: [`physics`] (the
 //! equations of motion and their invariants), [`shaping`] (input shapers and
@@ -41,6 +42,7 @@ mod policy;
 mod profile;
 mod shaper;
 mod simulate;
+mod snapshot;
 mod state;
 mod task;
 

@@ -4,6 +4,8 @@
 //! (`crate::controller`), and the base command under a residual agent, which
 //! the env state embeds.
 
+use serde::{Deserialize, Serialize};
+
 use crate::config::{ActionMode, EnvConfig};
 use crate::dynamics::{CraneState, L, PHI, R, wrap_angle};
 use crate::episode::Episode;
@@ -21,7 +23,7 @@ use crate::shaper::{DEFAULT_V_TOL, Shaper, ShaperFilter, ShaperKind};
 /// mis-estimated length); impulse times thus follow the rope while hoisting.
 /// Shaping delays the move by the shaper's duration and leaves the distance
 /// unchanged (the amplitudes sum to one).
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Operator {
     shaper: Option<ShaperKind>,
     plans: [Option<Trapezoid>; 3],

@@ -2,8 +2,10 @@
 //! speed and an acceleration limit — a trapezoid in speed, or a triangle
 //! when the move is too short to reach full speed.
 
+use serde::{Deserialize, Serialize};
+
 /// A rest-to-rest move of one axis.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Trapezoid {
     /// Signed distance [m or rad].
     pub distance: f64,

@@ -25,10 +25,12 @@
 use std::collections::VecDeque;
 use std::f64::consts::PI;
 
+use serde::{Deserialize, Serialize};
+
 use crate::error::{CraneError, Result};
 
 /// The shaper designs.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
 pub enum ShaperKind {
     /// Zero vibration: two impulses.
     Zv,
@@ -175,7 +177,7 @@ impl Shaper {
 }
 
 /// A shaper applied as a FIR filter to a reference sampled every `dt`.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct ShaperFilter {
     dt: f64,
     /// Past inputs, newest last, as long as the longest delay needs.

@@ -3,12 +3,14 @@
 //! function of `(config, episode, state, action)` alone
 //! ([`crate::env::step`]).
 
+use serde::{Deserialize, Serialize};
+
 use crate::drive::DriveState;
 use crate::dynamics::CraneState;
 use crate::operator::Operator;
 
 /// Everything a step advances.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct EnvState {
     /// Mechanical state.
     pub crane: CraneState,
