@@ -14,21 +14,33 @@ Presets live in ``configs/train/`` (``ppo`` is the default; ``sac``,
   suites (success rate and mean settle time per suite); the kept policy is
   the best one by success rate, then settle time, not the last iterate;
 - ``last/``: the last iterate's model, normalization and ``policy.json``;
+- ``run.json``: the preset, step count and seed of the run;
+- ``state.json`` and ``checkpoints/<steps>/``: the last checkpoint (taken at
+  every selection): model with its optimizer state, normalization, replay
+  buffer (SAC, TD3), the kept policy, and the records so far;
 - ``tb/``: TensorBoard logs.
 
 The run folder itself holds the *selected* policy, so ``cranegym evaluate
 --controllers runs/<name>`` evaluates the kept one.
 
-Run: ``python -m agents.train [--preset ppo] [--timesteps N] [--out DIR]``.
+Every file is written atomically (agents/atomic.py), so the folder is valid
+whenever the run is killed, and ``--resume`` continues a killed run from its
+last checkpoint with the run's own preset, step count and seed, to the same
+selection schedule as an uninterrupted run; resuming a finished run does
+nothing.
+
+Run: ``python -m agents.train [--preset ppo] [--timesteps N] [--out DIR] [--seed K]``
+or ``python -m agents.train --resume DIR``.
 """
 
 from __future__ import annotations
 
 import argparse
-import csv
 import json
+import shutil
 import time
 import tomllib
+from collections.abc import Callable
 from itertools import pairwise
 from pathlib import Path
 from typing import Any
@@ -38,16 +50,42 @@ import torch
 from stable_baselines3 import PPO, SAC, TD3
 from stable_baselines3.common.callbacks import BaseCallback, CallbackList
 from stable_baselines3.common.noise import NormalActionNoise
+from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 from stable_baselines3.common.preprocessing import get_action_dim
 from stable_baselines3.common.running_mean_std import RunningMeanStd
-from stable_baselines3.common.utils import LinearSchedule
+from stable_baselines3.common.utils import LinearSchedule, set_random_seed
 from stable_baselines3.common.vec_env import VecEnv, VecMonitor, VecNormalize
 
+from agents.atomic import copy_file, remove_leftovers, replace_file, sync_folder, write_csv, write_text
 from cranegym import CraneVecEnv, _native, evaluation
+
+__all__ = [
+    "ALGORITHMS",
+    "PRESETS",
+    "ROOT",
+    "SECTIONS",
+    "SELECTION_SEED",
+    "TRAIN_SEED",
+    "LearningCurve",
+    "Selection",
+    "SuiteMixture",
+    "build_model",
+    "check_preset",
+    "export_policy",
+    "is_complete",
+    "load_preset",
+    "make_env",
+    "print_curve",
+    "read_run",
+    "read_state",
+    "resume",
+    "selection_score",
+    "train",
+]
 
 ROOT = Path(__file__).resolve().parents[1]
 PRESETS = ROOT / "configs" / "train"
-ALGORITHMS = {"ppo": PPO, "sac": SAC, "td3": TD3}
+ALGORITHMS: dict[str, type[PPO] | type[SAC] | type[TD3]] = {"ppo": PPO, "sac": SAC, "td3": TD3}
 ACTIVATIONS = {"tanh": torch.nn.Tanh, "relu": torch.nn.ReLU}
 SECTIONS = {
     "name",
@@ -71,6 +109,10 @@ SECTIONS = {
 # and the reports evaluate on seeds below 1000 — no scenario is shared.
 TRAIN_SEED = 10_000
 SELECTION_SEED = 1_000_000
+# The run folder's own files (docs/training.md).
+RUN_FORMAT = "cranegym-run-v1"
+RUN, STATE, CHECKPOINTS, REPLAY_BUFFER = "run.json", "state.json", "checkpoints", "replay_buffer.pkl"
+POLICY_FILES = ("model.zip", "vecnormalize.pkl", "policy.json")
 
 
 def load_preset(name_or_path: str) -> dict[str, Any]:
@@ -99,25 +141,28 @@ def check_preset(preset: dict[str, Any], source: str) -> None:
 
 
 class LearningCurve(BaseCallback):
-    """Records, after each rollout, the mean return and success rate of the last 100 training episodes."""
+    """Records, every ``every`` steps, the mean return and success rate of the last 100 training episodes.
 
-    def __init__(self, every: int) -> None:
+    ``rows`` and ``next_row`` continue a resumed run's record; ``start`` is
+    the ``time.perf_counter()`` its wall time counts from.
+    """
+
+    def __init__(self, every: int, start: float, rows: list[dict[str, Any]] | None = None, next_row: int = 0) -> None:
         super().__init__()
-        self.every = every
-        self.rows: list[dict[str, float]] = []
-        self._next = 0
-        self._start = time.perf_counter()
+        self.every, self.start = every, start
+        self.rows: list[dict[str, Any]] = list(rows or [])
+        self.next_row = next_row
 
     def _on_step(self) -> bool:
         episodes, successes = self.model.ep_info_buffer, self.model.ep_success_buffer
-        if self.num_timesteps >= self._next and episodes is not None and len(episodes) > 0:
-            self._next = self.num_timesteps + self.every
+        if self.num_timesteps >= self.next_row and episodes is not None and len(episodes) > 0:
+            self.next_row = self.num_timesteps + self.every
             returns = [info["r"] for info in episodes]
             success = list(successes or ())
             self.rows.append(
                 {
                     "timesteps": self.num_timesteps,
-                    "seconds": time.perf_counter() - self._start,
+                    "seconds": time.perf_counter() - self.start,
                     "episodes": len(returns),
                     "mean_return": float(np.mean(returns)),
                     "success_rate": float(np.mean(success)) if success else float("nan"),
@@ -133,61 +178,101 @@ def selection_score(results: list[dict[str, float]]) -> tuple[float, float]:
     return success, -settle if np.isfinite(settle) else -np.inf
 
 
-class Selection(BaseCallback):
-    """Every ``every`` steps, evaluates the current policy natively on held-out scenarios; keeps the best.
+def evaluate_candidate(policy: Path, suites: list[str], episodes: int) -> list[dict[str, float]]:
+    """Success rate and mean settle time of an exported policy on ``episodes`` selection scenarios of each suite."""
+    results = []
+    for suite in suites:
+        metrics, _, _, _ = evaluation.run_controller(suite, policy, episodes, SELECTION_SEED, traced=0)
+        settle = metrics[:, evaluation.METRIC_NAMES.index("settle_time")]
+        results.append(
+            {
+                "success_rate": float(np.mean(metrics[:, evaluation.METRIC_NAMES.index("success_rate")])),
+                "settle_time": float(np.nanmean(settle)) if np.isfinite(settle).any() else float("nan"),
+            }
+        )
+    return results
 
-    The policy is exported (``policy.json``) and run by the Rust evaluation
-    on ``episodes`` scenarios of each selection suite, seeded
-    ``SELECTION_SEED``; the best by :func:`selection_score` is saved into the
-    run folder (model, normalization, policy).
+
+class Selection(BaseCallback):
+    """Evaluates the current policy natively on held-out scenarios, keeps the best, and checkpoints the run.
+
+    It selects at the first rollout start at or after every multiple of
+    ``every`` steps (step 0 included: the untrained policy, where the
+    curves start) and, called by :func:`train`, after the last rollout. At
+    a rollout start the model has trained on every step it took (PPO's
+    rollout buffer is empty; SAC's and TD3's replay buffer is saved), so a
+    checkpoint there loses nothing but the episodes in progress. The policy
+    is exported (``policy.json``) and run by the Rust evaluation on
+    ``episodes`` scenarios of each selection suite, seeded
+    ``SELECTION_SEED``; the best by :func:`selection_score` is the run
+    folder's (model, normalization, policy). ``state`` continues a resumed
+    run's record.
     """
 
-    def __init__(self, preset: dict[str, Any], out: Path, venv: VecNormalize) -> None:
+    def __init__(
+        self,
+        preset: dict[str, Any],
+        out: Path,
+        venv: VecNormalize,
+        curve: LearningCurve,
+        state: dict[str, Any] | None = None,
+        on_checkpoint: Callable[[dict[str, Any]], None] | None = None,
+    ) -> None:
         super().__init__()
         selection = preset["selection"]
         self.every, self.suites, self.episodes = selection["every"], list(selection["suites"]), selection["episodes"]
-        self.preset, self.out, self.venv = preset, out, venv
-        self.rows: list[dict[str, Any]] = []
-        self.best: tuple[float, float] = (-np.inf, -np.inf)
-        self._next = self.every
-        self._start = time.perf_counter()
+        self.preset, self.out, self.venv, self.curve, self.on_checkpoint = preset, out, venv, curve, on_checkpoint
+        state = state or {}
+        self.rows: list[dict[str, Any]] = list(state.get("selection", []))
+        best = state.get("best", (-np.inf, -np.inf))
+        self.best: tuple[float, float] = (best[0], best[1])
+        self.next_selection: int = state.get("next_selection", 0)
+        self.resumed_at: list[int] = list(state.get("resumed_at", []))
+        self.checkpoint: str | None = state.get("checkpoint")
 
-    def _on_training_start(self) -> None:
-        self.select()  # the untrained policy: where the curves start
+    def _on_rollout_start(self) -> None:
+        if self.model.num_timesteps >= self.next_selection:
+            self.select()
 
     def _on_step(self) -> bool:
-        if self.num_timesteps >= self._next:
-            self._next = self.num_timesteps + self.every
-            self.select()
         return True
 
     def select(self) -> None:
-        candidate = self.out / "candidate.json"
-        export_policy(self.model, self.venv, candidate, self.preset.get("controller"))
-        results = []
-        for suite in self.suites:
-            metrics, _, _, _ = evaluation.run_controller(suite, candidate, self.episodes, SELECTION_SEED, traced=0)
-            settle = metrics[:, evaluation.METRIC_NAMES.index("settle_time")]
-            results.append(
-                {
-                    "success_rate": float(np.mean(metrics[:, evaluation.METRIC_NAMES.index("success_rate")])),
-                    "settle_time": float(np.nanmean(settle)) if np.isfinite(settle).any() else float("nan"),
-                }
-            )
+        """Evaluates the current iterate, records it, and commits a checkpoint of the run with it."""
+        steps = self.model.num_timesteps
+        self.next_selection = (steps // self.every + 1) * self.every
+        folder = self.out / CHECKPOINTS / f"{steps:012d}"
+        if folder.exists():  # an uncommitted checkpoint of a killed session
+            shutil.rmtree(folder)
+        (folder / "kept").mkdir(parents=True)
+        export_policy(self.model, self.venv, folder / "policy.json", self.preset.get("controller"))
+        results = evaluate_candidate(folder / "policy.json", self.suites, self.episodes)
         score = selection_score(results)
-        row: dict[str, Any] = {"timesteps": self.num_timesteps, "seconds": time.perf_counter() - self._start}
+        row: dict[str, Any] = {"timesteps": steps, "seconds": time.perf_counter() - self.curve.start}
         for suite, result in zip(self.suites, results, strict=True):
             row[f"{suite}_success_rate"], row[f"{suite}_settle_time"] = result["success_rate"], result["settle_time"]
         row["kept"] = score > self.best
         self.rows.append(row)
-        write_csv(self.out / "selection.csv", self.rows)
-        if score > self.best:
+        if row["kept"]:
             self.best = score
-            candidate.replace(self.out / "policy.json")
-            self.model.save(self.out / "model")
-            self.venv.save(str(self.out / "vecnormalize.pkl"))
-        else:
-            candidate.unlink()
+        previous = None if self.checkpoint is None else self.out / self.checkpoint
+        write_checkpoint(folder, self.model, self.venv, None if row["kept"] else previous)
+        self.checkpoint = str(folder.relative_to(self.out))
+        state = {
+            "timesteps": steps,
+            "checkpoint": self.checkpoint,
+            "seconds": row["seconds"],
+            "selection": self.rows,
+            "curve": self.curve.rows,
+            "best": list(self.best),
+            "next_selection": self.next_selection,
+            "next_curve": self.curve.next_row,
+            "resumed_at": self.resumed_at,
+            "complete": False,
+        }
+        commit(self.out, state)
+        if self.on_checkpoint is not None:
+            self.on_checkpoint(summary(self.out, state))
 
 
 class SuiteMixture(VecEnv):
@@ -316,7 +401,7 @@ def export_policy(model: Any, venv: VecNormalize, path: Path, controller: dict[s
         "layers": layers,
         "env_overrides": controller or {},
     }
-    path.write_text(json.dumps(document))
+    write_text(path, json.dumps(document))
 
 
 def hyperparameters(preset: dict[str, Any], n_actions: int) -> dict[str, Any]:
@@ -329,13 +414,6 @@ def hyperparameters(preset: dict[str, Any], n_actions: int) -> dict[str, Any]:
     if sigma is not None:
         hyper["action_noise"] = NormalActionNoise(np.zeros(n_actions), sigma * np.ones(n_actions))
     return hyper
-
-
-def write_csv(path: Path, rows: list[dict[str, Any]]) -> None:
-    with path.open("w", newline="") as f:
-        writer = csv.DictWriter(f, fieldnames=list(rows[0]) if rows else ["timesteps"])
-        writer.writeheader()
-        writer.writerows(rows)
 
 
 def build_model(preset: dict[str, Any], seed: int, tensorboard_log: Path | None = None) -> tuple[Any, VecNormalize]:
@@ -356,36 +434,179 @@ def build_model(preset: dict[str, Any], seed: int, tensorboard_log: Path | None 
     return model, venv
 
 
-def train(
-    preset: dict[str, Any], out: Path, timesteps: int | None = None, progress: bool = True, seed: int | None = None
-) -> dict[str, Any]:
-    """Trains from a preset; returns the learning curve, the selection rows, the kept score and the paths written."""
-    out.mkdir(parents=True, exist_ok=True)
-    seed = preset["seed"] if seed is None else seed
-    total = timesteps or preset["total_timesteps"]
-    torch.set_num_threads(1)
-    model, venv = build_model(preset, seed, out / "tb")
-    curve = LearningCurve(every=preset["selection"]["every"] // 4)
-    selection = Selection(preset, out, venv)
-    start = time.perf_counter()
-    model.learn(total_timesteps=total, callback=CallbackList([curve, selection]), progress_bar=progress)
-    selection.select()
-    elapsed = time.perf_counter() - start
+def save_model(model: Any, path: Path) -> None:
+    replace_file(path, model.save)
 
+
+def save_normalization(venv: VecNormalize, path: Path) -> None:
+    replace_file(path, lambda temporary: venv.save(str(temporary)))
+
+
+def write_checkpoint(folder: Path, model: Any, venv: VecNormalize, kept_from: Path | None) -> None:
+    """The model (with its optimizer state), normalization and replay buffer into ``folder``, beside its ``policy.json``.
+
+    ``folder/kept/`` gets the kept policy: this iterate when ``kept_from``
+    is None, else a copy of the checkpoint ``kept_from``'s.
+    """
+    save_model(model, folder / "model.zip")
+    save_normalization(venv, folder / "vecnormalize.pkl")
+    if isinstance(model, OffPolicyAlgorithm):
+        replace_file(folder / REPLAY_BUFFER, model.save_replay_buffer)
+    source = folder if kept_from is None else kept_from / "kept"
+    for name in POLICY_FILES:
+        copy_file(source / name, folder / "kept" / name)
+    sync_folder(folder)
+
+
+def commit(out: Path, state: dict[str, Any]) -> None:
+    """Makes ``state`` (and the checkpoint it names) the run's, then updates the folder's files from it.
+
+    The rename of ``state.json`` is the commit: a kill before it leaves the
+    previous checkpoint in force, a kill after it is repaired by
+    :func:`resume`, which publishes again.
+    """
+    write_text(out / STATE, json.dumps(state))
+    publish(out, state)
+    for folder in (out / CHECKPOINTS).iterdir():
+        if folder.name != Path(state["checkpoint"]).name:
+            shutil.rmtree(folder)
+
+
+def publish(out: Path, state: dict[str, Any]) -> None:
+    """The kept policy, ``last/`` and the CSVs of the run folder, from the state's checkpoint."""
+    checkpoint = out / state["checkpoint"]
     (out / "last").mkdir(exist_ok=True)
-    model.save(out / "last" / "model")
-    venv.save(str(out / "last" / "vecnormalize.pkl"))
-    export_policy(model, venv, out / "last" / "policy.json", preset.get("controller"))
-    write_csv(out / "learning_curve.csv", curve.rows)
-    venv.close()
+    for name in POLICY_FILES:
+        copy_file(checkpoint / "kept" / name, out / name)
+        copy_file(checkpoint / name, out / "last" / name)
+    write_csv(out / "selection.csv", state["selection"])
+    write_csv(out / "learning_curve.csv", state["curve"])
+
+
+def summary(out: Path, state: dict[str, Any]) -> dict[str, Any]:
+    """What :func:`train` returns: the records, the kept score, the steps and wall time, the folder."""
     return {
-        "curve": curve.rows,
-        "selection": selection.rows,
-        "best": selection.best,
-        "seconds": elapsed,
-        "timesteps": model.num_timesteps,
+        "curve": state["curve"],
+        "selection": state["selection"],
+        "best": tuple(state["best"]),
+        "seconds": state["seconds"],
+        "timesteps": state["timesteps"],
+        "complete": state["complete"],
         "out": out,
     }
+
+
+def start_run(out: Path, preset: dict[str, Any], total: int, seed: int) -> dict[str, Any]:
+    """Clears the run files of an earlier run in ``out`` and writes the new run's ``run.json``; returns its record."""
+    out.mkdir(parents=True, exist_ok=True)
+    # The state first: without it the folder is no longer a checkpointed run.
+    (out / STATE).unlink(missing_ok=True)
+    for folder in (CHECKPOINTS, "last"):
+        shutil.rmtree(out / folder, ignore_errors=True)
+    for name in (*POLICY_FILES, "selection.csv", "learning_curve.csv"):
+        (out / name).unlink(missing_ok=True)
+    remove_leftovers(out)
+    record = {"format": RUN_FORMAT, "preset": preset, "total_timesteps": total, "seed": seed}
+    write_text(out / RUN, json.dumps(record, indent=2))
+    return record
+
+
+def read_run(out: Path) -> dict[str, Any]:
+    """The record of the run in ``out`` (``run.json``); raises ``ValueError`` naming the folder if it holds none."""
+    path = Path(out) / RUN
+    if not path.is_file():
+        raise ValueError(f"{out} is not a training run folder: it has no {RUN} (python -m agents.train writes one)")
+    record = json.loads(path.read_text())
+    if not isinstance(record, dict) or record.get("format") != RUN_FORMAT:
+        raise ValueError(f"{path}: not a {RUN_FORMAT} record")
+    check_preset(record["preset"], str(path))
+    return record
+
+
+def read_state(out: Path) -> dict[str, Any] | None:
+    """The last committed checkpoint's state, or None before the first."""
+    path = Path(out) / STATE
+    return json.loads(path.read_text()) if path.is_file() else None
+
+
+def is_complete(out: Path) -> bool:
+    state = read_state(out)
+    return state is not None and state["complete"]
+
+
+def load_checkpoint(preset: dict[str, Any], seed: int, folder: Path, tensorboard_log: Path) -> tuple[Any, VecNormalize]:
+    """The model, its training envs with their normalization, and its replay buffer, as a checkpoint saved them."""
+    envs = VecMonitor(training_envs(preset, preset["num_envs"], TRAIN_SEED + 1000 * seed))
+    venv = VecNormalize.load(str(folder / "vecnormalize.pkl"), envs)
+    algorithm = ALGORITHMS[preset["algorithm"]]
+    model = algorithm.load(folder / "model.zip", env=venv, device="cpu", tensorboard_log=str(tensorboard_log))
+    if isinstance(model, OffPolicyAlgorithm):
+        model.load_replay_buffer(folder / REPLAY_BUFFER)
+    # Torch, numpy and Python draw where no earlier session of the run started them.
+    set_random_seed(int(np.random.SeedSequence([seed, model.num_timesteps]).generate_state(1)[0]))
+    return model, venv
+
+
+def train(
+    preset: dict[str, Any],
+    out: Path,
+    timesteps: int | None = None,
+    progress: bool = True,
+    seed: int | None = None,
+    on_checkpoint: Callable[[dict[str, Any]], None] | None = None,
+) -> dict[str, Any]:
+    """Trains from a preset into ``out`` (replacing an earlier run there); returns :func:`summary` of the finished run.
+
+    ``on_checkpoint`` is called with the summary so far after every checkpoint.
+    """
+    seed = preset["seed"] if seed is None else seed
+    record = start_run(Path(out), preset, timesteps or preset["total_timesteps"], seed)
+    return run(Path(out), record, None, progress, on_checkpoint)
+
+
+def resume(out: Path, progress: bool = True, on_checkpoint: Callable[[dict[str, Any]], None] | None = None) -> dict[str, Any]:
+    """Continues the run in ``out`` from its last checkpoint to its planned length; a finished run is returned untouched."""
+    out = Path(out)
+    record, state = read_run(out), read_state(out)
+    if state is not None and not state["complete"]:
+        remove_leftovers(out)
+        if (out / "last").is_dir():
+            remove_leftovers(out / "last")
+        commit(out, state)  # a kill may have come between a commit and its publication
+    return run(out, record, state, progress, on_checkpoint)
+
+
+def run(
+    out: Path,
+    record: dict[str, Any],
+    state: dict[str, Any] | None,
+    progress: bool,
+    on_checkpoint: Callable[[dict[str, Any]], None] | None,
+) -> dict[str, Any]:
+    """Trains the run of ``record`` from ``state`` (None: from the start) to its total steps, then marks it complete."""
+    if state is not None and state["complete"]:
+        return summary(out, state)
+    preset, total, seed = record["preset"], record["total_timesteps"], record["seed"]
+    torch.set_num_threads(1)
+    if state is None:
+        model, venv = build_model(preset, seed, out / "tb")
+    else:
+        model, venv = load_checkpoint(preset, seed, out / state["checkpoint"], out / "tb")
+    start = time.perf_counter() - (0.0 if state is None else state["seconds"])
+    curve = LearningCurve(preset["selection"]["every"] // 4, start, *(() if state is None else (state["curve"], state["next_curve"])))
+    selection = Selection(preset, out, venv, curve, state, on_checkpoint)
+    if state is not None:
+        selection.resumed_at.append(state["timesteps"])
+    if model.num_timesteps < total:
+        callbacks = CallbackList([curve, selection])
+        model.learn(total - model.num_timesteps, callback=callbacks, progress_bar=progress, reset_num_timesteps=state is None)
+        selection.select()
+    venv.close()
+    final = read_state(out)
+    assert final is not None  # learn's first rollout, at the latest, committed a checkpoint
+    final["complete"] = True
+    write_text(out / STATE, json.dumps(final))
+    return summary(out, final)
 
 
 def print_curve(result: dict[str, Any]) -> None:
@@ -400,17 +621,43 @@ def print_curve(result: dict[str, Any]) -> None:
     print(f"\nWrote {result['out']}/model.zip, vecnormalize.pkl, policy.json (selected), last/, learning_curve.csv, selection.csv")
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--preset", default="ppo", help="training preset name or .toml path")
+    parser.add_argument("--preset", default=None, help="training preset name or .toml path (default ppo)")
     parser.add_argument("--timesteps", type=int, default=None, help="override total_timesteps")
     parser.add_argument("--out", type=Path, default=None, help="output folder (default runs/<preset name>)")
     parser.add_argument("--seed", type=int, default=None, help="override the preset's seed")
+    parser.add_argument(
+        "--resume",
+        type=Path,
+        default=None,
+        metavar="RUN_DIR",
+        help="continue the killed run in RUN_DIR from its last checkpoint, with the preset, timesteps and seed in RUN_DIR/run.json",
+    )
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
-    args = parser.parse_args()
-    preset = load_preset(args.preset)
-    result = train(preset, args.out or ROOT / "runs" / preset["name"], args.timesteps, progress=not args.no_progress, seed=args.seed)
-    print_curve(result)
+    args = parser.parse_args(argv)
+    if args.resume is None:
+        preset = load_preset(args.preset or "ppo")
+        out = args.out or ROOT / "runs" / preset["name"]
+        state = read_state(out) if (out / RUN).is_file() else None
+        if state is not None and not state["complete"]:
+            parser.error(f"--out {out} holds an unfinished run (at {state['timesteps']} steps): continue it with --resume {out}")
+        print_curve(train(preset, out, args.timesteps, progress=not args.no_progress, seed=args.seed))
+        return
+    given = [f"--{name}" for name in ("preset", "timesteps", "out", "seed") if getattr(args, name) is not None]
+    if given:
+        drop = ", ".join(given)
+        parser.error(f"--resume {args.resume} takes the run's preset, timesteps, seed and folder from its run.json; drop {drop}")
+    try:
+        read_run(args.resume)
+    except ValueError as error:
+        parser.error(f"--resume: {error}")
+    if is_complete(args.resume):
+        state = read_state(args.resume)
+        assert state is not None
+        print(f"{args.resume}: the run is complete ({state['timesteps']} steps); nothing to resume")
+        return
+    print_curve(resume(args.resume, progress=not args.no_progress))
 
 
 if __name__ == "__main__":

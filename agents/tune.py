@@ -16,22 +16,32 @@ is checked against the preset, and each kind's bounds or values are built
 into a model on the preset's envs: errors name the key, the value and what
 is allowed.
 
-Each trial trains with :func:`agents.train.train` and reports the kept
-policy's native paired-evaluation score (mean success rate over the
-selection suites, then mean settle time) with its run folder as the trial's
+Each trial trains with :func:`agents.train.train` and reports, at every
+checkpoint of its run (every selection) and at its end, the kept policy's
+native paired-evaluation score (mean success rate over the selection
+suites, then mean settle time) with its run folder as the trial's
 checkpoint: Tune copies it, from the node that ran it, to
-``<out>/<name>/<name>_<trial id>/checkpoint_000000/<name>_<trial id>/`` (the
-layout ``cranegym evaluate --controllers`` accepts; ``<name>`` is the
-preset's). On a cluster ``--out`` must be storage every node reaches (NFS,
-or a ``s3://``/``gs://`` URI). The best trial is the one with the highest success
-rate, then the shortest settle time.
+``<out>/<name>/<name>_<trial id>/checkpoint_<k>/<name>_<trial id>/`` (the
+last one is kept; the layout ``cranegym evaluate --controllers`` accepts;
+``<name>`` is the preset's). On a cluster ``--out`` must be storage every
+node reaches (NFS, or a ``s3://``/``gs://`` URI). The best trial is the one
+with the highest success rate, then the shortest settle time.
+
+Nothing is lost when a trial or the sweep is killed: a failed trial (a
+preempted node) is restarted up to ``--max-failures`` times, and resumes its
+run from the run folder of its last checkpoint (``agents.train.resume``);
+a sweep whose driver died is continued with ``--resume <out>/<name>``
+(``Tuner.restore``), which resumes its unfinished and failed trials the same
+way. The sweep's preset and settings are stored beside Tune's state in
+``<out>/<name>/sweep.json``.
 
 Run: ``python -m agents.tune --preset ppo --samples 8 [--timesteps N]
-[--address ADDR] [--out DIR]``. Without ``--address`` it starts a local Ray
-instance with all of the machine's CPUs (one trial per ``--cpus-per-trial``),
-or joins the cluster in ``RAY_ADDRESS`` (set under ``ray job submit``); with
-it, it joins a running cluster (``ray start --head``). Needs
-``pip install cranegym[ray]``.
+[--address ADDR] [--out DIR] [--max-failures N]``, or ``python -m
+agents.tune --resume SWEEP_DIR [--address ADDR]``. Without ``--address`` it
+starts a local Ray instance with all of the machine's CPUs (one trial per
+``--cpus-per-trial``), or joins the cluster in ``RAY_ADDRESS`` (set under
+``ray job submit``); with it, it joins a running cluster (``ray start
+--head``). Needs ``pip install cranegym[ray]``.
 """
 
 from __future__ import annotations
@@ -39,6 +49,7 @@ from __future__ import annotations
 import argparse
 import copy
 import inspect
+import json
 import math
 import os
 import signal
@@ -46,12 +57,23 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
+import pyarrow.fs  # type: ignore[import-untyped]
 import ray
 from ray import tune
 
-from agents import train
+from agents import atomic, train
 
-__all__ = ["DISTRIBUTIONS", "best_result", "preflight", "run_folder", "search_space", "sweep", "with_values"]
+__all__ = [
+    "DISTRIBUTIONS",
+    "best_result",
+    "preflight",
+    "read_sweep",
+    "resume_sweep",
+    "run_folder",
+    "search_space",
+    "sweep",
+    "with_values",
+]
 
 # kind -> (ray.tune function, number of arguments (None: a non-empty list of values))
 DISTRIBUTIONS: dict[str, tuple[Any, int | None]] = {
@@ -69,6 +91,8 @@ FIXED = {"name", "algorithm", "tune"}
 WORKING_DIR_EXCLUDES = [".git", ".venv", "target", "runs", "results"]
 # Free-form sections: any key the env config accepts, checked by building the envs.
 ENV_SECTIONS = {"env_overrides", "controller"}
+# The sweep's own record in Tune's experiment folder: what --resume needs.
+SWEEP = "sweep.json"
 
 
 def _is_distribution(value: Any) -> bool:
@@ -192,16 +216,33 @@ def preflight(preset: dict[str, Any], candidates: dict[str, list[Any]]) -> None:
             del model
 
 
+def trial_metrics(summary: dict[str, Any]) -> dict[str, Any]:
+    """What a trial reports: its kept policy's score so far, its steps, and whether its run is complete."""
+    success, negated_settle = summary["best"]
+    return {"success_rate": success, "settle_time": -negated_settle, "timesteps": summary["timesteps"], "complete": summary["complete"]}
+
+
 def run_trial(params: dict[str, Any], preset: dict[str, Any], timesteps: int | None) -> None:
-    """One Tune trial: trains the preset with ``params`` and reports its kept score and run folder."""
+    """One Tune trial: trains the preset with ``params``, reporting its kept score with its run folder at every checkpoint.
+
+    The run folder is the trial's checkpoint: a trial Tune restarts (after
+    a failure, or in a restored sweep) resumes its run from the last one.
+    """
     config = with_values(preset, params)
     with tempfile.TemporaryDirectory() as checkpoint:
         # The run folder's name is the controller's name in `cranegym evaluate`.
         out = Path(checkpoint) / run_name(preset, tune.get_context().get_trial_id())
-        result = train.train(config, out, timesteps, progress=False)
-        success, negated_settle = result["best"]
-        metrics = {"success_rate": success, "settle_time": -negated_settle, "timesteps": result["timesteps"]}
-        tune.report(metrics, checkpoint=tune.Checkpoint.from_directory(checkpoint))
+
+        def report(summary: dict[str, Any]) -> None:
+            tune.report(trial_metrics(summary), checkpoint=tune.Checkpoint.from_directory(checkpoint))
+
+        restored = tune.get_checkpoint()
+        if restored is None:
+            result = train.train(config, out, timesteps, progress=False, on_checkpoint=report)
+        else:
+            restored.to_directory(checkpoint)
+            result = train.resume(out, progress=False, on_checkpoint=report)
+        report(result)
 
 
 def run_name(preset: dict[str, Any], trial_id: str) -> str:
@@ -218,24 +259,8 @@ def best_result(results: tune.ResultGrid) -> tune.Result:
     return max(results, key=lambda r: (r.metrics["success_rate"], -r.metrics["settle_time"]))
 
 
-def sweep(
-    preset: dict[str, Any],
-    samples: int,
-    out: str,
-    timesteps: int | None = None,
-    address: str | None = None,
-    cpus_per_trial: float = 1,
-) -> tune.ResultGrid:
-    """Runs ``samples`` draws of the preset's search space as Tune trials; results and run folders under ``out`` (a folder or URI).
-
-    Uses an already initialized Ray, or joins the cluster at ``address``
-    (default ``RAY_ADDRESS``), or starts a local one with all of the
-    machine's CPUs.
-    """
-    if samples < 1:
-        raise ValueError(f"samples: {samples}, expected at least 1")
-    space, candidates = search_space(preset)
-    preflight(preset, candidates)
+def connect(address: str | None) -> None:
+    """Uses an initialized Ray, or joins the cluster at ``address`` (default ``RAY_ADDRESS``), or starts a local one."""
     if not ray.is_initialized() and address:
         # A cluster's workers import agents/ from the repository shipped as
         # the job's working directory (ray job submit --working-dir does it too).
@@ -243,13 +268,45 @@ def sweep(
     elif not ray.is_initialized():
         # Not ray.init()'s default, which joins the last cluster started on the machine.
         ray.init(address=os.environ.get("RAY_ADDRESS", "local"))
-    trainable = tune.with_resources(tune.with_parameters(run_trial, preset=preset, timesteps=timesteps), {"cpu": cpus_per_trial})
-    tuner = tune.Tuner(
-        trainable,
-        param_space=space,
-        tune_config=tune.TuneConfig(num_samples=samples, trial_dirname_creator=lambda trial: run_name(preset, trial.trial_id)),
-        run_config=tune.RunConfig(name=preset["name"], storage_path=out if "://" in out else str(Path(out).resolve()), verbose=1),
-    )
+
+
+def trainable(record: dict[str, Any]) -> Any:
+    """The trial function of a sweep record (``sweep.json``), with its resources."""
+    function = tune.with_parameters(run_trial, preset=record["preset"], timesteps=record["timesteps"])
+    return tune.with_resources(function, {"cpu": record["cpus_per_trial"]})
+
+
+def experiment_path(preset: dict[str, Any], out: str) -> str:
+    """The sweep's folder (or URI): Tune's experiment directory, ``<out>/<preset name>``."""
+    return f"{out.rstrip('/')}/{preset['name']}" if "://" in out else str(Path(out).resolve() / preset["name"])
+
+
+def write_sweep(experiment: str, record: dict[str, Any]) -> None:
+    """``sweep.json`` in the experiment folder: what ``--resume`` needs beside Tune's own state."""
+    text = json.dumps(record, indent=2)
+    if "://" in experiment:
+        filesystem, path = pyarrow.fs.FileSystem.from_uri(experiment)
+        filesystem.create_dir(path)
+        with filesystem.open_output_stream(f"{path}/{SWEEP}") as stream:  # an object store's put is atomic
+            stream.write(text.encode())
+    else:
+        Path(experiment).mkdir(parents=True, exist_ok=True)
+        atomic.write_text(Path(experiment) / SWEEP, text)
+
+
+def read_sweep(experiment: str) -> dict[str, Any]:
+    """The record of the sweep in ``experiment`` (a URI or an absolute path); raises ``ValueError`` naming it if it holds none."""
+    filesystem, path = pyarrow.fs.FileSystem.from_uri(experiment)
+    if filesystem.get_file_info(f"{path}/{SWEEP}").type != pyarrow.fs.FileType.File or not tune.Tuner.can_restore(experiment):
+        raise ValueError(f"{experiment} is not a sweep's folder: it has no {SWEEP} and Tune state (python -m agents.tune writes them)")
+    with filesystem.open_input_stream(f"{path}/{SWEEP}") as stream:
+        record = json.loads(stream.read().decode())
+    train.check_preset(record["preset"], f"{experiment}/{SWEEP}")
+    return record
+
+
+def fit(tuner: tune.Tuner) -> tune.ResultGrid:
+    """Runs the tuner; raises if a trial failed."""
     interrupt = signal.getsignal(signal.SIGINT)
     try:
         results = tuner.fit()
@@ -260,6 +317,59 @@ def sweep(
     if results.errors:
         raise RuntimeError(f"{len(results.errors)} of {len(results)} trials failed; the first: {results.errors[0]}")
     return results
+
+
+def sweep(
+    preset: dict[str, Any],
+    samples: int,
+    out: str,
+    timesteps: int | None = None,
+    address: str | None = None,
+    cpus_per_trial: float = 1,
+    max_failures: int = 2,
+) -> tune.ResultGrid:
+    """Runs ``samples`` draws of the preset's search space as Tune trials; results and run folders under ``out`` (a folder or URI).
+
+    Ray: see :func:`connect`. A trial that fails (its node lost, say) is
+    restarted up to ``max_failures`` times, resuming its run from its last
+    checkpoint; :func:`resume_sweep` continues a sweep whose driver died.
+    """
+    if samples < 1:
+        raise ValueError(f"samples: {samples}, expected at least 1")
+    if max_failures < 0:
+        raise ValueError(f"max_failures: {max_failures}, expected 0 or more")
+    space, candidates = search_space(preset)
+    preflight(preset, candidates)
+    connect(address)
+    record = {"preset": preset, "timesteps": timesteps, "cpus_per_trial": cpus_per_trial}
+    write_sweep(experiment_path(preset, out), record)
+    tuner = tune.Tuner(
+        trainable(record),
+        param_space=space,
+        tune_config=tune.TuneConfig(num_samples=samples, trial_dirname_creator=lambda trial: run_name(preset, trial.trial_id)),
+        run_config=tune.RunConfig(
+            name=preset["name"],
+            storage_path=out if "://" in out else str(Path(out).resolve()),
+            verbose=1,
+            failure_config=tune.FailureConfig(max_failures=max_failures),
+            # The latest run folder of a trial holds everything the earlier ones did.
+            checkpoint_config=tune.CheckpointConfig(num_to_keep=1),
+        ),
+    )
+    return fit(tuner)
+
+
+def resume_sweep(experiment: str, address: str | None = None) -> tuple[dict[str, Any], tune.ResultGrid]:
+    """Continues the sweep in ``experiment`` (``<out>/<preset name>``) with ``Tuner.restore``; returns its preset and results.
+
+    Unfinished and errored trials resume their runs from their last
+    checkpoints; finished ones are kept as they are.
+    """
+    experiment = experiment if "://" in experiment else str(Path(experiment).resolve())
+    connect(address)
+    record = read_sweep(experiment)
+    tuner = tune.Tuner.restore(experiment, trainable(record), resume_unfinished=True, resume_errored=True)
+    return record["preset"], fit(tuner)
 
 
 def print_results(preset: dict[str, Any], results: tune.ResultGrid) -> None:
@@ -275,19 +385,36 @@ def print_results(preset: dict[str, Any], results: tune.ResultGrid) -> None:
     print(f"Evaluate it: cranegym evaluate --controllers {run_folder(preset, best)}")
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--preset", default="ppo", help="training preset name or .toml path (with a [tune] table)")
-    parser.add_argument("--samples", type=int, default=4, help="draws of the search space (Tune's num_samples)")
+    parser.add_argument("--preset", default=None, help="training preset name or .toml path (with a [tune] table; default ppo)")
+    parser.add_argument("--samples", type=int, default=None, help="draws of the search space (Tune's num_samples; default 4)")
     parser.add_argument("--timesteps", type=int, default=None, help="override total_timesteps of every trial")
     parser.add_argument("--address", default=None, help="a Ray cluster (e.g. 10.0.0.1:6379); default: RAY_ADDRESS, else a local instance")
+    parser.add_argument("--out", default=None, help="Tune's storage path, a folder or a URI (default runs/tune)")
+    parser.add_argument("--cpus-per-trial", type=float, default=None, help="CPUs Ray reserves per trial (default 1)")
+    parser.add_argument("--max-failures", type=int, default=None, help="restarts of a failed trial from its last checkpoint (default 2)")
     parser.add_argument(
-        "--out", default=str(train.ROOT / "runs" / "tune"), help="Tune's storage path, a folder or a URI (default runs/tune)"
+        "--resume",
+        default=None,
+        metavar="SWEEP_DIR",
+        help="continue the interrupted sweep in SWEEP_DIR (<out>/<preset name>) with its own preset and settings",
     )
-    parser.add_argument("--cpus-per-trial", type=float, default=1, help="CPUs Ray reserves per trial")
-    args = parser.parse_args()
-    preset = train.load_preset(args.preset)
-    results = sweep(preset, args.samples, args.out, args.timesteps, args.address, args.cpus_per_trial)
+    args = parser.parse_args(argv)
+    if args.resume is None:
+        preset = train.load_preset(args.preset or "ppo")
+        out = args.out or str(train.ROOT / "runs" / "tune")
+        max_failures = 2 if args.max_failures is None else args.max_failures
+        results = sweep(preset, args.samples or 4, out, args.timesteps, args.address, args.cpus_per_trial or 1, max_failures)
+    else:
+        fixed = ("preset", "samples", "timesteps", "out", "cpus_per_trial", "max_failures")
+        given = ["--" + name.replace("_", "-") for name in fixed if getattr(args, name) is not None]
+        if given:
+            parser.error(f"--resume {args.resume} continues the sweep with its own settings; drop {', '.join(given)}")
+        try:
+            preset, results = resume_sweep(args.resume, args.address)
+        except ValueError as error:
+            parser.error(f"--resume: {error}")
     print_results(preset, results)
 
 

@@ -1,0 +1,206 @@
+"""Training that loses nothing when killed: the run folder is valid at every moment, and --resume continues it."""
+
+import csv
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from stable_baselines3 import PPO, SAC
+from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
+
+from agents import train
+from cranegym import CraneVecEnv, evaluation
+
+ROOT = Path(__file__).resolve().parents[1]
+# 8 envs x 128 steps = 1024 steps a rollout, a selection on 8 nominal
+# scenarios at every rollout start: a run of 16 rollouts takes seconds.
+TINY = """
+name = "tiny"
+algorithm = "ppo"
+env = "polar_crane"
+num_envs = 8
+total_timesteps = {total}
+seed = 0
+[env_overrides]
+[controller]
+task = {{ action_repeat = 5 }}
+[normalize]
+observation = true
+reward = true
+clip_observation = 10.0
+[policy]
+net_arch = [16, 16]
+activation = "tanh"
+[hyperparameters]
+n_steps = 128
+batch_size = 256
+n_epochs = 1
+learning_rate = 3.0e-4
+gamma = 0.99
+[schedules]
+learning_rate = "linear"
+[selection]
+every = 1024
+suites = ["nominal"]
+episodes = 8
+"""
+TOTAL = 16 * 1024
+SCHEDULE = list(range(0, TOTAL + 1, 1024))
+
+
+def write_preset(folder: Path, text: str) -> Path:
+    path = folder / "tiny.toml"
+    path.write_text(text)
+    return path
+
+
+def run_cli(module: str, *arguments: str) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", module, *arguments], cwd=ROOT, capture_output=True, text=True, timeout=600)
+
+
+def read_csv(path: Path) -> list[dict[str, str]]:
+    with path.open(newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def wait_for(condition, process: subprocess.Popen, log: Path, what: str) -> None:
+    """Polls until ``condition()`` holds; fails, with the process's output, if it ends first."""
+    while not condition():
+        assert process.poll() is None, f"the process ended (code {process.returncode}) before {what}: {log.read_text()}"
+        time.sleep(0.05)
+
+
+def checkpointed_at(run: Path, steps: int) -> bool:
+    state = train.read_state(run) if (run / "state.json").is_file() else None
+    return state is not None and state["timesteps"] >= steps
+
+
+def assert_valid(run: Path) -> None:
+    """Every file of the run folder parses, and the checkpoint and kept policy load with SB3."""
+    record = json.loads((run / "run.json").read_text())
+    state = json.loads((run / "state.json").read_text())
+    for path in (run / "policy.json", run / "last" / "policy.json", run / state["checkpoint"] / "policy.json"):
+        assert json.loads(path.read_text())["format"] == "cranegym-mlp-v1"
+    selection, curve = read_csv(run / "selection.csv"), read_csv(run / "learning_curve.csv")
+    for row in selection + curve:
+        assert all(float(value) == float(value) or value == "nan" for key, value in row.items() if key != "kept"), row
+    # The published records are the committed state's (a kill may come before their publication: at most one step behind).
+    assert [int(r["timesteps"]) for r in selection] == [r["timesteps"] for r in state["selection"]][: len(selection)]
+    assert len(selection) >= len(state["selection"]) - 1
+    envs = VecMonitor(CraneVecEnv(1, **record["preset"]["controller"]))
+    for folder in (run, run / "last", run / state["checkpoint"], run / state["checkpoint"] / "kept"):
+        model = PPO.load(folder / "model.zip", device="cpu")
+        assert model.observation_space == envs.observation_space
+        assert VecNormalize.load(str(folder / "vecnormalize.pkl"), envs).obs_rms.count > 0
+    assert PPO.load(run / state["checkpoint"] / "model.zip", device="cpu").num_timesteps == state["timesteps"]
+
+
+def snapshot(folder: Path) -> dict[str, tuple[int, bytes]]:
+    return {str(p.relative_to(folder)): (p.stat().st_mtime_ns, p.read_bytes()) for p in folder.rglob("*") if p.is_file()}
+
+
+def score(row: dict[str, str]) -> tuple[float, float]:
+    return train.selection_score([{"success_rate": float(row["nominal_success_rate"]), "settle_time": float(row["nominal_settle_time"])}])
+
+
+def test_a_killed_run_resumes_to_the_planned_schedule_and_a_finished_one_is_left_alone(tmp_path, capsys):
+    preset, run = write_preset(tmp_path, TINY.format(total=TOTAL)), tmp_path / "run"
+    command = [sys.executable, "-m", "agents.train", "--preset", str(preset), "--out", str(run), "--no-progress"]
+    log = tmp_path / "train.log"
+    with log.open("w") as output:
+        process = subprocess.Popen(command, cwd=ROOT, stdout=output, stderr=subprocess.STDOUT)
+    try:
+        wait_for(lambda: checkpointed_at(run, 2048), process, log, "its checkpoint at 2048 steps")
+    finally:
+        process.send_signal(signal.SIGKILL)
+        process.wait()
+    killed = train.read_state(run)
+    assert killed is not None and not killed["complete"] and killed["timesteps"] < TOTAL, "the run ended before it was killed"
+    assert_valid(run)
+    assert [r["timesteps"] for r in killed["selection"]] == SCHEDULE[: len(killed["selection"])]
+
+    # A new run into the killed one's folder is refused: it would throw the run away.
+    with pytest.raises(SystemExit):
+        train.main(["--preset", str(preset), "--out", str(run)])
+    assert f"--out {run} holds an unfinished run" in capsys.readouterr().err
+
+    resumed = run_cli("agents.train", "--resume", str(run), "--no-progress")
+    assert resumed.returncode == 0, resumed.stderr
+    state = train.read_state(run)
+    assert state is not None and state["complete"] and state["resumed_at"] == [killed["timesteps"]]
+    # The record continues where the checkpoint left it: every planned selection once, no gap, no repeat.
+    rows = read_csv(run / "selection.csv")
+    assert [int(r["timesteps"]) for r in rows] == SCHEDULE
+    assert json.dumps(state["selection"][: len(killed["selection"])]) == json.dumps(killed["selection"])
+    seconds = [float(r["seconds"]) for r in rows]
+    assert seconds == sorted(seconds)
+    curve = [int(r["timesteps"]) for r in read_csv(run / "learning_curve.csv")]
+    assert curve == sorted(set(curve)) and curve[-1] > killed["timesteps"]
+    # The kept policy is the best so far at every row, across the resume, and it is the folder's.
+    for i, row in enumerate(rows):
+        assert (row["kept"] == "True") == all(score(row) > score(earlier) for earlier in rows[:i]), i
+    kept = [r for r in rows if r["kept"] == "True"][-1]
+    metrics, _, _, _ = evaluation.run_controller("nominal", run, 8, train.SELECTION_SEED, traced=0)
+    assert float(np.mean(metrics[:, evaluation.METRIC_NAMES.index("success_rate")])) == float(kept["nominal_success_rate"])
+    results = evaluation.evaluate([str(run)], ["nominal"], episodes=4)
+    assert results.get("nominal", "run").metrics.shape[0] == 4
+    assert PPO.load(run / "model.zip", device="cpu").num_timesteps == int(kept["timesteps"])
+    assert_valid(run)
+
+    before = snapshot(run)
+    again = run_cli("agents.train", "--resume", str(run))
+    assert again.returncode == 0, again.stderr
+    assert f"{run}: the run is complete ({TOTAL} steps); nothing to resume" in again.stdout
+    assert snapshot(run) == before
+
+
+def test_resume_refuses_a_folder_that_is_not_a_run_and_arguments_of_its_own(tmp_path, capsys):
+    with pytest.raises(SystemExit) as exit_:
+        train.main(["--resume", str(tmp_path)])
+    assert exit_.value.code == 2
+    assert f"--resume: {tmp_path} is not a training run folder: it has no run.json" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        train.main(["--resume", str(tmp_path), "--preset", "ppo", "--seed", "3"])
+    assert "from its run.json; drop --preset, --seed" in capsys.readouterr().err
+    with pytest.raises(ValueError, match=rf"{tmp_path} is not a training run folder"):
+        train.resume(tmp_path)
+
+
+class Crash(Exception):
+    pass
+
+
+def test_an_off_policy_run_resumes_with_its_replay_buffer(tmp_path):
+    text = TINY.format(total=1024).replace('algorithm = "ppo"', 'algorithm = "sac"').replace("num_envs = 8", "num_envs = 4")
+    hyperparameters = "[hyperparameters]\nlearning_rate = 3.0e-4\nbuffer_size = 2048\nlearning_starts = 64\nbatch_size = 32\ngamma = 0.99\n"
+    text = text[: text.index("[hyperparameters]")] + hyperparameters + text[text.index("[selection]") :]
+    text = text.replace("every = 1024", "every = 256").replace("reward = true", "reward = false")
+    preset = train.load_preset(str(write_preset(tmp_path, text)))
+
+    def crash(summary):
+        if summary["timesteps"] >= 512:
+            raise Crash
+
+    with pytest.raises(Crash):
+        train.train(preset, tmp_path / "run", progress=False, on_checkpoint=crash)
+    killed = train.read_state(tmp_path / "run")
+    assert killed is not None and killed["timesteps"] == 512
+    folder = tmp_path / "run" / killed["checkpoint"]
+    buffer = SAC.load(folder / "model.zip", device="cpu")
+    buffer.load_replay_buffer(folder / "replay_buffer.pkl")
+    assert buffer.replay_buffer is not None and buffer.replay_buffer.pos == 512 // 4
+
+    result = train.resume(tmp_path / "run", progress=False)
+    assert result["complete"] and [r["timesteps"] for r in result["selection"]] == [0, 256, 512, 768, 1024]
+    final = SAC.load(tmp_path / "run" / train.read_state(tmp_path / "run")["checkpoint"] / "model.zip", device="cpu")
+    final.load_replay_buffer(tmp_path / "run" / train.read_state(tmp_path / "run")["checkpoint"] / "replay_buffer.pkl")
+    assert final.replay_buffer is not None and final.replay_buffer.pos == 1024 // 4
+    # The resumed run kept the transitions of the killed one, and added its own.
+    np.testing.assert_array_equal(final.replay_buffer.observations[:128], buffer.replay_buffer.observations[:128])
+    assert final.num_timesteps == 1024 and os.path.getsize(tmp_path / "run" / "policy.json") > 0
