@@ -9,6 +9,8 @@ from gymnasium.vector import AutoresetMode
 import cranegym
 from cranegym import CraneEnv, CraneVectorEnv
 
+TIME_LIMIT = CraneEnv.metadata["causes"].index("time_limit")
+
 
 @pytest.mark.parametrize("env_id", ["cranegym/PolarCrane-v0", "cranegym/TowerCrane-v0"])
 def test_gymnasium_checker_passes(env_id):
@@ -103,9 +105,10 @@ def test_single_env_episode_end_and_info(at_target):
         obs, reward, terminated, truncated, info = env.step(np.zeros(2, np.float32))
         if terminated:
             break
-        assert info == {}
+        # Running steps carry the same keys: cause 0 and the episode so far.
+        assert info["cause"] == 0 and not info["is_success"] and info["episode_length"] == k + 1
     assert terminated and not truncated
-    assert info["cause"] == "success" and info["is_success"]
+    assert env.metadata["causes"][info["cause"]] == "success" and info["is_success"]
     assert info["episode_length"] == k + 1 == 30  # the 3 s hold at 10 Hz
     assert float(reward) > 40.0  # the settle bonus
     assert info["final_position_error"] < 1e-9 and info["residual_swing"] < 1e-9
@@ -118,7 +121,7 @@ def test_truncation_is_not_termination(short):
     env.reset(seed=1)
     for _ in range(30):
         _, _, terminated, truncated, info = env.step(np.array([0.2, -0.2], np.float32))
-    assert truncated and not terminated and info["cause"] == "time_limit"
+    assert truncated and not terminated and env.metadata["causes"][info["cause"]] == "time_limit"
 
 
 def test_fault_terminates_with_its_cause():
@@ -128,7 +131,7 @@ def test_fault_terminates_with_its_cause():
         _, reward, terminated, truncated, info = env.step(np.array([0.0, 1.0], np.float32))
         if terminated:
             break
-    assert terminated and info["cause"] == "swing_limit"
+    assert terminated and env.metadata["causes"][info["cause"]] == "swing_limit"
     # The fault costs the worst return of the rest of the episode.
     assert float(reward) < -100.0
 
@@ -143,7 +146,7 @@ def test_next_step_autoreset_ignores_the_reset_steps_action(short):
         oa, _, _, trunc, infos = a.step(zeros)
         b.step(zeros)
     assert trunc.all()
-    assert infos["cause"].tolist() == ["time_limit", "time_limit"] and infos["_cause"].all()
+    assert infos["cause"].tolist() == [TIME_LIMIT, TIME_LIMIT] and infos["_cause"].all()
     assert oa[:, -1].tolist() == [0.0, 0.0]  # the old episodes' last observations
     oa, ra, ta, tra, infos_a = a.step(np.ones((2, 2), np.float32))
     ob, rb, _, _, _ = b.step(-np.ones((2, 2), np.float32))
@@ -161,7 +164,78 @@ def test_same_step_autoreset_reports_final_obs_and_info(short):
     assert obs[:, -1].tolist() == [1.0, 1.0]
     assert infos["_final_obs"].all()
     assert infos["final_obs"][0][-1] == 0.0
-    assert infos["final_info"]["cause"][1] == "time_limit"
+    assert infos["final_info"]["cause"][1] == TIME_LIMIT and infos["_final_info"].all()
+    # The ended envs' top-level infos are their reset's (none), as in SyncVectorEnv.
+    assert "cause" not in infos
+
+
+def assert_infos_equal(ours, theirs, where):
+    """Batched infos equal key for key, with the same dtypes (``final_obs``: object arrays)."""
+    assert ours.keys() == theirs.keys(), where
+    for key, expected in theirs.items():
+        got = ours[key]
+        if isinstance(expected, dict):
+            assert_infos_equal(got, expected, f"{where}, {key}")
+            continue
+        assert got.dtype == expected.dtype, f"{where}, {key}: {got.dtype} vs {expected.dtype}"
+        if expected.dtype == object:
+            for a, b in zip(got, expected, strict=True):
+                assert (a is None) == (b is None), f"{where}, {key}"
+                if b is not None:
+                    np.testing.assert_array_equal(a, b)
+        else:
+            np.testing.assert_array_equal(got, expected, err_msg=f"{where}, {key}")
+
+
+@pytest.mark.parametrize("mode", list(AutoresetMode))
+def test_vector_env_equals_a_sync_vector_env_of_single_envs(short, mode):
+    n, seed = 3, 21
+    ours = CraneVectorEnv(n, autoreset_mode=mode, **short)
+    sync = gym.vector.SyncVectorEnv([lambda: CraneEnv(**short) for _ in range(n)], autoreset_mode=mode)
+    for mine, theirs in zip(ours.reset(seed=seed), sync.reset(seed=seed), strict=True):
+        np.testing.assert_equal(mine, theirs)
+    assert ours.np_random_seed == sync.np_random_seed == (seed, seed + 1, seed + 2)
+    rng = np.random.default_rng(2)
+    for k in range(75):
+        if k == 5:
+            # Env 0 restarts: its episodes end at other steps than the others'.
+            mask = np.array([True, False, False])
+            np.testing.assert_array_equal(ours.reset(options={"reset_mask": mask})[0], sync.reset(options={"reset_mask": mask})[0])
+        actions = rng.uniform(-1, 1, (n, 2)).astype(np.float32)
+        got, expected = ours.step(actions), sync.step(actions)
+        for a, b in zip(got[:4], expected[:4], strict=True):
+            assert a.dtype == b.dtype
+            np.testing.assert_array_equal(a, b, err_msg=f"step {k}")
+        assert_infos_equal(got[4], expected[4], f"step {k}")
+        if mode == AutoresetMode.DISABLED and (ended := got[2] | got[3]).any():
+            np.testing.assert_array_equal(ours.reset(options={"reset_mask": ended})[0], sync.reset(options={"reset_mask": ended})[0])
+    assert got[1].dtype == np.float64
+    assert ours.np_random_seed == sync.np_random_seed
+    for name in ("episode", "render_mode", "config", "observation_space", "np_random_seed"):
+        assert ours.get_attr(name) == sync.get_attr(name), name
+    for a, b in zip(ours.call("crane_state"), sync.call("crane_state"), strict=True):
+        np.testing.assert_array_equal(a, b)
+
+
+def test_vector_env_call_get_attr_and_set_attr():
+    envs = CraneVectorEnv(2, seed=4)
+    assert envs.np_random_seed == (4, 5)
+    envs.reset(seed=[9, None])
+    assert envs.np_random_seed == (9, 5)
+    assert envs.call("render") == (None, None)  # no render mode
+    envs.set_attr("render_mode", "rgb_array")
+    frames = envs.call("render")
+    assert len(frames) == 2 and frames[0].shape == (400, 800, 3) and envs.get_attr("render_mode") == ("rgb_array", "rgb_array")
+    envs.set_attr("render_mode", [None, None])
+    assert envs.render_mode is None
+    with pytest.raises(AttributeError, match=r"'np_random'.*available are render, episode"):
+        envs.call("np_random")
+    with pytest.raises(AttributeError, match=r"cannot set 'config'.*only render_mode"):
+        envs.set_attr("config", {})
+    with pytest.raises(ValueError, match=r"values: expected one value or 2 \(one per env\), got 3"):
+        envs.set_attr("render_mode", [None] * 3)
+    with pytest.raises(ValueError, match=r"render_mode: expected None or one of \['rgb_array'\], got 'human'"):
+        envs.set_attr("render_mode", "human")
 
 
 def test_reset_mask_resets_only_masked_envs():

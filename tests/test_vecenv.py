@@ -23,7 +23,7 @@ def test_same_step_autoreset_with_terminal_observation(short):
     assert dones.all() and obs.dtype == np.float32 and rewards.dtype == np.float32
     for i, info in enumerate(infos):
         assert info["TimeLimit.truncated"] is True
-        assert info["cause"] == "time_limit" and info["is_success"] is False
+        assert CraneEnv.metadata["causes"][info["cause"]] == "time_limit" and info["is_success"] is False
         terminal = info["terminal_observation"]
         assert terminal[-1] == 0.0 and obs[i, -1] == 1.0
         # The terminal observation continues the old episode.

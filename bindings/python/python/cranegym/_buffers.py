@@ -9,10 +9,18 @@ import numpy.typing as npt
 
 from cranegym import _native
 
-__all__ = ["CAUSES", "INFO_FIELDS", "NativeBatch", "StepBuffers", "as_actions"]
+__all__ = ["CAUSES", "INFO_FIELDS", "INFO_KEYS", "NativeBatch", "StepBuffers", "as_actions"]
 
-CAUSES: list[str] = _native.cause_names()
-INFO_FIELDS: list[str] = list(_native.INFO_FIELDS)
+# The episode-end causes by code (`Cause` in env/src/task.rs): info["cause"]
+# holds the code, 0 ("running") on every step that does not end an episode.
+CAUSES: tuple[str, ...] = tuple(_native.cause_names())
+# The fields of the info row the core writes per env and step.
+INFO_FIELDS: tuple[str, ...] = tuple(_native.INFO_FIELDS)
+# The keys of every step's info: the row's fields and `is_success`.
+INFO_KEYS: tuple[str, ...] = (*INFO_FIELDS, "is_success")
+# Fields that count, as integers; the other fields are floats.
+_INTEGER_FIELDS = ("cause", "episode_length")
+_SUCCESS = CAUSES.index("success")
 
 
 # The native batches a step writes through: in process or served, one interface.
@@ -74,12 +82,32 @@ class StepBuffers:
         """The indices of the envs whose episode ended at this step."""
         return np.flatnonzero(self.terminated | self.truncated)
 
-    def episode_info(self, index: int) -> dict[str, Any]:
-        """Env ``index``'s episode summary, for an env whose episode ended."""
-        row = self.infos[index]
-        info: dict[str, Any] = {name: float(value) for name, value in zip(INFO_FIELDS[1:], row[1:], strict=True)}
-        info["episode_length"] = int(row[2])
-        cause = CAUSES[int(row[0])]
-        info["cause"] = cause
-        info["is_success"] = cause == "success"
+    def stepped(self) -> npt.NDArray[np.bool_]:
+        """Where the env stepped, rather than being reset by a next-step autoreset.
+
+        A step counts at least one step of its episode; the reset's row is
+        the new episode's start, with none.
+        """
+        return self.infos[:, INFO_FIELDS.index("episode_length")] > 0
+
+    def info_columns(self) -> dict[str, npt.NDArray[Any]]:
+        """Every env's info (:data:`INFO_KEYS`) as one array per key, fresh arrays.
+
+        ``cause`` and ``episode_length`` are ``int64``, ``is_success``
+        ``bool``, the rest ``float64``: the dtypes gymnasium's vector envs
+        give the Python ``int``, ``bool`` and ``float`` of :meth:`info`.
+        """
+        columns: dict[str, npt.NDArray[Any]] = {}
+        for j, name in enumerate(INFO_FIELDS):
+            column = self.infos[:, j]
+            columns[name] = column.astype(np.int64) if name in _INTEGER_FIELDS else column.copy()
+        columns["is_success"] = columns["cause"] == _SUCCESS
+        return columns
+
+    def info(self, index: int) -> dict[str, Any]:
+        """Env ``index``'s info (:data:`INFO_KEYS`): the episode so far, its summary where it ended."""
+        info: dict[str, Any] = {}
+        for name, value in zip(INFO_FIELDS, self.infos[index], strict=True):
+            info[name] = int(value) if name in _INTEGER_FIELDS else float(value)
+        info["is_success"] = info["cause"] == _SUCCESS
         return info

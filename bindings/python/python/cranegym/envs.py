@@ -9,6 +9,7 @@ import numpy as np
 
 from cranegym import _native
 from cranegym._adapter import BatchAdapter, InProcess
+from cranegym._buffers import CAUSES
 from cranegym._seeding import check_seed, reset_options
 
 __all__ = ["CraneEnv"]
@@ -125,21 +126,27 @@ class CraneEnv(gym.Env[np.ndarray, np.ndarray]):
     ## Episode End
 
     - Terminated, success: payload within 0.2 m of the target, ``θ_eq <
-      0.01 rad`` and the drives at rest (below 5 % of their top speed), held for 3 s (``info["cause"] ==
-      "success"``).
-    - Terminated, fault: the trolley hits an end stop (``"end_stop"``), a
-      swing angle exceeds 0.1 rad (``"swing_limit"``), or the state leaves
-      the model's domain (``"invalid_state"``).
-    - Truncated: the 60 s time limit (``"time_limit"``).
+      0.01 rad`` and the drives at rest (below 5 % of their top speed), held
+      for 3 s (cause 1, ``"success"``).
+    - Terminated, fault: the trolley hits an end stop (3, ``"end_stop"``), a
+      swing angle exceeds 0.1 rad (4, ``"swing_limit"``), or the state leaves
+      the model's domain (5, ``"invalid_state"``).
+    - Truncated: the 60 s time limit (2, ``"time_limit"``).
 
     The control period is 0.1 s (10 Hz, 20 to 60 samples per swing period of
     the 5-30 m ropes) and an episode lasts at most 600 steps: the longest
     default move, 6 m of trolley travel at 10 m/min, takes 36 s.
 
-    The ending step's ``info`` holds ``cause``, ``is_success``,
-    ``episode_return``, ``episode_length``, ``final_position_error`` [m],
-    ``residual_swing`` [rad], ``residual_swing_mm``, ``peak_swing`` [rad] and
-    ``episode_time`` [s]; other steps' infos are empty.
+    Every step's ``info`` holds the same numeric keys, so that replay
+    buffers can store them: ``cause`` (the code above, 0 while the episode
+    runs; ``metadata["causes"][code]`` is its name), ``is_success``,
+    ``episode_return``, ``episode_length`` (steps), ``final_position_error``
+    (the payload's distance to the target [m]), ``residual_swing`` (its
+    equivalent swing amplitude [rad]), ``residual_swing_mm`` (that amplitude
+    as the payload's excursion [mm]), ``peak_swing`` [rad] and
+    ``episode_time`` [s]: the episode so far, on the ending step its
+    summary. The distance and swing are NaN only for ``"invalid_state"``.
+    ``reset`` returns an empty info.
 
     ## Arguments
 
@@ -162,10 +169,12 @@ class CraneEnv(gym.Env[np.ndarray, np.ndarray]):
 
     - v0: initial version. Before the first release it gained the fine
       position errors (entries 15-18), the rope-length estimate ``l̂`` and the
-      residual action mode (``task={"action_mode": "residual"}``).
+      residual action mode (``task={"action_mode": "residual"}``), and
+      every step's info the same numeric keys (``cause`` a code; before, the
+      keys came on the ending step only, with ``cause`` a name).
     """
 
-    metadata = {"render_modes": ["rgb_array"], "render_fps": 10}
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 10, "causes": CAUSES}
 
     def __init__(self, config: str = "polar_crane", render_mode: str | None = None, **overrides: Any) -> None:
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
@@ -204,13 +213,10 @@ class CraneEnv(gym.Env[np.ndarray, np.ndarray]):
             raise _native.StateError("call reset() before step()")
         buffers = self._batch.step(self._batch.actions(action))
         terminated, truncated = bool(buffers.terminated[0]), bool(buffers.truncated[0])
-        info: dict[str, Any] = {}
-        if terminated or truncated:
-            info = buffers.episode_info(0)
-            self._needs_reset = True
+        self._needs_reset = terminated or truncated
         if self.render_mode is not None:
             self._trace.append(self.crane_state)
-        return buffers.observations[0], float(buffers.rewards[0]), terminated, truncated, info
+        return buffers.observations[0], float(buffers.rewards[0]), terminated, truncated, buffers.info(0)
 
     def render(self) -> np.ndarray | None:
         if self.render_mode is None:

@@ -30,7 +30,8 @@ class CraneVecEnv(VecEnv):
     is true, the returned observation is the new episode's first, and
     ``infos[i]`` holds ``terminal_observation`` (the old episode's last),
     ``TimeLimit.truncated`` (ended by the time limit rather than terminated),
-    ``is_success`` and the episode summary (``cause``, ``episode_return``,
+    ``is_success`` and the episode summary (``cause``, the numeric code of
+    :class:`cranegym.CraneEnv`'s infos, ``episode_return``,
     ``final_position_error``, ``residual_swing`` ...) in a fresh dict. The
     other entries are one shared, read-only empty mapping (``NO_INFO``):
     reading them works as for an empty dict, writing raises ``TypeError``.
@@ -90,7 +91,7 @@ class CraneVecEnv(VecEnv):
         self._actions = None
         infos: list[Mapping[str, Any]] = [NO_INFO] * self.num_envs
         for i in buffers.ended():
-            info = buffers.episode_info(i)
+            info = buffers.info(i)
             info["terminal_observation"] = buffers.final_observations[i]
             info["TimeLimit.truncated"] = bool(buffers.truncated[i] and not buffers.terminated[i])
             infos[i] = info

@@ -6,10 +6,12 @@ from typing import Any, SupportsIndex
 
 import gymnasium as gym
 import numpy as np
+import numpy.typing as npt
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from cranegym._adapter import BatchAdapter, BatchFactory, InProcess
+from cranegym._buffers import CAUSES
 from cranegym._seeding import reset_options
 
 __all__ = ["CraneVectorEnv"]
@@ -38,11 +40,29 @@ class CraneVectorEnv(VectorEnv):
     ``SAME_STEP`` — the ending step resets at once and puts the last
     observation in ``infos["final_obs"]`` and the episode summary in
     ``infos["final_info"]``; ``DISABLED`` — reset ended envs yourself with
-    ``reset_mask``. Episode summaries (``cause``, ``episode_return`` ...) are
-    in ``infos`` with gymnasium's ``_key`` masks, only for envs that ended.
+    ``reset_mask``.
+
+    ``infos`` are those of a ``SyncVectorEnv`` of :class:`cranegym.CraneEnv`:
+    every key of a step's info (``cause``, ``episode_return`` ...: the
+    episode so far, numeric) as one array over the envs with its ``_key``
+    mask, true where the env stepped — false where it was reset instead
+    (the next-step reset step, or under ``SAME_STEP`` the ending step, whose
+    info is in ``final_info``), and zero there. Rewards are ``float64``.
+
+    ``call``, ``get_attr`` and ``set_attr`` follow ``SyncVectorEnv``: one
+    value per env of ``render`` (the frames), ``episode``, ``crane_state``,
+    ``np_random_seed``, ``render_mode``, ``config``, ``observation_space``
+    and ``action_space``; only ``render_mode`` can be set, one value for
+    all envs. ``np_random_seed`` is the envs' seeds, ``(s, s + 1, ...)``
+    after ``reset(seed=s)`` or from the constructor's ``seed``.
     """
 
-    metadata = {"render_modes": ["rgb_array"], "render_fps": 10, "autoreset_mode": AutoresetMode.NEXT_STEP}
+    metadata = {
+        "render_modes": ["rgb_array"],
+        "render_fps": 10,
+        "autoreset_mode": AutoresetMode.NEXT_STEP,
+        "causes": CAUSES,
+    }
 
     def __init__(
         self,
@@ -79,6 +99,8 @@ class CraneVectorEnv(VectorEnv):
         self.render_mode = render_mode
         self._seed = seed
         self._reset_once = False
+        # Env i's stream's seed: the constructor seeds the batch seed + i.
+        self._env_seeds = [seed + i for i in range(num_envs)]
         self._observations = np.zeros((num_envs, self._batch.observation_size), dtype=np.float32)
 
     @property
@@ -100,19 +122,39 @@ class CraneVectorEnv(VectorEnv):
         observations = self._observations.copy()
         self._batch.reset(observations, seed, mask)
         self._observations = observations
+        self._record_seeds(seed, mask)
         return observations, {}
+
+    def _record_seeds(self, seed: int | list[int | None] | None, mask: Any) -> None:
+        """Notes the seeds a (checked) reset gave its envs, for :attr:`np_random_seed`."""
+        if seed is None:
+            return
+        seeds = [int(seed) + i for i in range(self.num_envs)] if isinstance(seed, int | np.integer) else list(seed)
+        for i, s in enumerate(seeds):
+            if s is not None and (mask is None or mask[i]):
+                self._env_seeds[i] = int(s)
+
+    @property
+    def np_random_seed(self) -> tuple[int, ...]:  # type: ignore[override]  # one seed per env, as SyncVectorEnv's
+        """The seed of each env's stream: ``(s, s + 1, ...)`` after ``reset(seed=s)``."""
+        return tuple(self._env_seeds)
 
     def step(self, actions: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
         buffers = self._batch.step(self._batch.actions(actions))
-        infos: dict[str, Any] = {}
-        for i in buffers.ended():
-            info = buffers.episode_info(i)
-            if self.autoreset_mode == AutoresetMode.SAME_STEP:
-                infos = self._add_info(infos, {"final_obs": buffers.final_observations[i], "final_info": info}, i)
-            else:
-                infos = self._add_info(infos, info, i)
+        columns = buffers.info_columns()
+        stepped = buffers.stepped()
+        if self.autoreset_mode == AutoresetMode.SAME_STEP:
+            ended = buffers.terminated | buffers.truncated
+            infos = _batched(columns, stepped & ~ended)
+            if ended.any():
+                final_obs = np.full(self.num_envs, None, dtype=object)
+                for i in np.flatnonzero(ended):
+                    final_obs[i] = buffers.final_observations[i]
+                infos.update(final_obs=final_obs, _final_obs=ended, final_info=_batched(columns, ended), _final_info=ended.copy())
+        else:
+            infos = _batched(columns, stepped)
         self._observations = buffers.observations
-        return buffers.observations, buffers.rewards, buffers.terminated, buffers.truncated, infos
+        return buffers.observations, buffers.rewards.astype(np.float64), buffers.terminated, buffers.truncated, infos
 
     def render(self) -> tuple[np.ndarray, ...] | None:
         if not self._batch.in_process:
@@ -133,3 +175,70 @@ class CraneVectorEnv(VectorEnv):
     def crane_states(self) -> np.ndarray:
         """Mechanical states of all envs, shape ``(num_envs, 10)``."""
         return self._batch.states()
+
+    def call(self, name: str, *args: Any, **kwargs: Any) -> tuple[Any, ...]:
+        """Each env's ``name`` (:class:`cranegym.CraneEnv`'s), called with the arguments if a method.
+
+        ``render`` gives the frames (``None`` each without a render mode, or
+        remote); ``episode``, ``crane_state``, ``np_random_seed``,
+        ``render_mode``, ``config``, ``observation_space`` and
+        ``action_space`` their per-env values. The envs are lanes of a Rust
+        batch, so nothing else is reachable: other names raise
+        :class:`AttributeError`.
+        """
+        match name:
+            case "render":
+                frames = self.render(*args, **kwargs)
+                return (None,) * self.num_envs if frames is None else frames
+            case "episode":
+                return tuple(self.episode(i) for i in range(self.num_envs))
+            case "crane_state":
+                return tuple(self.crane_states)
+            case "np_random_seed":
+                return self.np_random_seed
+            case "render_mode" | "config":
+                return (getattr(self, name),) * self.num_envs
+            case "observation_space" | "action_space":
+                return (getattr(self, f"single_{name}"),) * self.num_envs
+        raise AttributeError(f"{type(self).__name__} envs have no attribute {name!r}: available are {', '.join(_PER_ENV)}")
+
+    def get_attr(self, name: str) -> tuple[Any, ...]:
+        """Each env's ``name``, as :meth:`call` gives it."""
+        return self.call(name)
+
+    def set_attr(self, name: str, values: list[Any] | tuple[Any, ...] | Any) -> None:
+        """Sets ``name`` of the envs: one value for all, or a list or tuple of one per env.
+
+        Only ``render_mode`` can be set (the envs share one, so the values
+        must agree): the rest is the batch's config.
+        """
+        if name != "render_mode":
+            raise AttributeError(f"{type(self).__name__} cannot set {name!r}: only render_mode can be set; the rest is the config's")
+        if not isinstance(values, list | tuple):
+            values = [values] * self.num_envs
+        if len(values) != self.num_envs:
+            raise ValueError(f"values: expected one value or {self.num_envs} (one per env), got {len(values)}")
+        value = values[0]
+        if any(v != value for v in values):
+            raise ValueError(f"values: the envs share one render_mode, got {list(values)!r}")
+        check_render_mode(value)
+        self.render_mode = value
+
+
+# What `CraneVectorEnv.call` reaches of each env.
+_PER_ENV = ("render", "episode", "crane_state", "np_random_seed", "render_mode", "config", "observation_space", "action_space")
+
+
+def _batched(columns: dict[str, npt.NDArray[Any]], mask: npt.NDArray[np.bool_]) -> dict[str, Any]:
+    """The infos of the envs where ``mask`` is true, batched as ``SyncVectorEnv`` batches them.
+
+    Each key's values, zero (false) for the other envs, and its ``_key``
+    mask; no keys where no env has an info.
+    """
+    if not mask.any():
+        return {}
+    infos: dict[str, Any] = {}
+    for name, column in columns.items():
+        infos[name] = np.where(mask, column, np.zeros_like(column))
+        infos[f"_{name}"] = mask.copy()
+    return infos
