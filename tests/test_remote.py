@@ -12,6 +12,7 @@ import uuid
 
 import numpy as np
 import pytest
+from test_envs import assert_infos_equal
 
 import cranegym
 from cranegym import CraneVecEnv, CraneVectorEnv, RemoteVecEnv, RemoteVectorEnv
@@ -66,10 +67,12 @@ def test_remote_vector_env_equals_the_in_process_one(service, short):
     local = CraneVectorEnv(4, autoreset_mode="SameStep", **short)
     np.testing.assert_array_equal(remote.reset(seed=5)[0], local.reset(seed=5)[0])
     mask = np.array([True, False, True, False])
-    for a in actions(4, 35, 1):
+    for k, a in enumerate(actions(4, 35, 1)):
         r, l = remote.step(a), local.step(a)
         for x, y in zip(r[:4], l[:4], strict=True):
             np.testing.assert_array_equal(x, y)
+        # The dense info rows the server sends: the same infos, final ones included.
+        assert_infos_equal(r[4], l[4], f"step {k}")
     np.testing.assert_array_equal(remote.reset(options={"reset_mask": mask})[0], local.reset(options={"reset_mask": mask})[0])
     remote.close()
 
