@@ -10,7 +10,7 @@ export PYO3_PYTHON := $(abspath $(PY))
 export VIRTUAL_ENV := $(abspath $(VENV))
 export PATH := $(abspath $(BIN)):$(PATH)
 
-.PHONY: all install demo curves test test-rust lint-python test-python bench bench-remote bench-ray tune soak reproduce clean
+.PHONY: all install demo curves test test-rust lint-python test-python test-core bench bench-remote bench-ray tune soak reproduce clean
 
 all: demo
 
@@ -63,7 +63,19 @@ test-python: install lint-python
 	$(PY) -c "import hypothesis" 2>/dev/null || $(PY) -m pip install --quiet "hypothesis>=6.100"
 	$(PY) -m pytest tests -q
 
-test: test-rust test-python
+# The core install alone, as `pip install ./bindings/python` gives it: this
+# tree's wheel (the extension built by `install`, linked again) in a venv
+# without extras, and the core-install suite (tests/core; the main suite
+# skips it).
+CORE := .venv-core
+test-core: install
+	rm -rf $(CORE) target/wheels-core
+	$(PYTHON) -m venv $(CORE)
+	cd bindings/python && $(abspath $(BIN))/maturin build --release --quiet --out $(abspath target/wheels-core)
+	$(CORE)/bin/python -m pip install --quiet target/wheels-core/*.whl "pytest>=8"
+	cd tests/core && $(abspath $(CORE))/bin/python -m pytest -q -p no:cacheprovider .
+
+test: test-rust test-python test-core
 
 bench: install
 	$(PY) -m agents.bench
@@ -89,4 +101,4 @@ soak: install
 	$(PY) -m agents.bench.soak
 
 clean:
-	rm -rf $(VENV) target
+	rm -rf $(VENV) $(CORE) target

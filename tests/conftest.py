@@ -2,6 +2,10 @@
 
 import pytest
 
+# The core-install suite runs in a venv of its own, without the extras
+# (`make test-core`); this suite's venv has them all.
+collect_ignore = ["core"]
+
 # Episodes that end quickly: the start is the target (success after the 3 s
 # hold), or a hard push breaks a tight swing limit.
 AT_TARGET = {

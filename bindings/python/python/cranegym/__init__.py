@@ -8,8 +8,8 @@ stable-baselines3 interfaces:
 - :class:`CraneEnv`: a ``gymnasium.Env`` (ids ``cranegym/PolarCrane-v0`` and
   ``cranegym/TowerCrane-v0``);
 - :class:`CraneVectorEnv`: a ``gymnasium.vector.VectorEnv``;
-- :class:`CraneVecEnv`: a stable-baselines3 ``VecEnv`` (needs
-  ``stable-baselines3``);
+- :class:`CraneVecEnv`: a stable-baselines3 ``VecEnv`` (needs the
+  ``train`` extra, ``pip install 'cranegym[train]'``);
 - :class:`RemoteVecEnv`, :class:`RemoteVectorEnv`: the same, served by a
   shared-memory server (``cranegym serve``); :func:`server` starts one.
 """
@@ -35,6 +35,7 @@ from cranegym._native import (
     preset_text,
     presets,
 )
+from cranegym._optional import require
 from cranegym.envs import CraneEnv
 from cranegym.simulation import simulate
 from cranegym.vector import CraneVectorEnv
@@ -81,12 +82,13 @@ register_envs()
 
 
 def __getattr__(name: str) -> Any:
-    # stable-baselines3 (and torch) load only when its VecEnv is asked for.
-    if name == "CraneVecEnv":
-        from cranegym.sb3 import CraneVecEnv
+    # stable-baselines3 (and torch) load only when its VecEnvs are asked for.
+    if name in ("CraneVecEnv", "RemoteVecEnv"):
+        require("stable_baselines3", f"cranegym.{name}")
+        from cranegym import sb3
 
-        return CraneVecEnv
-    if name in ("RemoteVecEnv", "RemoteVectorEnv", "server"):
+        return getattr(sb3, name)
+    if name in ("RemoteVectorEnv", "server"):
         from cranegym import remote
 
         return getattr(remote, name)

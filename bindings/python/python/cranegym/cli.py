@@ -1,7 +1,8 @@
 """The ``cranegym`` command line.
 
 - ``cranegym evaluate --suites nominal tower --controllers unshaped zv runs/ppo --episodes 1000 --seed 0 --out DIR``
-  writes ``DIR/results.csv``, ``DIR/results.md`` and the plots;
+  writes ``DIR/results.csv`` and ``DIR/results.md``, prints the tables, then
+  writes the plots (``--no-plots``: not; the plots need the ``plot`` extra);
 - ``cranegym render --controller zv --out rollout.gif`` renders one episode;
 - ``cranegym serve --service NAME --threads N`` serves environments over shared memory;
 - ``cranegym presets`` lists the env presets and suites.
@@ -14,6 +15,7 @@ traceback instead.
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import time
 from collections.abc import Callable
@@ -31,13 +33,20 @@ def _evaluate(args: argparse.Namespace) -> int:
     start = time.perf_counter()
     results = evaluation.evaluate(args.controllers, args.suites, args.episodes, args.seed, args.threads)
     elapsed = time.perf_counter() - start
+    out = Path(args.out)
+    # The tables first, on the core install too; the plots need the plot extra.
+    tables = evaluation.write_tables(results, out)
+    print(evaluation.markdown(results))
+    print(f"Evaluated {len(results.controllers)} controllers x {len(results.suites)} suites x {args.episodes} scenarios in {elapsed:.1f} s")
+    print("Wrote " + ", ".join(str(p) for p in tables))
+    if args.no_plots:
+        return 0
+    from cranegym import plots
+
     curves = None
     if args.sensitivity:
         curves = evaluation.sensitivity(args.controllers, episodes=min(args.episodes, 200), seed=args.seed)
-    paths = evaluation.write_report(results, Path(args.out), curves)
-    print(evaluation.markdown(results))
-    print(f"Evaluated {len(results.controllers)} controllers x {len(results.suites)} suites x {args.episodes} scenarios in {elapsed:.1f} s")
-    print("Wrote " + ", ".join(str(p) for p in paths))
+    print("Wrote " + ", ".join(str(p) for p in plots.write_all(results, out, curves)))
     return 0
 
 
@@ -90,8 +99,9 @@ def _integer(low: int, high: int | None = None) -> Callable[[str], int]:
 # types and files. Anything else is a bug and keeps its traceback.
 def _bad_input() -> tuple[type[BaseException], ...]:
     from cranegym import _native
+    from cranegym._optional import MissingExtra
 
-    return (ValueError, TypeError, OSError, KeyError, _native.StateError, _native.SimulationError, _native.RemoteError)
+    return (ValueError, TypeError, OSError, KeyError, MissingExtra, _native.StateError, _native.SimulationError, _native.RemoteError)
 
 
 def _presets(_: argparse.Namespace) -> int:
@@ -112,19 +122,24 @@ def main(argv: list[str] | None = None) -> int:
     commands = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
     seed = _integer(0, 2**64 - 1)
 
-    evaluate = commands.add_parser("evaluate", help="paired evaluation of controllers on scenario suites")
-    evaluate.add_argument("--suites", nargs="+", default=["nominal"])
+    from cranegym import evaluation
+
+    evaluate = commands.add_parser(
+        "evaluate", help="paired evaluation of controllers on scenario suites", formatter_class=argparse.ArgumentDefaultsHelpFormatter
+    )
+    evaluate.add_argument("--suites", nargs="+", default=["nominal"], help=f"scenario suites, of: {', '.join(evaluation.suites())}")
     evaluate.add_argument(
         "--controllers",
         nargs="+",
-        default=["unshaped", "zv", "zvd", "zvdd", "ei", "ei2"],
-        help="shaper names, policy.json files or training run folders",
+        default=list(evaluation.RUST_OPERATORS),
+        help=f"built-in controllers ({', '.join(evaluation.BASELINES)}), policy.json files or training run folders",
     )
     evaluate.add_argument("--episodes", type=_integer(1, _native.MAX_EPISODES), default=100)
     evaluate.add_argument("--seed", type=seed, default=0)
     evaluate.add_argument("--threads", type=_integer(1, _native.MAX_THREADS), default=None)
     evaluate.add_argument("--out", default="results/evaluation")
     evaluate.add_argument("--sensitivity", action="store_true", help="also plot residual swing vs rope-length error")
+    evaluate.add_argument("--no-plots", action="store_true", help="write and print the tables only (no plot extra needed)")
     evaluate.set_defaults(run=_evaluate)
 
     render = commands.add_parser("render", help="render one episode to an animated GIF")
@@ -155,7 +170,14 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     np.set_printoptions(precision=4)
     try:
-        return args.run(args)
+        status: int = args.run(args)
+        sys.stdout.flush()  # inside the try: a closed pipe shows here
+        return status
+    except BrokenPipeError:
+        # The reader closed the pipe (`cranegym presets | head -1`): end
+        # quietly, and keep the interpreter's final flush off the closed pipe.
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 1
     except _bad_input() as e:
         if args.debug:
             raise

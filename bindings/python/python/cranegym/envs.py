@@ -11,6 +11,7 @@ from cranegym import _native
 from cranegym._adapter import BatchAdapter, InProcess
 from cranegym._buffers import CAUSES
 from cranegym._seeding import check_seed, reset_options
+from cranegym.render import RENDER_MODES, check_render_mode
 
 __all__ = ["CraneEnv"]
 
@@ -174,11 +175,10 @@ class CraneEnv(gym.Env[np.ndarray, np.ndarray]):
       keys came on the ending step only, with ``cause`` a name).
     """
 
-    metadata = {"render_modes": ["rgb_array"], "render_fps": 10, "causes": CAUSES}
+    metadata = {"render_modes": RENDER_MODES, "render_fps": 10, "causes": CAUSES}
 
     def __init__(self, config: str = "polar_crane", render_mode: str | None = None, **overrides: Any) -> None:
-        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ValueError(f"render_mode: expected None or one of {self.metadata['render_modes']}, got {render_mode!r}")
+        check_render_mode(render_mode)
         self._batch = BatchAdapter(InProcess(num_threads=1), config, 1, 0, "disabled", overrides)
         self.config: dict[str, Any] = self._batch.config
         self.observation_space = self._batch.observation_space

@@ -1,4 +1,4 @@
-"""Plots of evaluation results (matplotlib, written as PNG)."""
+"""Plots of evaluation results (matplotlib, the ``plot`` extra; written as PNG)."""
 
 from __future__ import annotations
 
@@ -7,6 +7,8 @@ from types import ModuleType
 from typing import TYPE_CHECKING
 
 import numpy as np
+
+from cranegym._optional import require
 
 __all__ = ["COLUMN", "sensitivity", "settle_times", "swing_vs_time", "write_all"]
 
@@ -20,7 +22,7 @@ COLUMN = {
 
 
 def _pyplot() -> ModuleType:
-    import matplotlib
+    matplotlib = require("matplotlib", "plotting")
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt

@@ -1,6 +1,7 @@
 """Environments served by a shared-memory server in another process.
 
-:class:`RemoteVecEnv` and :class:`RemoteVectorEnv` have the contracts — and,
+:class:`RemoteVectorEnv` and :class:`cranegym.RemoteVecEnv` (in
+:mod:`cranegym.sb3`, with stable-baselines3) have the contracts — and,
 for the same seed, the trajectories — of :class:`cranegym.CraneVecEnv` and
 :class:`cranegym.CraneVectorEnv`; their envs live in a ``cranegym serve``
 process (or the ``cranegym-server`` binary) and are stepped through iceoryx2
@@ -12,7 +13,10 @@ and is not exposed.
 :func:`server` starts a private server for a script::
 
     with cranegym.server() as service:
-        venv = cranegym.RemoteVecEnv(1024, service=service)
+        venv = cranegym.RemoteVectorEnv(1024, service=service)
+
+Neither the server nor :class:`RemoteVectorEnv` needs more than the core
+install.
 """
 
 from __future__ import annotations
@@ -29,39 +33,19 @@ from gymnasium.vector import AutoresetMode
 
 from cranegym import _native
 from cranegym._adapter import Served
-from cranegym.sb3 import CraneVecEnv
 from cranegym.vector import CraneVectorEnv
 
-__all__ = ["RemoteVecEnv", "RemoteVectorEnv", "server"]
-
-
-class RemoteVecEnv(CraneVecEnv):
-    """A stable-baselines3 ``VecEnv`` whose envs run in a ``cranegym serve`` process.
-
-    Args:
-        num_envs, config, seed, **overrides: as for :class:`cranegym.CraneVecEnv`.
-        service: the server's service name.
-        timeout: seconds to wait for the server at connection and for each response.
-        spin_us: busy-poll this long for a response before blocking (lower latency for small batches).
-    """
-
-    def __init__(
-        self,
-        num_envs: int = 1,
-        config: str = "polar_crane",
-        seed: int = 0,
-        service: str = "cranegym",
-        timeout: float = 5.0,
-        spin_us: int = 50,
-        **overrides: Any,
-    ) -> None:
-        self._open(Served(service, timeout, spin_us), num_envs, config, seed, None, overrides)
+__all__ = ["RemoteVectorEnv", "server"]
 
 
 class RemoteVectorEnv(CraneVectorEnv):
     """A gymnasium ``VectorEnv`` whose envs run in a ``cranegym serve`` process.
 
-    Args: as for :class:`RemoteVecEnv`, and ``autoreset_mode`` as for :class:`cranegym.CraneVectorEnv`.
+    Args:
+        num_envs, config, seed, autoreset_mode, **overrides: as for :class:`cranegym.CraneVectorEnv`.
+        service: the server's service name.
+        timeout: seconds to wait for the server at connection and for each response.
+        spin_us: busy-poll this long for a response before blocking (lower latency for small batches).
     """
 
     def __init__(

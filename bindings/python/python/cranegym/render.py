@@ -1,5 +1,5 @@
 """RGB frames of the crane: a top view of rail, bridge, trolley and payload,
-and a side view of rope and swing (needs matplotlib)."""
+and a side view of rope and swing (needs matplotlib, the ``plot`` extra)."""
 
 from __future__ import annotations
 
@@ -8,9 +8,24 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["render_frame"]
+from cranegym._optional import available, require
+
+__all__ = ["RENDER_MODES", "check_render_mode", "render_frame"]
 
 WIDTH, HEIGHT, DPI = 800, 400, 100
+# The render modes the envs advertise: ``rgb_array`` only where it can work,
+# so that gymnasium's checkers do not render on a core install.
+RENDER_MODES: list[str] = ["rgb_array"] if available("matplotlib") else []
+
+
+def check_render_mode(render_mode: str | None) -> str | None:
+    """``render_mode`` if it is ``None`` or one of :data:`RENDER_MODES`; else a
+    ``ValueError`` naming the value, the modes and, for ``rgb_array`` on a
+    core install, the extra."""
+    if render_mode is None or render_mode in RENDER_MODES:
+        return render_mode
+    hint = "; rgb_array needs matplotlib: pip install 'cranegym[plot]'" if render_mode == "rgb_array" else ""
+    raise ValueError(f"render_mode: expected None or one of {RENDER_MODES}, got {render_mode!r}{hint}")
 
 
 def _payload_xy(state: np.ndarray) -> tuple[float, float, float]:
@@ -28,6 +43,7 @@ def render_frame(
     trace: Sequence[np.ndarray] | np.ndarray = (),
 ) -> np.ndarray:
     """One ``(400, 800, 3)`` uint8 frame for ``state`` (``(φ, r, l, α, β, ...)``)."""
+    require("matplotlib", "rendering (render_mode='rgb_array')")
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 

@@ -1,4 +1,4 @@
-"""Rendering an evaluated episode to an animated GIF."""
+"""Rendering an evaluated episode to an animated GIF (the ``plot`` extra: matplotlib and Pillow)."""
 
 from __future__ import annotations
 
@@ -7,13 +7,14 @@ from typing import Any
 
 from cranegym import _native
 from cranegym._adapter import BatchAdapter, InProcess
+from cranegym._optional import require
 
 __all__ = ["render_rollout"]
 
 
 def render_rollout(controller: Any, out: Path, suite: str = "nominal", seed: int = 0, fps: int = 20, every: int = 5) -> Path:
     """Runs ``controller`` on scenario 0 of ``suite`` (seed ``seed``) and writes every ``every``-th frame to ``out`` (GIF)."""
-    from PIL import Image
+    image = require("PIL.Image", "rendering a GIF")
 
     from cranegym.evaluation import run_controller, suite_definition
     from cranegym.render import render_frame
@@ -29,7 +30,7 @@ def render_rollout(controller: Any, out: Path, suite: str = "nominal", seed: int
     batch = BatchAdapter(InProcess(num_threads=1), definition["config"], 1, seed, "disabled", definition.get("overrides") or {})
     target = batch.targets()[0]
     states = trace[:, 1:6]
-    frames = [Image.fromarray(render_frame(batch.config, states[k], target, states[: k + 1])) for k in range(0, len(states), every)]
+    frames = [image.fromarray(render_frame(batch.config, states[k], target, states[: k + 1])) for k in range(0, len(states), every)]
     out.parent.mkdir(parents=True, exist_ok=True)
     frames[0].save(out, save_all=True, append_images=frames[1:], duration=int(1000 / fps), loop=0)
     return out

@@ -1,4 +1,6 @@
-"""The stable-baselines3 ``VecEnv`` interface over the Rust batch."""
+"""The stable-baselines3 ``VecEnv`` interface over the Rust batch, in
+process (:class:`CraneVecEnv`) or served (:class:`RemoteVecEnv`, see
+:mod:`cranegym.remote`); needs the ``train`` extra."""
 
 from __future__ import annotations
 
@@ -10,9 +12,9 @@ import numpy as np
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices
 
 from cranegym import _native
-from cranegym._adapter import BatchAdapter, BatchFactory, InProcess
+from cranegym._adapter import BatchAdapter, BatchFactory, InProcess, Served
 
-__all__ = ["NO_INFO", "PER_ENV", "CraneVecEnv"]
+__all__ = ["NO_INFO", "PER_ENV", "CraneVecEnv", "RemoteVecEnv"]
 
 
 # The info of an env whose episode goes on: one shared, read-only empty
@@ -139,3 +141,26 @@ class CraneVecEnv(VecEnv):
         if self.render_mode != "rgb_array" or not self._batch.in_process:
             return [None for _ in range(self.num_envs)]
         return self._batch.frames()
+
+
+class RemoteVecEnv(CraneVecEnv):
+    """A stable-baselines3 ``VecEnv`` whose envs run in a ``cranegym serve`` process.
+
+    Args:
+        num_envs, config, seed, **overrides: as for :class:`cranegym.CraneVecEnv`.
+        service: the server's service name.
+        timeout: seconds to wait for the server at connection and for each response.
+        spin_us: busy-poll this long for a response before blocking (lower latency for small batches).
+    """
+
+    def __init__(
+        self,
+        num_envs: int = 1,
+        config: str = "polar_crane",
+        seed: int = 0,
+        service: str = "cranegym",
+        timeout: float = 5.0,
+        spin_us: int = 50,
+        **overrides: Any,
+    ) -> None:
+        self._open(Served(service, timeout, spin_us), num_envs, config, seed, None, overrides)

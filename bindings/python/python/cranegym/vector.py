@@ -13,6 +13,7 @@ from gymnasium.vector.utils import batch_space
 from cranegym._adapter import BatchAdapter, BatchFactory, InProcess
 from cranegym._buffers import CAUSES
 from cranegym._seeding import reset_options
+from cranegym.render import RENDER_MODES, check_render_mode
 
 __all__ = ["CraneVectorEnv"]
 
@@ -58,7 +59,7 @@ class CraneVectorEnv(VectorEnv):
     """
 
     metadata = {
-        "render_modes": ["rgb_array"],
+        "render_modes": RENDER_MODES,
         "render_fps": 10,
         "autoreset_mode": AutoresetMode.NEXT_STEP,
         "causes": CAUSES,
@@ -96,7 +97,7 @@ class CraneVectorEnv(VectorEnv):
         self.observation_space = batch_space(self.single_observation_space, num_envs)
         self.action_space = batch_space(self.single_action_space, num_envs)
         self.metadata = {**self.metadata, "autoreset_mode": mode, "render_fps": round(1.0 / self._batch.dt)}
-        self.render_mode = render_mode
+        self.render_mode = check_render_mode(render_mode)
         self._seed = seed
         self._reset_once = False
         # Env i's stream's seed: the constructor seeds the batch seed + i.

@@ -32,7 +32,7 @@ bootstrap confidence intervals.
 """
 
 from cranegym.evaluation.controllers import BASELINES, CONTROLLER_SETTINGS, RUST_OPERATORS, SHAPERS, Policy
-from cranegym.evaluation.report import UNITS, markdown, write_csv, write_report
+from cranegym.evaluation.report import UNITS, markdown, write_csv, write_report, write_tables
 from cranegym.evaluation.results import METRIC_NAMES, TRACE_FIELDS, Outcome, Results
 from cranegym.evaluation.running import evaluate, run_controller, sensitivity
 from cranegym.evaluation.scenarios import suite_definition, suites
@@ -59,4 +59,5 @@ __all__ = [
     "summary",
     "write_csv",
     "write_report",
+    "write_tables",
 ]

@@ -12,7 +12,7 @@ from cranegym.evaluation.results import METRIC_NAMES, Results
 from cranegym.evaluation.scenarios import suites
 from cranegym.evaluation.statistics import summary
 
-__all__ = ["UNITS", "markdown", "write_csv", "write_report"]
+__all__ = ["UNITS", "markdown", "write_csv", "write_report", "write_tables"]
 
 
 UNITS = {
@@ -64,13 +64,16 @@ def write_csv(results: Results, path: Path) -> None:
         writer.writerows(rows)
 
 
-def write_report(results: Results, out: Path, sensitivity_curves: dict[str, np.ndarray] | None = None) -> list[Path]:
-    """Writes ``results.csv``, ``results.md`` and the plots into ``out``; returns the paths."""
-    from cranegym import plots
-
+def write_tables(results: Results, out: Path) -> list[Path]:
+    """Writes ``results.csv`` and ``results.md`` into ``out`` (core install); returns the paths."""
     out.mkdir(parents=True, exist_ok=True)
     write_csv(results, out / "results.csv")
     (out / "results.md").write_text(markdown(results))
-    paths = [out / "results.csv", out / "results.md"]
-    paths += plots.write_all(results, out, sensitivity_curves)
-    return paths
+    return [out / "results.csv", out / "results.md"]
+
+
+def write_report(results: Results, out: Path, sensitivity_curves: dict[str, np.ndarray] | None = None) -> list[Path]:
+    """Writes the tables (:func:`write_tables`) and the plots (the ``plot`` extra) into ``out``; returns the paths."""
+    from cranegym import plots
+
+    return write_tables(results, out) + plots.write_all(results, out, sensitivity_curves)
