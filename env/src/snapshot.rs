@@ -60,7 +60,7 @@ pub(crate) fn encode(config: &EnvConfig, envs: Vec<EnvRecord>, ended: Vec<bool>)
 /// Decodes a snapshot and checks it against `config`: the env records and
 /// ended flags, or an error saying what does not match.
 pub(crate) fn decode(config: &EnvConfig, bytes: &[u8]) -> Result<(Vec<EnvRecord>, Vec<bool>)> {
-    const EXPECTED: &str = "the bytes of Batch::snapshot";
+    const EXPECTED: &str = "the bytes of a batch's snapshot()";
     let body = bytes
         .strip_prefix(MAGIC.as_slice())
         .ok_or_else(|| CraneError::invalid("snapshot", format!("{} bytes without the snapshot header", bytes.len()), EXPECTED))?;

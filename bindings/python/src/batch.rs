@@ -3,34 +3,39 @@
 use cranegym_env::CraneParams;
 use cranegym_env::limits::{MAX_ENVS, MAX_THREADS};
 use cranegym_env::observation_names;
-use cranegym_env::{AutoReset, Batch as CoreBatch, CraneError, StepOutput};
+use cranegym_env::{AutoReset, Batch as CoreBatch, CraneError, EnvConfig, StepOutput};
 use numpy::{PyArray2, PyReadonlyArray1, PyReadonlyArray2, PyReadwriteArray1, PyReadwriteArray2};
 use pyo3::prelude::*;
-use pyo3::types::PyDict;
+use pyo3::types::{PyBytes, PyDict};
 
 use crate::convert::{self, count, matrix};
 use crate::errors::{self, Result, StateError, exclusive, guard};
 use crate::front::{self, Front};
 
+/// The autoreset modes by name.
+const AUTORESET_MODES: [(&str, AutoReset); 3] =
+    [("next_step", AutoReset::NextStep), ("same_step", AutoReset::SameStep), ("disabled", AutoReset::Disabled)];
+
 /// The autoreset mode of its name.
 pub(crate) fn autoreset_mode(name: &str) -> Result<AutoReset> {
-    match name {
-        "next_step" => Ok(AutoReset::NextStep),
-        "same_step" => Ok(AutoReset::SameStep),
-        "disabled" => Ok(AutoReset::Disabled),
-        other => Err(CraneError::UnknownName {
-            kind: "autoreset mode",
-            name: other.to_owned(),
-            expected: "next_step, same_step, disabled".to_owned(),
-        }
-        .into()),
-    }
+    AUTORESET_MODES.iter().find(|(n, _)| *n == name).map(|(_, mode)| *mode).ok_or_else(|| {
+        CraneError::UnknownName { kind: "autoreset mode", name: name.to_owned(), expected: AUTORESET_MODES.map(|(n, _)| n).join(", ") }
+            .into()
+    })
+}
+
+/// The name of an autoreset mode.
+fn autoreset_name(mode: AutoReset) -> &'static str {
+    AUTORESET_MODES.iter().find(|(_, m)| *m == mode).map_or("next_step", |(name, _)| name)
 }
 
 /// A batch of crane environments stepped in one call.
 ///
 /// Buffers are allocated by the caller (the Python wrappers) and written in
-/// place; `step` and `reset` release the GIL.
+/// place; `step` and `reset` release the GIL. It pickles and deep-copies:
+/// `__reduce__` rebuilds it with `Batch.restore` from its config, thread
+/// count, autoreset mode and `snapshot()`, and the copy continues bit for
+/// bit.
 #[pyclass(module = "cranegym._native")]
 pub(crate) struct Batch {
     inner: Option<CoreBatch>,
@@ -192,6 +197,51 @@ impl Batch {
         out.set_item("time", env.state().time)?;
         out.set_item("steps", env.state().steps)?;
         Ok(out)
+    }
+
+    /// The batch's state as bytes: every env's RNG stream, episode and state,
+    /// and which episodes have ended (not the config, threads or autoreset
+    /// mode). `Batch.restore` continues it bit for bit.
+    fn snapshot<'py>(slf: &Bound<'py, Self>, py: Python<'py>) -> Result<Bound<'py, PyBytes>> {
+        let this = exclusive(slf, "environment")?;
+        let batch = this.get()?;
+        let bytes = py.detach(|| guard(|| batch.snapshot()))?;
+        Ok(PyBytes::new(py, &bytes))
+    }
+
+    /// The batch of `snapshot`, a `snapshot()` of a batch whose
+    /// `config_toml` is `config_toml`, on `num_threads` threads with
+    /// `autoreset`. Bytes that are not such a snapshot raise `ConfigError`
+    /// naming what does not match.
+    #[staticmethod]
+    fn restore(
+        py: Python<'_>,
+        config_toml: &str,
+        num_threads: Option<&Bound<'_, PyAny>>,
+        autoreset: &str,
+        snapshot: &[u8],
+    ) -> Result<Self> {
+        let num_threads = threads(num_threads)?;
+        let mode = autoreset_mode(autoreset)?;
+        // Parses the config, decodes the envs and starts the threads: without the GIL.
+        let batch = py.detach(|| {
+            guard(|| EnvConfig::from_toml_str(config_toml).and_then(|config| CoreBatch::restore(config, num_threads, mode, snapshot)))
+        })?;
+        Ok(Self { inner: Some(batch) })
+    }
+
+    /// Pickling and `copy.deepcopy`: `Batch.restore` with the batch's
+    /// config, thread count, autoreset mode and snapshot.
+    #[allow(clippy::type_complexity)]
+    fn __reduce__<'py>(
+        slf: &Bound<'py, Self>,
+        py: Python<'py>,
+    ) -> Result<(Bound<'py, PyAny>, (String, usize, &'static str, Bound<'py, PyBytes>))> {
+        let snapshot = Self::snapshot(slf, py)?;
+        let this = slf.borrow();
+        let batch = this.get()?;
+        let args = (batch.config().to_toml_string(), batch.num_threads(), autoreset_name(batch.autoreset()), snapshot);
+        Ok((py.get_type::<Self>().getattr("restore")?, args))
     }
 
     /// Releases the envs and threads; later calls raise `StateError`.

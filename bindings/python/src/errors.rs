@@ -12,7 +12,9 @@
 //! - `InternalError(RuntimeError)`: a panic in the native code (a bug),
 //!   caught before it reaches Python as pyo3's `PanicException`, a
 //!   `BaseException` that `except Exception` would miss;
-//! - file errors are `OSError` (`FileNotFoundError` for a missing file).
+//! - file errors are `OSError` (`FileNotFoundError` for a missing file);
+//! - pickling or copying a remote batch is a `TypeError`, as for any object
+//!   that cannot be pickled ([`not_picklable`]).
 //!
 //! A server's refusal carries the kind of its error as a status code
 //! (`cranegym_shm::protocol::Status`); the core's errors are given the same
@@ -23,7 +25,7 @@ use cranegym_env::CraneError;
 use cranegym_shm::ShmError;
 use cranegym_shm::protocol::Status;
 use pyo3::create_exception;
-use pyo3::exceptions::{PyConnectionError, PyFileNotFoundError, PyOSError, PyRuntimeError, PyTimeoutError, PyValueError};
+use pyo3::exceptions::{PyConnectionError, PyFileNotFoundError, PyOSError, PyRuntimeError, PyTimeoutError, PyTypeError, PyValueError};
 use pyo3::prelude::*;
 
 create_exception!(cranegym, ConfigError, PyValueError, "An invalid configuration value, name or document.");
@@ -110,6 +112,12 @@ pub fn guard<T, E: Into<Error>>(call: impl FnOnce() -> std::result::Result<T, E>
             Err(InternalError::new_err(format!("internal error in cranegym's native code (please report it): {what}")).into())
         }
     }
+}
+
+/// The `TypeError` of pickling or copying `what`, an object that cannot be:
+/// `why` says why and what to pickle instead.
+pub fn not_picklable(what: &str, why: &str) -> Error {
+    PyTypeError::new_err(format!("cannot pickle '{what}' object: {why}")).into()
 }
 
 /// Exclusive access to an object that one thread steps at a time; a second

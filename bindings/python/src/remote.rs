@@ -17,7 +17,7 @@ use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
 use crate::convert::{self, count};
-use crate::errors::{Result, StateError, exclusive, guard};
+use crate::errors::{self, Result, StateError, exclusive, guard};
 use crate::front::{self, Front};
 
 /// A timeout in seconds as a `Duration`: `Duration::from_secs_f64` panics on
@@ -30,7 +30,8 @@ fn duration(name: &str, seconds: f64) -> Result<Duration> {
         .ok_or_else(|| CraneError::invalid(name, seconds, "a finite time > 0 s (at most about 1.8e19 s)").into())
 }
 
-/// A session on a server: a batch of envs served from another process.
+/// A session on a server: a batch of envs served from another process. It
+/// cannot be pickled or copied (a `TypeError`): its envs stay in the server.
 #[pyclass(module = "cranegym._native")]
 pub struct RemoteBatch {
     client: Option<Client>,
@@ -98,7 +99,7 @@ impl RemoteBatch {
         self.client = None;
         // A dead server has nothing left to free.
         match result {
-            Err(crate::errors::Error::Shm(ShmError::ServerDied(_) | ShmError::NoServer(_))) => Ok(()),
+            Err(errors::Error::Shm(ShmError::ServerDied(_) | ShmError::NoServer(_))) => Ok(()),
             other => other,
         }
     }
@@ -263,6 +264,16 @@ impl RemoteBatch {
     /// Closes the session on the server (it frees the envs) and disconnects.
     fn close(slf: &Bound<'_, Self>, py: Python<'_>) -> Result<()> {
         exclusive(slf, "remote environment")?.close_session(py)
+    }
+
+    /// Refuses pickling and `copy.deepcopy` with a `TypeError`: the envs
+    /// live in the server process, and a copy cannot take them along.
+    fn __reduce__(&self) -> Result<()> {
+        Err(errors::not_picklable(
+            "cranegym._native.RemoteBatch",
+            "a remote env's envs live in the server process, so it cannot be pickled or copied; \
+             pickle a CraneVectorEnv or CraneVecEnv (envs in this process) instead",
+        ))
     }
 
     fn __repr__(&self) -> String {

@@ -1,7 +1,7 @@
 """Type stubs of the Rust extension ``cranegym._native``."""
 
-from collections.abc import Sequence
-from typing import Any, Final, SupportsIndex
+from collections.abc import Callable, Sequence
+from typing import Any, Final, NoReturn, SupportsIndex
 
 import numpy as np
 import numpy.typing as npt
@@ -53,6 +53,8 @@ def simulate(
 ) -> npt.NDArray[np.float64]: ...
 
 class Batch:
+    """An in-process batch; it pickles and deep-copies (``__reduce__``: ``restore`` of its ``snapshot()``)."""
+
     def __init__(
         self,
         config: str = "polar_crane",
@@ -97,10 +99,14 @@ class Batch:
     def states(self) -> npt.NDArray[np.float64]: ...
     def targets(self) -> npt.NDArray[np.float64]: ...
     def episode(self, index: SupportsIndex) -> dict[str, Any]: ...
+    def snapshot(self) -> bytes: ...
+    @staticmethod
+    def restore(config_toml: str, num_threads: int | None, autoreset: str, snapshot: bytes) -> Batch: ...
+    def __reduce__(self) -> tuple[Callable[[str, int, str, bytes], Batch], tuple[str, int, str, bytes]]: ...
     def close(self) -> None: ...
 
 class RemoteBatch:
-    """A batch served by a shared-memory server; the buffers of ``Batch``."""
+    """A batch served by a shared-memory server; the buffers of ``Batch``. Pickling or copying it raises ``TypeError``."""
 
     def __init__(
         self,
@@ -127,6 +133,7 @@ class RemoteBatch:
     def closed(self) -> bool: ...
     @property
     def session(self) -> int: ...
+    def __reduce__(self) -> NoReturn: ...
     def reset(
         self,
         observations: npt.NDArray[np.float32],
