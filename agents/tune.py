@@ -22,8 +22,8 @@ native paired-evaluation score (mean success rate over the selection
 suites, then mean settle time) with its run folder as the trial's
 checkpoint: Tune copies it, from the node that ran it, to
 ``<out>/<name>/<name>_<trial id>/checkpoint_<k>/<name>_<trial id>/`` (the
-last one is kept; the layout ``cranegym evaluate --controllers`` accepts;
-``<name>`` is the preset's). On a cluster ``--out`` must be storage every
+last one is the result's; the layout ``cranegym evaluate --controllers``
+accepts; ``<name>`` is the preset's). On a cluster ``--out`` must be storage every
 node reaches (NFS, or a ``s3://``/``gs://`` URI). The best trial is the one
 with the highest success rate, then the shortest settle time.
 
@@ -351,9 +351,9 @@ def sweep(
             name=preset["name"],
             storage_path=out if "://" in out else str(Path(out).resolve()),
             verbose=1,
+            # Every checkpoint is kept (Tune's default): the experiment state a
+            # restore reads is saved every few seconds and may name an older one.
             failure_config=tune.FailureConfig(max_failures=max_failures),
-            # The latest run folder of a trial holds everything the earlier ones did.
-            checkpoint_config=tune.CheckpointConfig(num_to_keep=1),
         ),
     )
     return fit(tuner)
@@ -366,10 +366,23 @@ def resume_sweep(experiment: str, address: str | None = None) -> tuple[dict[str,
     checkpoints; finished ones are kept as they are.
     """
     experiment = experiment if "://" in experiment else str(Path(experiment).resolve())
-    connect(address)
     record = read_sweep(experiment)
+    before = trial_ids(experiment, record["preset"])
+    connect(address)
     tuner = tune.Tuner.restore(experiment, trainable(record), resume_unfinished=True, resume_errored=True)
-    return record["preset"], fit(tuner)
+    results = fit(tuner)
+    if before and not before & {result.metrics["trial_id"] for result in results}:
+        # Tune logs "Failed to restore the run state" and starts the sweep over when it cannot read its state.
+        raise RuntimeError(f"{experiment}: Tune did not restore the sweep but ran it again from the start (see its log above)")
+    return record["preset"], results
+
+
+def trial_ids(experiment: str, preset: dict[str, Any]) -> set[str]:
+    """The ids of the trials whose folders (``<name>_<trial id>``) are in ``experiment``."""
+    filesystem, path = pyarrow.fs.FileSystem.from_uri(experiment)
+    prefix = f"{preset['name']}_"
+    entries = filesystem.get_file_info(pyarrow.fs.FileSelector(path))
+    return {e.base_name.removeprefix(prefix) for e in entries if e.type == pyarrow.fs.FileType.Directory and e.base_name.startswith(prefix)}
 
 
 def print_results(preset: dict[str, Any], results: tune.ResultGrid) -> None:

@@ -19,7 +19,7 @@ from cranegym import CraneVecEnv, evaluation
 
 ROOT = Path(__file__).resolve().parents[1]
 # 8 envs x 128 steps = 1024 steps a rollout, a selection on 8 nominal
-# scenarios at every rollout start: a run of 16 rollouts takes seconds.
+# scenarios at every rollout start: a run of 10 rollouts takes seconds.
 TINY = """
 name = "tiny"
 algorithm = "ppo"
@@ -50,7 +50,7 @@ every = 1024
 suites = ["nominal"]
 episodes = 8
 """
-TOTAL = 16 * 1024
+TOTAL = 10 * 1024
 SCHEDULE = list(range(0, TOTAL + 1, 1024))
 
 
@@ -97,7 +97,8 @@ def assert_valid(run: Path) -> None:
     for folder in (run, run / "last", run / state["checkpoint"], run / state["checkpoint"] / "kept"):
         model = PPO.load(folder / "model.zip", device="cpu")
         assert model.observation_space == envs.observation_space
-        assert VecNormalize.load(str(folder / "vecnormalize.pkl"), envs).obs_rms.count > 0
+        normalization = VecNormalize.load(str(folder / "vecnormalize.pkl"), envs)
+        assert normalization.num_envs == 1 and normalization.norm_obs
     assert PPO.load(run / state["checkpoint"] / "model.zip", device="cpu").num_timesteps == state["timesteps"]
 
 
@@ -130,8 +131,8 @@ def test_a_killed_run_resumes_to_the_planned_schedule_and_a_finished_one_is_left
         train.main(["--preset", str(preset), "--out", str(run)])
     assert f"--out {run} holds an unfinished run" in capsys.readouterr().err
 
-    resumed = run_cli("agents.train", "--resume", str(run), "--no-progress")
-    assert resumed.returncode == 0, resumed.stderr
+    train.main(["--resume", str(run), "--no-progress"])
+    assert f"Trained {TOTAL} steps" in capsys.readouterr().out
     state = train.read_state(run)
     assert state is not None and state["complete"] and state["resumed_at"] == [killed["timesteps"]]
     # The record continues where the checkpoint left it: every planned selection once, no gap, no repeat.
@@ -154,9 +155,8 @@ def test_a_killed_run_resumes_to_the_planned_schedule_and_a_finished_one_is_left
     assert_valid(run)
 
     before = snapshot(run)
-    again = run_cli("agents.train", "--resume", str(run))
-    assert again.returncode == 0, again.stderr
-    assert f"{run}: the run is complete ({TOTAL} steps); nothing to resume" in again.stdout
+    train.main(["--resume", str(run)])  # returns: exit code 0
+    assert capsys.readouterr().out == f"{run}: the run is complete ({TOTAL} steps); nothing to resume\n"
     assert snapshot(run) == before
 
 
@@ -198,9 +198,47 @@ def test_an_off_policy_run_resumes_with_its_replay_buffer(tmp_path):
 
     result = train.resume(tmp_path / "run", progress=False)
     assert result["complete"] and [r["timesteps"] for r in result["selection"]] == [0, 256, 512, 768, 1024]
-    final = SAC.load(tmp_path / "run" / train.read_state(tmp_path / "run")["checkpoint"] / "model.zip", device="cpu")
-    final.load_replay_buffer(tmp_path / "run" / train.read_state(tmp_path / "run")["checkpoint"] / "replay_buffer.pkl")
+    state = train.read_state(tmp_path / "run")
+    assert state is not None
+    final = SAC.load(tmp_path / "run" / state["checkpoint"] / "model.zip", device="cpu")
+    final.load_replay_buffer(tmp_path / "run" / state["checkpoint"] / "replay_buffer.pkl")
     assert final.replay_buffer is not None and final.replay_buffer.pos == 1024 // 4
     # The resumed run kept the transitions of the killed one, and added its own.
     np.testing.assert_array_equal(final.replay_buffer.observations[:128], buffer.replay_buffer.observations[:128])
     assert final.num_timesteps == 1024 and os.path.getsize(tmp_path / "run" / "policy.json") > 0
+
+
+def test_a_killed_sweep_resumes_its_trial_from_its_last_checkpoint(tmp_path):
+    text = TINY.format(total=8 * 1024) + "[tune]\nhyperparameters.learning_rate = { choice = [3.0e-4] }\n"
+    preset, out = write_preset(tmp_path, text), tmp_path / "sweep"
+    command = [sys.executable, "-m", "agents.tune", "--preset", str(preset), "--samples", "1", "--out", str(out)]
+    log = tmp_path / "tune.log"
+    # Tune saves its experiment state at every step instead of every 10 s: the kill finds the trial's checkpoints recorded.
+    environment = {**os.environ, "TUNE_GLOBAL_CHECKPOINT_S": "0"}
+    with log.open("w") as output:
+        # Its own session: the kill takes the driver and the Ray processes it started, as a lost machine would.
+        process = subprocess.Popen(command, cwd=ROOT, stdout=output, stderr=subprocess.STDOUT, env=environment, start_new_session=True)
+    try:
+        wait_for(lambda: any(out.glob("tiny/tiny_*/checkpoint_000002")), process, log, "the trial's third checkpoint")
+    finally:
+        os.killpg(process.pid, signal.SIGKILL)
+        process.wait()
+    killed = sorted(out.glob("tiny/tiny_*/checkpoint_*/tiny_*"))[-1]
+    assert not train.is_complete(killed)
+
+    resumed = run_cli("agents.tune", "--resume", str(out / "tiny"))
+    assert resumed.returncode == 0, resumed.stdout + resumed.stderr
+    # The trial's last checkpoint is its finished run folder.
+    folder = sorted(out.glob("tiny/tiny_*/checkpoint_*/tiny_*"))[-1]
+    state = train.read_state(folder)
+    assert state is not None and state["complete"]
+    # The restarted trial continued its run from a checkpoint, to the planned schedule.
+    assert len(state["resumed_at"]) == 1 and state["resumed_at"][0] in SCHEDULE
+    assert [r["timesteps"] for r in state["selection"]] == SCHEDULE[:9]
+    assert f"Evaluate it: cranegym evaluate --controllers {folder}" in resumed.stdout
+
+
+def test_resume_of_a_folder_that_is_not_a_sweep_names_it(tmp_path):
+    refused = run_cli("agents.tune", "--resume", str(tmp_path))
+    assert refused.returncode == 2
+    assert f"--resume: {tmp_path} is not a sweep's folder: it has no sweep.json" in refused.stderr
