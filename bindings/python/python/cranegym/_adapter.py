@@ -7,6 +7,11 @@ Every front end — :class:`cranegym.CraneEnv`, :class:`cranegym.CraneVectorEnv`
 or :class:`Served` (``_native.RemoteBatch``, a session on a ``cranegym
 serve`` process). The adapter owns the batch, its config (loaded once, by
 the batch), its spaces and its step buffers.
+
+Pickling and deep copies need nothing here: every attribute pickles as it
+is, and ``_native.Batch`` pickles itself (a snapshot of its envs, restored
+bit for bit), while ``_native.RemoteBatch`` refuses with a ``TypeError`` —
+so every front end gets both behaviours from its batch.
 """
 
 from __future__ import annotations

@@ -172,7 +172,11 @@ class CraneEnv(gym.Env[np.ndarray, np.ndarray]):
       position errors (entries 15-18), the rope-length estimate ``l̂`` and the
       residual action mode (``task={"action_mode": "residual"}``), and
       every step's info the same numeric keys (``cause`` a code; before, the
-      keys came on the ending step only, with ``cause`` a name).
+      keys came on the ending step only, with ``cause`` a name). It
+      pickles and deep-copies (``pickle``, ``copy.deepcopy``, and so
+      ``gym.make``'s wrapped env): the copy continues the trajectory bit for
+      bit (its crane and RNG streams, gymnasium's ``np_random``, the render
+      trace). A closed env raises :class:`cranegym.StateError`.
     """
 
     metadata = {"render_modes": RENDER_MODES, "render_fps": 10, "causes": CAUSES}

@@ -8,7 +8,8 @@ process (or the ``cranegym-server`` binary) and are stepped through iceoryx2
 shared memory. A dead server raises :class:`cranegym.RemoteError` within
 about 50 ms of the next call's wait; Ctrl-C interrupts a waiting call.
 Per-env state (``episode``, ``crane_state``, rendering) stays in the server
-and is not exposed.
+and is not exposed, and the envs cannot be pickled or copied (``TypeError``:
+a copy cannot take the server's envs along; pickle an in-process env).
 
 :func:`server` starts a private server for a script::
 
@@ -46,6 +47,9 @@ class RemoteVectorEnv(CraneVectorEnv):
         service: the server's service name.
         timeout: seconds to wait for the server at connection and for each response.
         spin_us: busy-poll this long for a response before blocking (lower latency for small batches).
+
+    It cannot be pickled or copied (``TypeError``): its envs live in the
+    server process. Pickle a :class:`cranegym.CraneVectorEnv` instead.
     """
 
     def __init__(

@@ -44,7 +44,8 @@ class CraneVecEnv(VecEnv):
     ``get_attr``/``env_method`` reach the per-env values ``episode`` (sampled
     parameters and target), ``crane_state`` and ``target``, and the batch's
     own attributes; ``set_attr`` sets batch-wide attributes such as
-    ``render_mode``.
+    ``render_mode``. It pickles and deep-copies; the copy continues every
+    env's trajectory bit for bit.
     """
 
     def __init__(
@@ -151,6 +152,9 @@ class RemoteVecEnv(CraneVecEnv):
         service: the server's service name.
         timeout: seconds to wait for the server at connection and for each response.
         spin_us: busy-poll this long for a response before blocking (lower latency for small batches).
+
+    It cannot be pickled or copied (``TypeError``): its envs live in the
+    server process. Pickle a :class:`cranegym.CraneVecEnv` instead.
     """
 
     def __init__(

@@ -56,6 +56,9 @@ class CraneVectorEnv(VectorEnv):
     and ``action_space``; only ``render_mode`` can be set, one value for
     all envs. ``np_random_seed`` is the envs' seeds, ``(s, s + 1, ...)``
     after ``reset(seed=s)`` or from the constructor's ``seed``.
+
+    It pickles and deep-copies; the copy continues every env's trajectory
+    bit for bit, on the same number of threads.
     """
 
     metadata = {
