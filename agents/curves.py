@@ -32,6 +32,7 @@ from typing import Any
 import numpy as np
 
 from agents import train
+from agents.atomic import replace_file, write_csv, write_text
 
 ROOT = Path(__file__).resolve().parents[1]
 TARGET_SUCCESS = 0.99
@@ -105,7 +106,7 @@ def plot(label: str, suite: str, runs: list[list[dict[str, Any]]], path: Path) -
     axes[0, 0].legend(fontsize=8)
     fig.suptitle(f"{label}: held-out {suite} scenarios of the selection during training (step 0 = the untrained correction)")
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    replace_file(path, lambda temporary: fig.savefig(temporary, dpi=110))
     plt.close(fig)
     return path
 
@@ -186,11 +187,8 @@ def main() -> None:
             rows.append(summarize(preset["name"], suite, seed, selection))
             curves.setdefault((preset["name"], suite), []).append(selection)
             print(markdown(rows[-1:]).splitlines()[2], flush=True)
-    with (args.out / "summary.csv").open("w", newline="") as f:
-        writer = csv.DictWriter(f, fieldnames=list(rows[0]))
-        writer.writeheader()
-        writer.writerows(rows)
-    (args.out / "summary.md").write_text(markdown(rows))
+    write_csv(args.out / "summary.csv", rows)
+    write_text(args.out / "summary.md", markdown(rows))
     paths = [
         plot(label, suite, runs, args.out / f"curves_{label.split()[0]}{'_first_release' if '(' in label else ''}.png")
         for (label, suite), runs in curves.items()

@@ -17,13 +17,13 @@ table and writes ``DIR/paper_reproduction.csv`` and ``DIR/swing_vs_time.png``.
 from __future__ import annotations
 
 import argparse
-import csv
 import math
 from pathlib import Path
 
 import numpy as np
 
 import cranegym
+from agents.atomic import replace_file, write_csv
 
 ROPE = 10.0
 GRAVITY = 9.81
@@ -126,10 +126,7 @@ def run_and_report(out: Path) -> None:
     )
 
     csv_path = out / "paper_reproduction.csv"
-    with csv_path.open("w", newline="") as f:
-        writer = csv.DictWriter(f, fieldnames=list(rows[0]))
-        writer.writeheader()
-        writer.writerows(rows)
+    write_csv(csv_path, rows)
 
     import matplotlib
 
@@ -150,7 +147,7 @@ def run_and_report(out: Path) -> None:
     ax2.legend()
     fig.tight_layout()
     plot_path = out / "swing_vs_time.png"
-    fig.savefig(plot_path, dpi=120)
+    replace_file(plot_path, lambda temporary: fig.savefig(temporary, dpi=120))
     plt.close(fig)
     print(f"\nWrote {csv_path} and {plot_path}")
 

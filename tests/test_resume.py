@@ -11,10 +11,12 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import ray
 from stable_baselines3 import PPO, SAC
 from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
 
 from agents import train
+from agents import tune as sweeps
 from cranegym import CraneVecEnv, evaluation
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -58,10 +60,6 @@ def write_preset(folder: Path, text: str) -> Path:
     path = folder / "tiny.toml"
     path.write_text(text)
     return path
-
-
-def run_cli(module: str, *arguments: str) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", module, *arguments], cwd=ROOT, capture_output=True, text=True, timeout=600)
 
 
 def read_csv(path: Path) -> list[dict[str, str]]:
@@ -208,8 +206,8 @@ def test_an_off_policy_run_resumes_with_its_replay_buffer(tmp_path):
     assert final.num_timesteps == 1024 and os.path.getsize(tmp_path / "run" / "policy.json") > 0
 
 
-def test_a_killed_sweep_resumes_its_trial_from_its_last_checkpoint(tmp_path):
-    text = TINY.format(total=8 * 1024) + "[tune]\nhyperparameters.learning_rate = { choice = [3.0e-4] }\n"
+def test_a_killed_sweep_resumes_its_trial_from_its_last_checkpoint(tmp_path, capsys):
+    text = TINY.format(total=4 * 1024) + "[tune]\nhyperparameters.learning_rate = { choice = [3.0e-4] }\n"
     preset, out = write_preset(tmp_path, text), tmp_path / "sweep"
     command = [sys.executable, "-m", "agents.tune", "--preset", str(preset), "--samples", "1", "--out", str(out)]
     log = tmp_path / "tune.log"
@@ -226,19 +224,28 @@ def test_a_killed_sweep_resumes_its_trial_from_its_last_checkpoint(tmp_path):
     killed = sorted(out.glob("tiny/tiny_*/checkpoint_*/tiny_*"))[-1]
     assert not train.is_complete(killed)
 
-    resumed = run_cli("agents.tune", "--resume", str(out / "tiny"))
-    assert resumed.returncode == 0, resumed.stdout + resumed.stderr
+    # The resume in this process, on a Ray it starts and stops (the CLI joins an initialized one).
+    ray.init(address="local", num_cpus=2, include_dashboard=False, log_to_driver=False)
+    try:
+        sweeps.main(["--resume", str(out / "tiny")])
+    finally:
+        ray.shutdown()
+    printed = capsys.readouterr().out
     # The trial's last checkpoint is its finished run folder.
     folder = sorted(out.glob("tiny/tiny_*/checkpoint_*/tiny_*"))[-1]
     state = train.read_state(folder)
     assert state is not None and state["complete"]
     # The restarted trial continued its run from a checkpoint, to the planned schedule.
     assert len(state["resumed_at"]) == 1 and state["resumed_at"][0] in SCHEDULE
-    assert [r["timesteps"] for r in state["selection"]] == SCHEDULE[:9]
-    assert f"Evaluate it: cranegym evaluate --controllers {folder}" in resumed.stdout
+    assert [r["timesteps"] for r in state["selection"]] == SCHEDULE[:5]
+    assert f"Evaluate it: cranegym evaluate --controllers {folder}" in printed
 
 
-def test_resume_of_a_folder_that_is_not_a_sweep_names_it(tmp_path):
-    refused = run_cli("agents.tune", "--resume", str(tmp_path))
-    assert refused.returncode == 2
-    assert f"--resume: {tmp_path} is not a sweep's folder: it has no sweep.json" in refused.stderr
+def test_resume_of_a_folder_that_is_not_a_sweep_names_it(tmp_path, capsys):
+    with pytest.raises(SystemExit) as exit_:
+        sweeps.main(["--resume", str(tmp_path)])
+    assert exit_.value.code == 2
+    assert f"--resume: {tmp_path} is not a sweep's folder: it has no sweep.json" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        sweeps.main(["--resume", str(tmp_path), "--samples", "2", "--max-failures", "0"])
+    assert "continues the sweep with its own settings; drop --samples, --max-failures" in capsys.readouterr().err
