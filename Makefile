@@ -19,10 +19,10 @@ $(BIN)/activate:
 	$(PY) -m pip install --quiet "maturin>=1.9.4,<2" "pytest>=8" "hypothesis>=6.100"
 
 # Build the extension in release mode and install the package with its
-# training, plotting and Ray extras (stable-baselines3, torch, matplotlib,
-# RLlib and Tune ...).
+# training, plotting, Ray and clients extras (stable-baselines3, torch,
+# matplotlib, RLlib and Tune, skrl and tianshou for tests/test_clients.py ...).
 install: $(BIN)/activate
-	cd bindings/python && $(abspath $(BIN))/maturin develop --release --quiet --extras train,plot,ray
+	cd bindings/python && $(abspath $(BIN))/maturin develop --release --quiet --extras train,plot,ray,clients
 
 # The main job on the embedded default presets: reproduce the study, train
 # the default agents (runs/demo/), evaluate them against input shaping and
