@@ -37,6 +37,8 @@ from __future__ import annotations
 
 import argparse
 import json
+import pickle
+import random
 import shutil
 import time
 import tomllib
@@ -53,7 +55,7 @@ from stable_baselines3.common.noise import NormalActionNoise
 from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 from stable_baselines3.common.preprocessing import get_action_dim
 from stable_baselines3.common.running_mean_std import RunningMeanStd
-from stable_baselines3.common.utils import LinearSchedule, set_random_seed
+from stable_baselines3.common.utils import LinearSchedule
 from stable_baselines3.common.vec_env import VecEnv, VecMonitor, VecNormalize
 
 from agents.atomic import copy_file, remove_leftovers, replace_file, sync_folder, write_csv, write_text
@@ -111,7 +113,7 @@ TRAIN_SEED = 10_000
 SELECTION_SEED = 1_000_000
 # The run folder's own files (docs/training.md).
 RUN_FORMAT = "cranegym-run-v1"
-RUN, STATE, CHECKPOINTS, REPLAY_BUFFER = "run.json", "state.json", "checkpoints", "replay_buffer.pkl"
+RUN, STATE, CHECKPOINTS, REPLAY_BUFFER, SESSION = "run.json", "state.json", "checkpoints", "replay_buffer.pkl", "session.pkl"
 POLICY_FILES = ("model.zip", "vecnormalize.pkl", "policy.json")
 
 
@@ -450,6 +452,7 @@ def write_checkpoint(folder: Path, model: Any, venv: VecNormalize, kept_from: Pa
     """
     save_model(model, folder / "model.zip")
     save_normalization(venv, folder / "vecnormalize.pkl")
+    save_session(folder / SESSION, model, venv)
     if isinstance(model, OffPolicyAlgorithm):
         replace_file(folder / REPLAY_BUFFER, model.save_replay_buffer)
     source = folder if kept_from is None else kept_from / "kept"
@@ -534,17 +537,40 @@ def is_complete(out: Path) -> bool:
     return state is not None and state["complete"]
 
 
-def load_checkpoint(preset: dict[str, Any], seed: int, folder: Path, tensorboard_log: Path) -> tuple[Any, VecNormalize]:
-    """The model, its training envs with their normalization, and its replay buffer, as a checkpoint saved them."""
-    envs = VecMonitor(training_envs(preset, preset["num_envs"], TRAIN_SEED + 1000 * seed))
-    venv = VecNormalize.load(str(folder / "vecnormalize.pkl"), envs)
+def load_checkpoint(preset: dict[str, Any], folder: Path, tensorboard_log: Path) -> tuple[Any, VecNormalize]:
+    """The model, its training envs with their normalization, its replay buffer and the random streams, as a checkpoint saved them."""
+    session = pickle.loads((folder / SESSION).read_bytes())
+    monitor = VecMonitor(session["envs"])
+    monitor.episode_returns, monitor.episode_lengths, monitor.episode_count = session["monitor"]
+    venv = VecNormalize.load(str(folder / "vecnormalize.pkl"), monitor)
+    venv.returns = session["returns"]
     algorithm = ALGORITHMS[preset["algorithm"]]
-    model = algorithm.load(folder / "model.zip", env=venv, device="cpu", tensorboard_log=str(tensorboard_log))
+    # force_reset=False: the envs are mid-episode, where the saved last observation left them.
+    model = algorithm.load(folder / "model.zip", env=venv, device="cpu", tensorboard_log=str(tensorboard_log), force_reset=False)
     if isinstance(model, OffPolicyAlgorithm):
         model.load_replay_buffer(folder / REPLAY_BUFFER)
-    # Torch, numpy and Python draw where no earlier session of the run started them.
-    set_random_seed(int(np.random.SeedSequence([seed, model.num_timesteps]).generate_state(1)[0]))
+    # After load, which seeds them from the run's seed.
+    torch.set_rng_state(session["torch"])
+    np.random.set_state(session["numpy"])
+    random.setstate(session["python"])
+    model.action_space.np_random.bit_generator.state = session["action_space"]
     return model, venv
+
+
+def save_session(path: Path, model: Any, venv: VecNormalize) -> None:
+    """What SB3's files leave out: the training envs mid-episode, the running episode and return sums, the random streams."""
+    monitor = venv.venv
+    assert isinstance(monitor, VecMonitor)  # make_env's stack
+    session = {
+        "envs": monitor.venv,  # cranegym's envs pickle with their full state (every env's stream, episode and drives)
+        "monitor": (monitor.episode_returns, monitor.episode_lengths, monitor.episode_count),
+        "returns": venv.returns,  # the reward normalization's discounted sums, which VecNormalize does not pickle
+        "torch": torch.get_rng_state(),
+        "numpy": np.random.get_state(),
+        "python": random.getstate(),
+        "action_space": model.action_space.np_random.bit_generator.state,
+    }
+    replace_file(path, lambda temporary: temporary.write_bytes(pickle.dumps(session)))
 
 
 def train(
@@ -591,7 +617,7 @@ def run(
     if state is None:
         model, venv = build_model(preset, seed, out / "tb")
     else:
-        model, venv = load_checkpoint(preset, seed, out / state["checkpoint"], out / "tb")
+        model, venv = load_checkpoint(preset, out / state["checkpoint"], out / "tb")
     start = time.perf_counter() - (0.0 if state is None else state["seconds"])
     curve = LearningCurve(preset["selection"]["every"] // 4, start, *(() if state is None else (state["curve"], state["next_curve"])))
     selection = Selection(preset, out, venv, curve, state, on_checkpoint)

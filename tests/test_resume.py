@@ -100,6 +100,20 @@ def assert_valid(run: Path) -> None:
     assert PPO.load(run / state["checkpoint"] / "model.zip", device="cpu").num_timesteps == state["timesteps"]
 
 
+def without_seconds(rows: list[dict]) -> str:
+    return json.dumps([{k: v for k, v in row.items() if k != "seconds"} for row in rows])
+
+
+def assert_same_run(run: Path, reference: dict) -> None:
+    """The run in ``run`` has the records, kept policy and last iterate of the uninterrupted ``reference``."""
+    state = train.read_state(run)
+    assert state is not None
+    assert without_seconds(state["selection"]) == without_seconds(reference["selection"])
+    assert without_seconds(state["curve"]) == without_seconds(reference["curve"])
+    for name in ("policy.json", "last/policy.json"):
+        assert (run / name).read_bytes() == (reference["out"] / name).read_bytes(), name
+
+
 def snapshot(folder: Path) -> dict[str, tuple[int, bytes]]:
     return {str(p.relative_to(folder)): (p.stat().st_mtime_ns, p.read_bytes()) for p in folder.rglob("*") if p.is_file()}
 
@@ -151,6 +165,8 @@ def test_a_killed_run_resumes_to_the_planned_schedule_and_a_finished_one_is_left
     assert results.get("nominal", "run").metrics.shape[0] == 4
     assert PPO.load(run / "model.zip", device="cpu").num_timesteps == int(kept["timesteps"])
     assert_valid(run)
+    # Nothing was lost: the killed and resumed run is, bit for bit, the run that was not killed.
+    assert_same_run(run, train.train(train.load_preset(str(preset)), tmp_path / "reference", progress=False))
 
     before = snapshot(run)
     train.main(["--resume", str(run)])  # returns: exit code 0
@@ -201,9 +217,10 @@ def test_an_off_policy_run_resumes_with_its_replay_buffer(tmp_path):
     final = SAC.load(tmp_path / "run" / state["checkpoint"] / "model.zip", device="cpu")
     final.load_replay_buffer(tmp_path / "run" / state["checkpoint"] / "replay_buffer.pkl")
     assert final.replay_buffer is not None and final.replay_buffer.pos == 1024 // 4
-    # The resumed run kept the transitions of the killed one, and added its own.
+    # The resumed run kept the transitions of the killed one, and added its own: those of the run that was not killed.
     np.testing.assert_array_equal(final.replay_buffer.observations[:128], buffer.replay_buffer.observations[:128])
-    assert final.num_timesteps == 1024 and os.path.getsize(tmp_path / "run" / "policy.json") > 0
+    reference = train.train(preset, tmp_path / "reference", progress=False)
+    assert_same_run(tmp_path / "run", reference)
 
 
 def test_a_killed_sweep_resumes_its_trial_from_its_last_checkpoint(tmp_path, capsys):
