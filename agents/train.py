@@ -17,7 +17,8 @@ Presets live in ``configs/train/`` (``ppo`` is the default; ``sac``,
 - ``run.json``: the preset, step count and seed of the run;
 - ``state.json`` and ``checkpoints/<steps>/``: the last checkpoint (taken at
   every selection): model with its optimizer state, normalization, replay
-  buffer (SAC, TD3), the kept policy, and the records so far;
+  buffer (SAC, TD3), the envs mid-episode and the random streams, the kept
+  policy, and the records so far;
 - ``tb/``: TensorBoard logs.
 
 The run folder itself holds the *selected* policy, so ``cranegym evaluate
@@ -25,9 +26,9 @@ The run folder itself holds the *selected* policy, so ``cranegym evaluate
 
 Every file is written atomically (agents/atomic.py), so the folder is valid
 whenever the run is killed, and ``--resume`` continues a killed run from its
-last checkpoint with the run's own preset, step count and seed, to the same
-selection schedule as an uninterrupted run; resuming a finished run does
-nothing.
+last checkpoint with the run's own preset, step count and seed: the resumed
+run is, bit for bit, the one that was not killed (docs/training.md).
+Resuming a finished run does nothing.
 
 Run: ``python -m agents.train [--preset ppo] [--timesteps N] [--out DIR] [--seed K]``
 or ``python -m agents.train --resume DIR``.
