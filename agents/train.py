@@ -434,6 +434,9 @@ def build_model(preset: dict[str, Any], seed: int, tensorboard_log: Path | None 
         verbose=0,
         **hyperparameters(preset, get_action_dim(venv.action_space)),
     )
+    # The model's seeding reseeded the envs at its own seed (env i at seed + i,
+    # the evaluation's seeds): back to the run's streams before the first reset.
+    venv.seed(TRAIN_SEED + 1000 * seed)
     return model, venv
 
 
