@@ -367,6 +367,7 @@ def resume_sweep(experiment: str, address: str | None = None) -> tuple[dict[str,
     """
     experiment = experiment if "://" in experiment else str(Path(experiment).resolve())
     record = read_sweep(experiment)
+    check_experiment_state(experiment)
     before = trial_ids(experiment, record["preset"])
     connect(address)
     tuner = tune.Tuner.restore(experiment, trainable(record), resume_unfinished=True, resume_errored=True)
@@ -375,6 +376,23 @@ def resume_sweep(experiment: str, address: str | None = None) -> tuple[dict[str,
         # Tune logs "Failed to restore the run state" and starts the sweep over when it cannot read its state.
         raise RuntimeError(f"{experiment}: Tune did not restore the sweep but ran it again from the start (see its log above)")
     return record["preset"], results
+
+
+def check_experiment_state(experiment: str) -> None:
+    """Raises unless Tune's newest experiment state in ``experiment`` parses.
+
+    Tune writes it in place, so a driver killed while writing it leaves it
+    cut short, and ``Tuner.restore`` would then run the sweep again from the
+    start (it logs "Failed to restore the run state") instead of failing.
+    """
+    filesystem, path = pyarrow.fs.FileSystem.from_uri(experiment)
+    states = sorted(e.path for e in filesystem.get_file_info(pyarrow.fs.FileSelector(path)) if e.base_name.startswith("experiment_state-"))
+    with filesystem.open_input_stream(states[-1]) as stream:
+        text = stream.read().decode()
+    try:
+        json.loads(text)
+    except ValueError as error:
+        raise ValueError(f"{states[-1]}: Tune's experiment state is cut short ({error}); Tune cannot restore this sweep") from error
 
 
 def trial_ids(experiment: str, preset: dict[str, Any]) -> set[str]:

@@ -3,6 +3,7 @@
 import csv
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -223,18 +224,24 @@ def test_an_off_policy_run_resumes_with_its_replay_buffer(tmp_path):
     assert_same_run(tmp_path / "run", reference)
 
 
+def recorded_checkpoint(experiment: Path) -> int:
+    """The index of the newest trial checkpoint that Tune's experiment state names (-1: none)."""
+    names = [re.findall(r"checkpoint_(\d{6})", path.read_text()) for path in experiment.glob("experiment_state-*.json")]
+    return max((int(n) for found in names for n in found), default=-1)
+
+
 def test_a_killed_sweep_resumes_its_trial_from_its_last_checkpoint(tmp_path, capsys):
-    text = TINY.format(total=4 * 1024) + "[tune]\nhyperparameters.learning_rate = { choice = [3.0e-4] }\n"
+    text = TINY.format(total=8 * 1024) + "[tune]\nhyperparameters.learning_rate = { choice = [3.0e-4] }\n"
     preset, out = write_preset(tmp_path, text), tmp_path / "sweep"
     command = [sys.executable, "-m", "agents.tune", "--preset", str(preset), "--samples", "1", "--out", str(out)]
     log = tmp_path / "tune.log"
-    # Tune saves its experiment state at every step instead of every 10 s: the kill finds the trial's checkpoints recorded.
-    environment = {**os.environ, "TUNE_GLOBAL_CHECKPOINT_S": "0"}
+    # Tune saves its experiment state every second instead of every 10 s or more: the trial's checkpoints get recorded in it.
+    environment = {**os.environ, "TUNE_GLOBAL_CHECKPOINT_S": "1"}
     with log.open("w") as output:
         # Its own session: the kill takes the driver and the Ray processes it started, as a lost machine would.
         process = subprocess.Popen(command, cwd=ROOT, stdout=output, stderr=subprocess.STDOUT, env=environment, start_new_session=True)
     try:
-        wait_for(lambda: any(out.glob("tiny/tiny_*/checkpoint_000002")), process, log, "the trial's third checkpoint")
+        wait_for(lambda: recorded_checkpoint(out / "tiny") >= 1, process, log, "Tune recorded the trial's second checkpoint")
     finally:
         os.killpg(process.pid, signal.SIGKILL)
         process.wait()
@@ -253,8 +260,8 @@ def test_a_killed_sweep_resumes_its_trial_from_its_last_checkpoint(tmp_path, cap
     state = train.read_state(folder)
     assert state is not None and state["complete"]
     # The restarted trial continued its run from a checkpoint, to the planned schedule.
-    assert len(state["resumed_at"]) == 1 and state["resumed_at"][0] in SCHEDULE
-    assert [r["timesteps"] for r in state["selection"]] == SCHEDULE[:5]
+    assert len(state["resumed_at"]) == 1 and state["resumed_at"][0] in SCHEDULE[1:]
+    assert [r["timesteps"] for r in state["selection"]] == SCHEDULE[:9]
     assert f"Evaluate it: cranegym evaluate --controllers {folder}" in printed
 
 
