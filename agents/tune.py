@@ -387,6 +387,8 @@ def check_experiment_state(experiment: str) -> None:
     """
     filesystem, path = pyarrow.fs.FileSystem.from_uri(experiment)
     states = sorted(e.path for e in filesystem.get_file_info(pyarrow.fs.FileSelector(path)) if e.base_name.startswith("experiment_state-"))
+    if not states:
+        raise ValueError(f"{experiment}: Tune's experiment state (experiment_state-*.json) is missing; Tune cannot restore this sweep")
     with filesystem.open_input_stream(states[-1]) as stream:
         text = stream.read().decode()
     try:

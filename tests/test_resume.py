@@ -273,3 +273,18 @@ def test_resume_of_a_folder_that_is_not_a_sweep_names_it(tmp_path, capsys):
     with pytest.raises(SystemExit):
         sweeps.main(["--resume", str(tmp_path), "--samples", "2", "--max-failures", "0"])
     assert "continues the sweep with its own settings; drop --samples, --max-failures" in capsys.readouterr().err
+
+
+def test_resume_of_a_sweep_whose_tune_state_was_cut_short_fails_before_any_trial(tmp_path, capsys):
+    preset = train.load_preset(str(write_preset(tmp_path, TINY.format(total=2048))))
+    experiment = tmp_path / "sweep" / "tiny"
+    sweeps.write_sweep(str(experiment), {"preset": preset, "timesteps": None, "cpus_per_trial": 1})
+    (experiment / "tuner.pkl").write_bytes(b"")  # what Tuner.can_restore looks for
+    with pytest.raises(SystemExit):
+        sweeps.main(["--resume", str(experiment)])
+    assert f"{experiment}: Tune's experiment state (experiment_state-*.json) is missing" in capsys.readouterr().err
+    (experiment / "experiment_state-2026-01-01_00-00-00.json").write_text('{"trial_data": [["{\\n')
+    with pytest.raises(SystemExit):
+        sweeps.main(["--resume", str(experiment)])
+    assert "experiment_state-2026-01-01_00-00-00.json: Tune's experiment state is cut short" in capsys.readouterr().err
+    assert not ray.is_initialized()
