@@ -201,10 +201,10 @@ class Selection(BaseCallback):
 
     It selects at the first rollout start at or after every multiple of
     ``every`` steps (step 0 included: the untrained policy, where the
-    curves start) and, called by :func:`train`, after the last rollout. At
-    a rollout start the model has trained on every step it took (PPO's
+    curves start) and, called by :func:`run`, after the last rollout. At a
+    rollout start the model has trained on every step it took (PPO's
     rollout buffer is empty; SAC's and TD3's replay buffer is saved), so a
-    checkpoint there loses nothing but the episodes in progress. The policy
+    checkpoint there, with the envs mid-episode, loses nothing. The policy
     is exported (``policy.json``) and run by the Rust evaluation on
     ``episodes`` scenarios of each selection suite, seeded
     ``SELECTION_SEED``; the best by :func:`selection_score` is the run
@@ -623,7 +623,8 @@ def run(
     else:
         model, venv = load_checkpoint(preset, out / state["checkpoint"], out / "tb")
     start = time.perf_counter() - (0.0 if state is None else state["seconds"])
-    curve = LearningCurve(preset["selection"]["every"] // 4, start, *(() if state is None else (state["curve"], state["next_curve"])))
+    every = preset["selection"]["every"] // 4
+    curve = LearningCurve(every, start) if state is None else LearningCurve(every, start, state["curve"], state["next_curve"])
     selection = Selection(preset, out, venv, curve, state, on_checkpoint)
     if state is not None:
         selection.resumed_at.append(state["timesteps"])
