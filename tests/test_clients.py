@@ -62,9 +62,10 @@ class EpisodeLog(gym.vector.VectorWrapper):
 
     def step(self, actions: Any) -> tuple[Any, Any, Any, Any, dict[str, Any]]:
         observations, rewards, terminated, truncated, infos = self.env.step(actions)
-        ended = np.flatnonzero(terminated | truncated)
-        self.returns += infos["final_info"]["episode_return"][ended].tolist() if ended.size else []
-        self.lengths += infos["final_info"]["episode_length"][ended].tolist() if ended.size else []
+        if "final_info" in infos:  # same-step autoreset: the ended episodes' infos
+            ended = infos["_final_info"]
+            self.returns += infos["final_info"]["episode_return"][ended].tolist()
+            self.lengths += infos["final_info"]["episode_length"][ended].tolist()
         return observations, rewards, terminated, truncated, infos
 
     def call(self, name: str, *args: Any, **kwargs: Any) -> tuple[Any, ...]:
