@@ -1,5 +1,7 @@
 """The gymnasium single and vector environments."""
 
+import warnings
+
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -22,7 +24,10 @@ def test_gymnasium_checker_passes(env_id):
 def test_sb3_checker_passes():
     from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
-    sb3_check_env(CraneEnv(), warn=True)
+    # Every warning the checker gives is a finding: it fails the test.
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        sb3_check_env(CraneEnv(), warn=True)
 
 
 def test_make_passes_config_and_overrides():

@@ -109,9 +109,17 @@ def test_config_files(tmp_path, text, at, tmp_name):
     path = tmp_path / tmp_name
     path.write_text(preset[:at] + text + preset[at + len(text) :])
     try:
-        cranegym.load_config(str(path), {})
+        loaded = _native.load_config(str(path))
     except (*PACKAGE_ERRORS, OSError):
-        pass
+        assert path.read_text() != preset, "the preset's own text was refused"
+        event("refused")
+        return
+    event("loaded")
+    # What loads is a whole, valid config: its text loads to itself and builds an env.
+    again = tmp_path / "again.toml"
+    again.write_text(loaded)
+    assert _native.load_config(str(again)) == loaded
+    _native.Batch(str(again)).close()
 
 
 actions = st.one_of(
@@ -221,6 +229,8 @@ def test_policy_files(fields, garbage):
         evaluation.run_policy(text)
         event("ran")
     except PACKAGE_ERRORS as e:
+        # Only a changed document may be refused: the well-formed one runs.
+        assert fields or garbage is not None, f"the well-formed policy was refused: {e}"
         event(f"refused: {type(e).__name__}")
 
 

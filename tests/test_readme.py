@@ -8,6 +8,7 @@ continue its session: they get its ``import cranegym`` and nothing else.
 
 from __future__ import annotations
 
+import ast
 import re
 import subprocess
 import sys
@@ -39,9 +40,21 @@ CHECKS = {
     1: "assert venv.num_envs == 64\n",
     # RLlib trained on the native batch (the local env runner samples when there are no remote ones).
     2: "assert algo.iteration == 2 and type(algo.env_runner.env.unwrapped).__name__ == 'CraneVectorEnv'\n",
-    3: "",
+    # The block is one expression: the REPL's `_` holds the env it built.
+    3: "assert _.num_envs == 64 and _.config['name'] == 'tower_crane' and _.config['task']['time_limit'] == 45.0\n"
+    "assert _.config['randomize']['payload_mass'] == {'loguniform': [500.0, 1.0e4]}\n",
 }
 PRELUDE = "import cranegym\n"
+
+
+def bind_last_expression(code: str) -> str:
+    """``code`` with its last statement, if a bare expression, bound to ``_`` (as the REPL does), so that a check can read it."""
+    last = ast.parse(code).body[-1]
+    if not isinstance(last, ast.Expr):
+        return code
+    lines = code.splitlines(keepends=True)
+    start = sum(len(line) for line in lines[: last.lineno - 1]) + last.col_offset
+    return code[:start] + "_ = " + code[start:]
 
 
 @pytest.fixture(scope="module")
@@ -65,6 +78,7 @@ def test_readme_block_runs(index: int, service: str, tmp_path: Path) -> None:
     # The README's server is the one `cranegym serve --service cranegym` starts.
     code = code.replace('service="cranegym"', f"service={service!r}")
     prelude = "" if index == 0 else PRELUDE
+    code = bind_last_expression(code)
     done = subprocess.run([sys.executable, "-c", prelude + code + CHECKS[index]], cwd=tmp_path, capture_output=True, text=True, timeout=600)
     assert done.returncode == 0, done.stderr[-3000:]
     if index == 0:
