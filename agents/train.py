@@ -1,12 +1,16 @@
 """Trains a stable-baselines3 agent on a cranegym environment from a preset.
 
-Presets live in ``configs/train/`` (``ppo`` is the default; ``sac``,
-``td3``). A run writes into ``--out`` (default ``runs/<preset>``):
+Presets live in ``configs/train/``. The recommended ones are
+``polar_residual`` and ``tower_residual`` (the default agents of ``make
+demo``: PPO corrections on top of a shaped operator); ``ppo`` — the
+default of ``--preset`` — commands the speed references itself and does not
+learn to settle yet; ``sac`` and ``td3`` are the off-policy alternatives.
+A run writes into ``--out`` (default ``runs/<preset>``):
 
 - ``model.zip`` and ``vecnormalize.pkl``: the policy and the observation
   normalization statistics (load both to evaluate);
 - ``policy.json``: the policy MLP with its normalization, for Rust-side
-  rollouts (``cranegym.evaluate``);
+  rollouts (``cranegym.evaluation.evaluate``, the ``cranegym evaluate`` CLI);
 - ``learning_curve.csv``: timesteps, wall time, mean episode return and
   success rate of the training episodes;
 - ``selection.csv``: the periodic selection — the native paired evaluation
@@ -60,7 +64,7 @@ from stable_baselines3.common.utils import LinearSchedule
 from stable_baselines3.common.vec_env import VecEnv, VecMonitor, VecNormalize
 
 from agents.atomic import copy_file, remove_leftovers, replace_file, sync_folder, write_csv, write_text
-from cranegym import CraneVecEnv, _native, evaluation
+from cranegym import CraneVecEnv, evaluation, merge_overrides
 
 __all__ = [
     "ALGORITHMS",
@@ -78,6 +82,7 @@ __all__ = [
     "is_complete",
     "load_preset",
     "make_env",
+    "preset_names",
     "print_curve",
     "read_run",
     "read_state",
@@ -118,13 +123,18 @@ RUN, STATE, CHECKPOINTS, REPLAY_BUFFER, SESSION = "run.json", "state.json", "che
 POLICY_FILES = ("model.zip", "vecnormalize.pkl", "policy.json")
 
 
+def preset_names() -> list[str]:
+    """The training presets' names: the files of ``configs/train/``."""
+    return sorted(p.stem for p in PRESETS.glob("*.toml"))
+
+
 def load_preset(name_or_path: str) -> dict[str, Any]:
     """A training preset by name (``configs/train/<name>.toml``) or path, checked for unknown keys."""
     path = Path(name_or_path)
     if not path.suffix:
         path = PRESETS / f"{name_or_path}.toml"
     if not path.is_file():
-        available = ", ".join(sorted(p.stem for p in PRESETS.glob("*.toml")))
+        available = ", ".join(preset_names())
         raise FileNotFoundError(f"no training preset {name_or_path!r}; expected one of: {available}, or a .toml path")
     preset = tomllib.loads(path.read_text())
     check_preset(preset, str(path))
@@ -340,13 +350,13 @@ def training_envs(preset: dict[str, Any], num_envs: int, seed: int) -> VecEnv:
     layers = [preset.get("env_overrides", {}), preset.get("controller", {})]
     names = preset.get("training_suites")
     if not names:
-        return CraneVecEnv(num_envs, config=preset["env"], seed=seed, **tomllib.loads(_native.merge_overrides(*layers)))
+        return CraneVecEnv(num_envs, config=preset["env"], seed=seed, **merge_overrides(*layers))
     definitions = evaluation.suites()
     sizes = [num_envs // len(names) + (k < num_envs % len(names)) for k in range(len(names))]
     parts = []
     for k, (name, size) in enumerate(zip(names, sizes, strict=True)):
         suite = definitions[name]
-        overrides = tomllib.loads(_native.merge_overrides(suite.get("overrides") or {}, *layers))
+        overrides = merge_overrides(suite.get("overrides") or {}, *layers)
         parts.append(CraneVecEnv(size, config=suite["config"], seed=seed + k * num_envs, **overrides))
     return SuiteMixture(parts)
 
@@ -653,8 +663,14 @@ def print_curve(result: dict[str, Any]) -> None:
 
 
 def main(argv: list[str] | None = None) -> None:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--preset", default=None, help="training preset name or .toml path (default ppo)")
+    parser = argparse.ArgumentParser(
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+        epilog=f"presets (configs/train/): {', '.join(preset_names())}; recommended: polar_residual, tower_residual",
+    )
+    parser.add_argument(
+        "--preset", default=None, help="training preset name or .toml path (default ppo, which does not learn yet; see the presets below)"
+    )
     parser.add_argument("--timesteps", type=int, default=None, help="override total_timesteps")
     parser.add_argument("--out", type=Path, default=None, help="output folder (default runs/<preset name>)")
     parser.add_argument("--seed", type=int, default=None, help="override the preset's seed")

@@ -8,7 +8,8 @@ import pytest
 from conftest import policy_document
 
 from agents import train
-from cranegym import _native, evaluation, lqr
+from cranegym import _native, evaluation
+from cranegym.evaluation import lqr
 
 
 def run_to_end(evaluation_, act):

@@ -1,12 +1,10 @@
 """Training envs draw from the run's own seeds, which no evaluation uses."""
 
-import tomllib
-
 import numpy as np
 import pytest
 
 from agents import train
-from cranegym import CraneVecEnv, _native, evaluation
+from cranegym import CraneVecEnv, evaluation, merge_overrides
 
 
 @pytest.mark.parametrize("name", ["sac", "polar_residual"])
@@ -22,7 +20,7 @@ def test_training_envs_start_at_the_runs_seeds(name):
         suites, layers = evaluation.suites(), [preset["env_overrides"], preset["controller"]]
         expected = []
         for k, name in enumerate(preset["training_suites"]):
-            overrides = tomllib.loads(_native.merge_overrides(suites[name].get("overrides") or {}, *layers))
+            overrides = merge_overrides(suites[name].get("overrides") or {}, *layers)
             expected.append(CraneVecEnv(2, config=suites[name]["config"], seed=base + 10 * k, **overrides).reset())
     else:
         expected = [CraneVecEnv(10, config=preset["env"], seed=base).reset()]

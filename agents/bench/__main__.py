@@ -90,10 +90,11 @@ def rss_bytes() -> int:
 
 
 def memory_per_env(preset: str, n: int = 65536) -> float:
+    """Resident bytes per env of a ``CraneVectorEnv`` of ``n`` envs (the Rust batch and its Python arrays)."""
     before = rss_bytes()
-    batch = cranegym._native.Batch(preset, n, 0, 1, "same_step", None)
+    venv = CraneVectorEnv(n, config=preset, num_threads=1)
     after = rss_bytes()
-    del batch
+    venv.close()
     return (after - before) / n
 
 

@@ -24,14 +24,13 @@ import os
 import statistics
 import tempfile
 import time
-import tomllib
 from pathlib import Path
 
 import ray
 
 from agents import train
 from agents import tune as sweeps
-from cranegym import _native
+from cranegym import merge_overrides
 from cranegym.rllib import algorithm_config
 
 ENV_ID = "cranegym/PolarCrane-v0"
@@ -100,7 +99,7 @@ def sweep_versus_sequence(trials: int, timesteps: int) -> tuple[float, float]:
 def learning_curve(iterations: int) -> list[tuple[int, int, int, float]]:
     """(iteration, env steps, episodes so far, mean episode return) of an RLlib PPO run with the ``ppo`` preset's env settings."""
     preset = train.load_preset("ppo")
-    env_kwargs = tomllib.loads(_native.merge_overrides(preset["env_overrides"], preset["controller"]))
+    env_kwargs = merge_overrides(preset["env_overrides"], preset["controller"])
     config = algorithm_config(ENV_ID, num_envs_per_env_runner=32, **env_kwargs).training(
         train_batch_size_per_learner=4096, minibatch_size=512, num_epochs=5, lr=3.0e-4, gamma=0.99, lambda_=0.95
     )

@@ -3,8 +3,9 @@ and env-steps per second of ``RemoteVecEnv`` against the in-process
 ``CraneVecEnv`` and stable-baselines3's ``SubprocVecEnv`` over the same env,
 and the idle servers' CPU use, in one run.
 
-- *round trip*: one ``step`` of the raw batch (``_native.Batch`` in process,
-  ``_native.RemoteBatch`` through the server) into preallocated buffers:
+- *round trip*: one ``step`` of the gymnasium ``VectorEnv``
+  (``CraneVectorEnv`` in process, ``RemoteVectorEnv`` through the server;
+  the same Python work on both sides, so their difference is the transport):
   median and p99 over many calls, for three servers: the default (adaptive
   spin: up to 100 µs after an answer while the client keeps up), ``--spin-us
   100`` (always spins 100 µs) and ``--spin-us 0`` (always blocks, the old
@@ -32,9 +33,7 @@ from contextlib import ExitStack, contextmanager
 
 import numpy as np
 
-from cranegym import CraneEnv, CraneVecEnv, RemoteVecEnv, _native
-from cranegym._buffers import StepBuffers
-from cranegym.remote import _read_line
+from cranegym import CraneEnv, CraneVecEnv, CraneVectorEnv, RemoteVecEnv, RemoteVectorEnv
 
 # The servers compared: name, extra flags of ``cranegym serve``.
 SERVERS = [("default", []), ("--spin-us 100", ["--spin-us", "100"]), ("--spin-us 0", ["--spin-us", "0"])]
@@ -48,7 +47,10 @@ def serve(threads: int, flags: list[str]) -> Iterator[tuple[str, int]]:
         [sys.executable, "-m", "cranegym", "serve", "--service", name, "--threads", str(threads), *flags], stdout=subprocess.PIPE, text=True
     )
     try:
-        if _read_line(process, 30.0).strip() != "ready":
+        # `cranegym.server` hides the pid this bench reads; a server that
+        # fails to start exits, which ends this read.
+        assert process.stdout is not None, "started with stdout=PIPE"
+        if process.stdout.readline().strip() != "ready":
             raise RuntimeError(f"server {flags} did not start")
         yield name, process.pid
     finally:
@@ -71,17 +73,19 @@ def idle_cpu(pids: dict[str, int], seconds: float) -> dict[str, float]:
     return {name: 100.0 * (cpu_seconds(pid) - before[name]) / seconds for name, pid in pids.items()}
 
 
-def latencies(batch, n: int, k: int, seconds: float) -> np.ndarray:
-    buffers = StepBuffers(n, batch.observation_size)
+def latencies(venv: CraneVectorEnv, n: int, k: int, seconds: float) -> np.ndarray:
+    """Seconds per ``step`` of ``venv`` (``n`` envs, ``k`` actions), after a warm-up; the envs are closed after."""
+    venv.reset(seed=0)
     actions = np.zeros((n, k), np.float32)
     for _ in range(20):
-        buffers.step(batch, actions)
+        venv.step(actions)
     times: list[float] = []
     end = time.perf_counter() + seconds
     while time.perf_counter() < end or len(times) < 20:
         start = time.perf_counter()
-        buffers.step(batch, actions)
+        venv.step(actions)
         times.append(time.perf_counter() - start)
+    venv.close()
     return np.array(times)
 
 
@@ -123,7 +127,7 @@ def main() -> None:
     parser.add_argument("--threads", type=int, default=2, help="threads of the in-process batch and of the server")
     args = parser.parse_args()
     print(f"machine: {platform.machine()}, {os.cpu_count()} cores; preset polar_crane (force drives), {args.threads} threads")
-    print("round trips: one raw batch step into preallocated buffers, median / p99 [µs]\n")
+    print("round trips: one VectorEnv step, median / p99 [µs]\n")
     names = [name for name, _ in SERVERS]
     print(
         "| n | in-process | "
@@ -134,15 +138,11 @@ def main() -> None:
     with ExitStack() as stack:
         servers = {name: stack.enter_context(serve(args.threads, flags)) for name, flags in SERVERS}
         for n in args.sizes:
-            local_batch = _native.Batch("polar_crane", n, 0, args.threads, "same_step", None)
-            local_batch.reset(np.empty((n, local_batch.observation_size), np.float32))
-            local_t = latencies(local_batch, n, 2, args.seconds) * 1e6
-            remote_t = {}
-            for name, (service, _) in servers.items():
-                remote_batch = _native.RemoteBatch(service, "polar_crane", n, 0, "same_step", None, 5.0, 50)
-                remote_batch.reset(np.empty((n, remote_batch.observation_size), np.float32))
-                remote_t[name] = latencies(remote_batch, n, 2, args.seconds) * 1e6
-                remote_batch.close()
+            local_t = latencies(CraneVectorEnv(n, num_threads=args.threads, autoreset_mode="same_step"), n, 2, args.seconds) * 1e6
+            remote_t = {
+                name: latencies(RemoteVectorEnv(n, service=service, autoreset_mode="same_step"), n, 2, args.seconds) * 1e6
+                for name, (service, _) in servers.items()
+            }
             local = vec_rate(CraneVecEnv(n, num_threads=args.threads), n, args.seconds)
             remote_env = RemoteVecEnv(n, service=servers["default"][0])
             remote = vec_rate(remote_env, n, args.seconds)

@@ -27,22 +27,20 @@ from agents.bench.remote import serve
 
 def client(service: str, num_envs: int) -> None:
     """A client process: steps until SIGTERM, printing ``steps errors`` every 0.2 s."""
-    # The raw session, as `RemoteVecEnv` steps it, without importing
-    # stable-baselines3 (and torch) into every restarted client.
-    from cranegym import _native
-    from cranegym._buffers import StepBuffers
+    # The gymnasium twin of `RemoteVecEnv`: no stable-baselines3 (and torch)
+    # to import into every restarted client.
+    from cranegym import RemoteVectorEnv
 
     stop = threading.Event()
     signal.signal(signal.SIGTERM, lambda *_: stop.set())
     steps = errors = 0
-    venv = _native.RemoteBatch(service, "polar_crane", num_envs, 0, "same_step", None, 5.0, 50)
-    venv.reset(np.empty((num_envs, venv.observation_size), np.float32))
-    buffers = StepBuffers(num_envs, venv.observation_size)
+    venv = RemoteVectorEnv(num_envs, service=service, autoreset_mode="same_step")
+    venv.reset(seed=0)
     actions = np.random.default_rng(0).uniform(-1, 1, (num_envs, 2)).astype(np.float32)
     last = time.monotonic()
     while not stop.is_set():
         try:
-            buffers.step(venv, actions)
+            venv.step(actions)
             steps += num_envs
         except Exception as e:  # noqa: BLE001 - every failure is counted and reported
             errors += 1
@@ -101,7 +99,7 @@ def main() -> None:
         client(args.client, args.envs)
         return
 
-    from cranegym import _native
+    from cranegym import server_status
 
     print(
         f"soak: {args.clients} clients of {args.envs} envs for {args.seconds:.0f} s, "
@@ -119,7 +117,7 @@ def main() -> None:
         next_kill, next_sample = start + args.cycle, start + args.sample
 
         def row(t: float) -> None:
-            sessions, connected = _native.server_status(service)
+            sessions, connected = server_status(service)
             steps = done_steps + sum(c.steps for c in clients)
             errors = done_errors + sum(c.errors for c in clients)
             print(f"| {t:.0f} | {steps} | {errors} | {kills} | {sessions} | {connected} | {rss_mb(pid):.1f} |", flush=True)
@@ -142,7 +140,7 @@ def main() -> None:
         clients = []
         # The killed clients' sessions go at the server's next housekeeping.
         time.sleep(1.0)
-        sessions, connected = _native.server_status(service)
+        sessions, connected = server_status(service)
         rss_end = rss_mb(pid)
         print(f"| end | {done_steps} | {done_errors} | {kills} | {sessions} | {connected} | {rss_end:.1f} |")
     print(

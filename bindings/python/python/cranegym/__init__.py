@@ -11,7 +11,10 @@ stable-baselines3 interfaces:
 - :class:`CraneVecEnv`: a stable-baselines3 ``VecEnv`` (needs the
   ``train`` extra, ``pip install 'cranegym[train]'``);
 - :class:`RemoteVecEnv`, :class:`RemoteVectorEnv`: the same, served by a
-  shared-memory server (``cranegym serve``); :func:`server` starts one.
+  shared-memory server (``cranegym serve``); :func:`server` starts one,
+  :func:`server_status` counts its sessions and clients;
+- :func:`load_config` and :func:`merge_overrides`: configurations and
+  override layers as dicts.
 """
 
 from __future__ import annotations
@@ -21,6 +24,7 @@ from typing import Any
 
 import gymnasium
 
+from cranegym._config import merge_overrides
 from cranegym._config import resolve as load_config
 from cranegym._native import (
     ConfigError,
@@ -55,14 +59,16 @@ __all__ = [
     "StateError",
     "__version__",
     "load_config",
+    "merge_overrides",
     "parameter_names",
     "preset_text",
     "presets",
     "server",
+    "server_status",
     "simulate",
 ]
 
-SUBMODULES = ("evaluation", "lqr", "plots", "render", "rollout")
+SUBMODULES = ("evaluation", "render", "rollout")
 ENV_IDS = {"cranegym/PolarCrane-v0": "polar_crane", "cranegym/TowerCrane-v0": "tower_crane"}
 
 
@@ -88,7 +94,7 @@ def __getattr__(name: str) -> Any:
         from cranegym import sb3
 
         return getattr(sb3, name)
-    if name in ("RemoteVectorEnv", "server"):
+    if name in ("RemoteVectorEnv", "server", "server_status"):
         from cranegym import remote
 
         return getattr(remote, name)

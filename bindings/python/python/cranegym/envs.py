@@ -10,6 +10,7 @@ import numpy as np
 from cranegym import _native
 from cranegym._adapter import BatchAdapter, InProcess
 from cranegym._buffers import CAUSES
+from cranegym._config import check_overrides
 from cranegym._seeding import check_seed, reset_options
 from cranegym.render import RENDER_MODES, check_render_mode
 
@@ -183,6 +184,7 @@ class CraneEnv(gym.Env[np.ndarray, np.ndarray]):
 
     def __init__(self, config: str = "polar_crane", render_mode: str | None = None, **overrides: Any) -> None:
         check_render_mode(render_mode)
+        check_overrides(type(self), overrides)
         self._batch = BatchAdapter(InProcess(num_threads=1), config, 1, 0, "disabled", overrides)
         self.config: dict[str, Any] = self._batch.config
         self.observation_space = self._batch.observation_space

@@ -36,7 +36,7 @@ from cranegym import _native
 from cranegym._adapter import Served
 from cranegym.vector import CraneVectorEnv
 
-__all__ = ["RemoteVectorEnv", "server"]
+__all__ = ["RemoteVectorEnv", "server", "server_status"]
 
 
 class RemoteVectorEnv(CraneVectorEnv):
@@ -93,6 +93,15 @@ def server(service: str | None = None, threads: int = 0, spin_us: int | None = N
         except subprocess.TimeoutExpired:
             process.kill()
             process.wait()
+
+
+def server_status(service: str = "cranegym", timeout: float = 5.0) -> tuple[int, int]:
+    """``(sessions, clients)`` of the server ``service``: the sessions it holds and the clients connected.
+
+    Waits up to ``timeout`` seconds for the answer; raises
+    :class:`cranegym.RemoteError` if no server answers.
+    """
+    return _native.server_status(service, timeout)
 
 
 def _read_line(process: subprocess.Popen[str], timeout: float) -> str:

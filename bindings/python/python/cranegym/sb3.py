@@ -13,6 +13,7 @@ from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices
 
 from cranegym import _native
 from cranegym._adapter import BatchAdapter, BatchFactory, InProcess, Served
+from cranegym._config import check_overrides
 
 __all__ = ["NO_INFO", "PER_ENV", "CraneVecEnv", "RemoteVecEnv"]
 
@@ -63,6 +64,7 @@ class CraneVecEnv(VecEnv):
         self, factory: BatchFactory, num_envs: int, config: str, seed: int, render_mode: str | None, overrides: dict[str, Any]
     ) -> None:
         """The constructor's work, for the batch ``factory`` opens (in process or served)."""
+        check_overrides(type(self), overrides)
         self._batch = BatchAdapter(factory, config, num_envs, seed, "same_step", overrides)
         self.config: dict[str, Any] = self._batch.config
         self.render_mode = render_mode

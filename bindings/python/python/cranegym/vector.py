@@ -12,6 +12,7 @@ from gymnasium.vector.utils import batch_space
 
 from cranegym._adapter import BatchAdapter, BatchFactory, InProcess
 from cranegym._buffers import CAUSES
+from cranegym._config import check_overrides
 from cranegym._seeding import reset_options
 from cranegym.render import RENDER_MODES, check_render_mode
 
@@ -22,6 +23,18 @@ _NATIVE_MODES = {
     AutoresetMode.SAME_STEP: "same_step",
     AutoresetMode.DISABLED: "disabled",
 }
+
+
+def autoreset(mode: AutoresetMode | str) -> AutoresetMode:
+    """``mode`` as gymnasium's ``AutoresetMode``: the enum, its value (``"SameStep"``) or its name (``"SAME_STEP"``, ``"same_step"``)."""
+    if isinstance(mode, AutoresetMode):
+        return mode
+    if isinstance(mode, str):
+        for member in AutoresetMode:
+            if mode in (member.value, member.name, member.name.lower()):
+                return member
+    allowed = ", ".join(f"{m.value!r} ({m.name!r}, {m.name.lower()!r})" for m in AutoresetMode)
+    raise ValueError(f"invalid value for `autoreset_mode`: expected an AutoresetMode or one of {allowed}, got {mode!r}")
 
 
 class CraneVectorEnv(VectorEnv):
@@ -91,7 +104,8 @@ class CraneVectorEnv(VectorEnv):
         overrides: dict[str, Any],
     ) -> None:
         """The constructor's work, for the batch ``factory`` opens (in process or served)."""
-        mode = AutoresetMode(autoreset_mode)
+        check_overrides(type(self), overrides)
+        mode = autoreset(autoreset_mode)
         self._batch = BatchAdapter(factory, config, num_envs, seed, _NATIVE_MODES[mode], overrides)
         self.config: dict[str, Any] = self._batch.config
         self.num_envs = num_envs

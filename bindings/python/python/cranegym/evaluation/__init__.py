@@ -13,7 +13,7 @@ Controllers, by spec:
   operator's trapezoid, unshaped or shaped (designed from the rope length the
   controllers are told: the hoist's, or in the ``length_error`` suite a
   mis-estimated one);
-- ``"lqr"``: the gain-scheduled LQR of :mod:`cranegym.lqr` tracking the
+- ``"lqr"``: the gain-scheduled LQR of :mod:`cranegym.evaluation.lqr` tracking the
   unshaped trapezoid, in Rust;
 - a path to a ``policy.json`` written by ``agents/train.py``: its MLP, in
   Rust (with the document's ``env_overrides``, the controller-side settings

@@ -19,6 +19,7 @@ __all__ = [
     "Policy",
     "controller_name",
     "named_controllers",
+    "refuse_string",
     "resolve_controller",
 ]
 
@@ -93,7 +94,14 @@ def resolve_controller(spec: Any) -> tuple[str, Any, dict[str, Any]]:
 
 def named_controllers(controllers: Sequence[Any] | Mapping[str, Any]) -> dict[str, Any]:
     """Controller specs by name: a mapping as given, a sequence named by :func:`controller_name`."""
+    refuse_string("controllers", controllers)
     return dict(controllers) if isinstance(controllers, Mapping) else {controller_name(spec): spec for spec in controllers}
+
+
+def refuse_string(argument: str, value: Any) -> None:
+    """Refuses a bare string where a list of names is expected (it would iterate as its letters)."""
+    if isinstance(value, str):
+        raise TypeError(f"invalid value for `{argument}`: expected a list of names, got the string {value!r}; use [{value!r}]")
 
 
 def controller_name(spec: Any) -> str:

@@ -74,6 +74,6 @@ def write_tables(results: Results, out: Path) -> list[Path]:
 
 def write_report(results: Results, out: Path, sensitivity_curves: dict[str, np.ndarray] | None = None) -> list[Path]:
     """Writes the tables (:func:`write_tables`) and the plots (the ``plot`` extra) into ``out``; returns the paths."""
-    from cranegym import plots
+    from cranegym.evaluation import plots
 
     return write_tables(results, out) + plots.write_all(results, out, sensitivity_curves)

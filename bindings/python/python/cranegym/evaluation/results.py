@@ -30,7 +30,7 @@ class Outcome:
         return self.metrics[:, METRIC_NAMES.index(name)]
 
 
-@dataclass
+@dataclass(repr=False)
 class Results:
     """Outcomes of an evaluation, by suite and controller."""
 
@@ -44,6 +44,10 @@ class Results:
             if outcome.suite == suite and outcome.controller == controller:
                 return outcome
         raise KeyError(f"no outcome for suite {suite!r} and controller {controller!r}")
+
+    def __repr__(self) -> str:
+        # What was evaluated, not the per-episode arrays (kilobytes of them).
+        return f"Results(suites={self.suites}, controllers={self.controllers}, episodes={self.episodes}, seed={self.seed})"
 
     @property
     def suites(self) -> list[str]:

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import time
-import tomllib
 from collections.abc import Mapping, Sequence
 from typing import Any
 
@@ -11,10 +10,12 @@ import numpy as np
 
 from cranegym import _native
 from cranegym._buffers import as_actions
+from cranegym._config import merge_overrides
 from cranegym._seeding import check_seed
-from cranegym.evaluation.controllers import RUST_OPERATORS, named_controllers, resolve_controller
+from cranegym.evaluation.controllers import RUST_OPERATORS, named_controllers, refuse_string, resolve_controller
 from cranegym.evaluation.results import METRIC_NAMES, Outcome, Results
-from cranegym.evaluation.scenarios import suite_definition, suites
+from cranegym.evaluation.scenarios import suite_definition
+from cranegym.evaluation.scenarios import suites as known_suites
 
 __all__ = ["evaluate", "run_controller", "sensitivity"]
 
@@ -35,12 +36,12 @@ def run_controller(
     """
     definition = suite_definition(suite)
     kind, payload, controller_overrides = resolve_controller(spec)
-    merged = tomllib.loads(_native.merge_overrides(definition.get("overrides") or {}, dict(overrides or {}), controller_overrides))
+    merged = merge_overrides(definition.get("overrides") or {}, overrides or {}, controller_overrides)
     evaluation = _native.Evaluation(definition["config"], episodes, seed, num_threads, traced, merged)
     if kind == "operator":
         evaluation.run_operator(payload)
     elif kind == "lqr":
-        from cranegym.lqr import gain_schedule
+        from cranegym.evaluation.lqr import gain_schedule
 
         evaluation.run_lqr(*gain_schedule(definition["config"], merged))
     elif kind == "mlp":
@@ -55,21 +56,28 @@ def run_controller(
 
 def evaluate(
     controllers: Sequence[Any] | Mapping[str, Any] = tuple(RUST_OPERATORS),
-    suites_: Sequence[str] = ("nominal",),
+    suites: Sequence[str] = ("nominal",),
     episodes: int = 100,
     seed: int = 0,
     num_threads: int | None = None,
 ) -> Results:
-    """Runs every controller on the same seeded scenarios of every suite."""
+    """Runs every controller on the same seeded scenarios of every suite.
+
+    ``controllers``: a list of specs (see :mod:`cranegym.evaluation`), or a
+    mapping of report names to specs; ``suites``: a list of suite names.
+    Both are collections: a bare string (``"zv"``, ``"nominal"``) is refused
+    with a ``TypeError`` rather than read as a list of its letters.
+    """
+    refuse_string("suites", suites)
     episodes = _native.check_count(episodes, "episodes", 1, _native.MAX_EPISODES)
     seed = check_seed(seed, episodes - 1)
-    known = suites()
-    unknown = [s for s in suites_ if s not in known]
+    known = known_suites()
+    unknown = [s for s in suites if s not in known]
     if unknown:
         raise _native.ConfigError(f"unknown suite(s) {unknown}; expected some of {list(known)}")
     named = named_controllers(controllers)
     results = Results(episodes=episodes, seed=seed)
-    for suite in suites_:
+    for suite in suites:
         for name, spec in named.items():
             start = time.perf_counter()
             metrics, causes, trace, scenarios = run_controller(suite, spec, episodes, seed, num_threads, 1)

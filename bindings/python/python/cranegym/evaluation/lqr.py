@@ -20,7 +20,6 @@ controller interpolates them linearly in the estimated rope length.
 
 from __future__ import annotations
 
-import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
@@ -28,7 +27,7 @@ from typing import Any
 import numpy as np
 import scipy.linalg
 
-from cranegym import _native
+from cranegym._config import resolve
 
 __all__ = ["AxisModel", "axis_models", "gain_schedule", "linear_model", "lqr_gain"]
 
@@ -87,7 +86,7 @@ def gain_schedule(
     config: str = "polar_crane", overrides: Mapping[str, Any] | None = None, points: int = SCHEDULE_POINTS
 ) -> tuple[np.ndarray, np.ndarray]:
     """Rope lengths (geometric over the rope limits) and gains, shape ``(points, 2, 4)``, for a config."""
-    document = tomllib.loads(_native.load_config(config, dict(overrides or {})))
+    document = resolve(config, overrides)
     crane, task = document["crane"], document["task"]
     ropes = np.geomspace(crane["rope_min"], crane["rope_max"], points)
     models = axis_models(document)

@@ -13,7 +13,7 @@ from cranegym._optional import require
 __all__ = ["COLUMN", "sensitivity", "settle_times", "swing_vs_time", "write_all"]
 
 if TYPE_CHECKING:
-    from cranegym.evaluation import Results
+    from cranegym.evaluation.results import Results
 
 COLUMN = {
     name: i

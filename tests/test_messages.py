@@ -1,0 +1,171 @@
+"""Messages about the user's own input, and a package layout without import cycles."""
+
+import ast
+import graphlib
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import pytest
+from gymnasium.vector import AutoresetMode
+
+import cranegym
+from agents import train
+from cranegym import ConfigError, CraneEnv, CraneVecEnv, CraneVectorEnv, RemoteVecEnv, RemoteVectorEnv, evaluation, merge_overrides
+
+ROOT = Path(__file__).resolve().parents[1]
+PACKAGE = ROOT / "bindings" / "python" / "python"
+# A dotted key whose section is misspelt (typed for **: the front ends' other parameters are not dicts).
+MISSPELT_SECTION: dict[str, Any] = {"tsk.time_limit": 3.0}
+
+
+@pytest.mark.parametrize(
+    ("make", "message"),
+    [
+        (lambda: CraneVectorEnv(8, num_env=8), "unknown argument `num_env` of CraneVectorEnv; did you mean `num_envs`?"),
+        (lambda: CraneVecEnv(4, seeds=3), "unknown argument `seeds` of CraneVecEnv; did you mean `seed`?"),
+        (lambda: CraneEnv(rendermode="rgb_array"), "unknown argument `rendermode` of CraneEnv; did you mean `render_mode`?"),
+        (lambda: CraneEnv(**MISSPELT_SECTION), "unknown argument `tsk.time_limit` of CraneEnv; did you mean `task.time_limit`?"),
+        (lambda: CraneVectorEnv(2, randomise={}), "unknown argument `randomise` of CraneVectorEnv; did you mean `randomize`?"),
+        # Refused before any connection: no server needed.
+        (lambda: RemoteVectorEnv(2, service="none", spin=10), "unknown argument `spin` of RemoteVectorEnv; did you mean `spin_us`?"),
+        (lambda: RemoteVecEnv(2, service="none", timeot=1.0), "unknown argument `timeot` of RemoteVecEnv; did you mean `timeout`?"),
+    ],
+)
+def test_an_unknown_keyword_is_an_unknown_argument_with_the_closest_parameter_or_section(make, message):
+    with pytest.raises(TypeError) as error:
+        make()
+    assert str(error.value) == message
+
+
+def test_gymnasium_front_doors_report_the_unknown_argument():
+    with pytest.raises(TypeError, match="unknown argument `rendermode` of CraneEnv; did you mean `render_mode`"):
+        gym.make("cranegym/PolarCrane-v0", rendermode="rgb_array")
+    with pytest.raises(TypeError) as error:
+        gym.make_vec("cranegym/PolarCrane-v0", 2, vectorization_mode="vector_entry_point", max_episode_steps=50)
+    instead = 'set the time limit in seconds with `task={"time_limit": ...}`'
+    assert str(error.value) == f"unknown argument `max_episode_steps` of CraneVectorEnv; {instead}"
+
+
+def test_a_keyword_like_nothing_lists_the_parameters_and_sections():
+    with pytest.raises(TypeError) as error:
+        CraneEnv(zzzz=1)
+    assert str(error.value) == (
+        "unknown argument `zzzz` of CraneEnv; expected a parameter (config, render_mode), "
+        "a config section (crane, drives, sim, task, randomize) or a dotted key (`task.time_limit`)"
+    )
+
+
+def test_sections_and_dotted_keys_reach_the_config_and_an_unknown_key_inside_stays_its_error():
+    dotted: dict[str, Any] = {"task.time_limit": 7.0}
+    env = CraneEnv(**dotted, sim={"substeps": 3})
+    assert (env.config["task"]["time_limit"], env.config["sim"]["substeps"]) == (7.0, 3)
+    with pytest.raises(ConfigError, match="unknown field `time_limitt`, expected one of `time_limit`"):
+        CraneEnv(task={"time_limitt": 3.0})
+
+
+@pytest.mark.parametrize("mode", list(AutoresetMode))
+def test_autoreset_mode_takes_the_enum_its_value_and_its_name(mode):
+    for given in (mode, mode.value, mode.name, mode.name.lower()):
+        assert CraneVectorEnv(1, autoreset_mode=given).autoreset_mode is mode
+
+
+def test_an_unknown_autoreset_mode_names_the_value_and_the_allowed_ones():
+    with pytest.raises(ValueError) as error:
+        CraneVectorEnv(1, autoreset_mode="sometimes")
+    message = str(error.value)
+    assert message.startswith("invalid value for `autoreset_mode`") and message.endswith("got 'sometimes'")
+    assert all(repr(m.value) in message and repr(m.name) in message for m in AutoresetMode)
+
+
+def test_evaluate_takes_suites_by_keyword_and_results_have_a_short_repr():
+    results = evaluation.evaluate(controllers=["zv"], suites=["nominal"], episodes=2, seed=4)
+    assert results.suites == ["nominal"]
+    assert repr(results) == "Results(suites=['nominal'], controllers=['zv'], episodes=2, seed=4)"
+
+
+@pytest.mark.parametrize(
+    ("call", "argument"),
+    [
+        (lambda: evaluation.evaluate(["zv"], "nominal", episodes=2), "suites"),
+        (lambda: evaluation.evaluate("zv", ["nominal"], episodes=2), "controllers"),
+        (lambda: evaluation.sensitivity("zv", [0.0], episodes=2), "controllers"),
+    ],
+)
+def test_a_bare_string_for_a_list_of_names_is_refused(call, argument):
+    with pytest.raises(TypeError, match=rf"invalid value for `{argument}`: expected a list of names, got the string '\w+'; use \['\w+'\]"):
+        call()
+
+
+def test_merge_overrides_returns_nested_sections_later_layers_winning():
+    merged = merge_overrides({"task.time_limit": 3.0, "sim": {"substeps": 2}}, {"task": {"time_limit": 5.0, "axes": "all"}})
+    assert merged == {"task": {"time_limit": 5.0, "axes": "all"}, "sim": {"substeps": 2}}
+    assert cranegym.load_config("polar_crane", merged)["task"]["time_limit"] == 5.0
+
+
+def test_train_help_lists_the_presets_and_names_the_recommended_ones(capsys):
+    with pytest.raises(SystemExit):
+        train.main(["--help"])
+    text = capsys.readouterr().out
+    presets = sorted(p.stem for p in (ROOT / "configs" / "train").glob("*.toml"))
+    assert f"presets (configs/train/): {', '.join(presets)}; recommended: polar_residual, tower_residual" in text
+    assert "cranegym.evaluation.evaluate" in text and "``cranegym.evaluate``" not in text
+
+
+def module_files() -> dict[str, Path]:
+    """Every module of the cranegym package (with the native module's stub) and of agents, by dotted name."""
+    files = [*PACKAGE.glob("cranegym/**/*.py"), *PACKAGE.glob("cranegym/**/*.pyi"), *ROOT.glob("agents/**/*.py")]
+    modules = {}
+    for path in files:
+        base = PACKAGE if path.is_relative_to(PACKAGE) else ROOT
+        parts = path.relative_to(base).with_suffix("").parts
+        modules[".".join(parts[:-1] if parts[-1] == "__init__" else parts)] = path
+    return modules
+
+
+def imported(module: str, path: Path, known: set[str]) -> set[str]:
+    """The known modules one file imports anywhere: top level, in functions, under ``TYPE_CHECKING``."""
+    package = module if path.stem == "__init__" else module.rpartition(".")[0]
+    targets: set[str] = set()
+    for node in ast.walk(ast.parse(path.read_text(), str(path))):
+        if isinstance(node, ast.Import):
+            targets.update(alias.name for alias in node.names)
+        elif isinstance(node, ast.ImportFrom):
+            anchor = package.split(".")[: len(package.split(".")) - node.level + 1] if node.level else []
+            base = ".".join([*anchor, *([node.module] if node.module else [])])
+            # `from package import submodule` imports the submodule; `from module import name` the module.
+            targets.update(f"{base}.{a.name}" if f"{base}.{a.name}" in known else base for a in node.names)
+    return targets & known
+
+
+def test_the_package_and_agents_have_no_import_cycle():
+    modules = module_files()
+    assert {"cranegym", "cranegym._native", "cranegym.evaluation.plots", "agents.train", "agents.bench.soak"} <= set(modules)
+    graph = {name: imported(name, path, set(modules)) - {name} for name, path in modules.items()}
+    try:
+        graphlib.TopologicalSorter(graph).prepare()
+    except graphlib.CycleError as error:
+        pytest.fail(f"import cycle: {' -> '.join(error.args[1])}")
+    assert "cranegym.evaluation.results" in graph["cranegym.evaluation.plots"], "the walk sees TYPE_CHECKING imports"
+    assert "cranegym.evaluation.lqr" in graph["cranegym.evaluation.running"], "the walk sees function-level imports"
+
+
+def test_agents_use_public_cranegym_names_only():
+    private = []
+    for path in ROOT.glob("agents/**/*.py"):
+        for node in ast.walk(ast.parse(path.read_text(), str(path))):
+            names: list[str] = []
+            if isinstance(node, ast.Import):
+                names = [alias.name for alias in node.names]
+            elif isinstance(node, ast.ImportFrom) and (node.module or "").startswith("cranegym"):
+                names = [node.module or "", *(f"{node.module}.{alias.name}" for alias in node.names)]
+            elif isinstance(node, ast.Attribute) and isinstance(node.value, ast.Name) and node.value.id == "cranegym":
+                names = [f"cranegym.{node.attr}"]
+            private += [f"{path.relative_to(ROOT)}: {name}" for name in names if _is_private(name)]
+    assert private == []
+
+
+def _is_private(name: str) -> bool:
+    """A ``cranegym`` name with a private part (``_native``, ``_read_line``); dunders such as ``__version__`` are public."""
+    parts = name.split(".")
+    return parts[0] == "cranegym" and any(p.startswith("_") and not p.endswith("__") for p in parts[1:])
