@@ -102,9 +102,13 @@ def test_skrl_ppo_with_its_default_trainer(env_id, tmp_path):
     cfg.experiment.write_interval = 2 * timesteps
     memory = RandomMemory(memory_size=64, num_envs=env.num_envs, device=env.device)
     agent = PPO(models=models, memory=memory, cfg=cfg, **spaces)
-    # The default trainer config: not headless, so it renders every step
-    # through the vector env's call("render").
-    SequentialTrainer(cfg={"timesteps": timesteps, "disable_progressbar": True}, env=env, agents=agent).train()
+    # The default trainer config (not headless, so it renders every step
+    # through the vector env's call("render")), but the env closed here
+    # rather than by skrl's atexit hook, which logs after pytest has closed
+    # its streams.
+    trainer_cfg = {"timesteps": timesteps, "disable_progressbar": True, "close_environment_at_exit": False}
+    SequentialTrainer(cfg=trainer_cfg, env=env, agents=agent).train()
+    env.close()
 
     assert timesteps * NUM_ENVS // 30 <= len(log.returns) < 100  # skrl keeps the last 100
     # skrl's records: per env, a list of one value.
