@@ -41,7 +41,7 @@ def _evaluate(args: argparse.Namespace) -> int:
     print("Wrote " + ", ".join(str(p) for p in tables))
     if args.no_plots:
         return 0
-    from cranegym import plots
+    from cranegym.evaluation import plots
 
     curves = None
     if args.sensitivity:
