@@ -16,7 +16,7 @@
 
 use std::sync::Arc;
 
-use crate::config::EnvConfig;
+use crate::config::{EnvConfig, ValidConfig};
 use crate::env::CraneEnv;
 use crate::error::{CraneError, Result, check_finite};
 use crate::limits::{MAX_ENVS, MAX_THREADS, check_count, try_filled, try_vec};
@@ -228,20 +228,20 @@ fn write_info(env: &CraneEnv, cause: Cause, info: &mut [f64]) {
 }
 
 impl Batch {
-    /// `num_envs` environments on `num_threads` threads (default: the
-    /// available parallelism), env `i` seeded `seed + i`.
+    /// `num_envs` environments of `config` (checked once, when it was
+    /// validated) on `num_threads` threads (default: the available
+    /// parallelism), env `i` seeded `seed + i`.
     ///
     /// Sizes are checked against [`crate::limits`] and the envs allocated
     /// fallibly, so an oversized batch is an error, not an abort; no more
     /// threads start than the batch can use (one per
     /// [`MIN_ENVS_PER_THREAD`] envs).
-    pub fn new(config: EnvConfig, num_envs: usize, seed: u64, num_threads: Option<usize>, autoreset: AutoReset) -> Result<Self> {
+    pub fn new(config: ValidConfig, num_envs: usize, seed: u64, num_threads: Option<usize>, autoreset: AutoReset) -> Result<Self> {
         check_count("num_envs", num_envs, 1, MAX_ENVS, "a number of environments")?;
         let num_threads = thread_count(num_threads, num_envs)?;
         env_seed("seed", seed, num_envs - 1)?;
-        config.validate()?;
         let pool = worker_pool(num_threads)?;
-        let config = Arc::new(config);
+        let config = Arc::new(config.into_inner());
         let mut envs = try_vec("num_envs", num_envs)?;
         envs.extend((0..num_envs).map(|i| CraneEnv::new(config.clone(), seed + i as u64)));
         let ended = try_filled("num_envs", num_envs, false)?;
@@ -264,12 +264,11 @@ impl Batch {
     /// Bytes that are not a snapshot, of another format, or of a batch of
     /// another config (its TOML text differs) are an [`CraneError::InvalidValue`]
     /// of `snapshot` saying what does not match.
-    pub fn restore(config: EnvConfig, num_threads: Option<usize>, autoreset: AutoReset, snapshot: &[u8]) -> Result<Self> {
-        config.validate()?;
+    pub fn restore(config: ValidConfig, num_threads: Option<usize>, autoreset: AutoReset, snapshot: &[u8]) -> Result<Self> {
         let (records, ended) = snapshot::decode(&config, snapshot)?;
         let num_threads = thread_count(num_threads, records.len())?;
         let pool = worker_pool(num_threads)?;
-        let config = Arc::new(config);
+        let config = Arc::new(config.into_inner());
         let envs = records.into_iter().map(|record| CraneEnv::from_record(config.clone(), record)).collect();
         Ok(Self { config, envs, ended, autoreset, pool, num_threads })
     }

@@ -11,7 +11,7 @@ use std::sync::Arc;
 use rayon::prelude::*;
 
 use crate::batch::env_seed;
-use crate::config::EnvConfig;
+use crate::config::{EnvConfig, ValidConfig};
 use crate::controller::Controller;
 use crate::dynamics::{ALPHA, BETA, L, PHI, R};
 use crate::env::{CraneEnv, Transition};
@@ -143,14 +143,13 @@ impl std::fmt::Debug for Evaluation {
 impl Evaluation {
     /// `episodes` scenarios, scenario `i` seeded `seed + i`; the first
     /// `traced` keep a trace of every step ([`TRACE_FIELDS`]).
-    pub fn new(config: EnvConfig, episodes: usize, seed: u64, num_threads: Option<usize>, traced: usize) -> Result<Self> {
+    pub fn new(config: ValidConfig, episodes: usize, seed: u64, num_threads: Option<usize>, traced: usize) -> Result<Self> {
         check_count("episodes", episodes, 1, MAX_EPISODES, "a number of episodes")?;
         let traced = traced.min(episodes);
         if let Some(n) = num_threads {
             check_count("num_threads", n, 1, MAX_THREADS, "a number of threads")?;
         }
         env_seed("seed", seed, episodes - 1)?;
-        config.validate()?;
         // A trace holds the first row and one per step of the longest episode.
         let trace_rows = (config.task.time_limit / config.sim.dt).ceil() as usize + 2;
         if traced.saturating_mul(trace_rows) > MAX_TRACE_ROWS {
@@ -160,7 +159,7 @@ impl Evaluation {
                 format!("at most {MAX_TRACE_ROWS} trace rows in all ({trace_rows} per traced episode of this config)"),
             ));
         }
-        let config = Arc::new(config);
+        let config = Arc::new(config.into_inner());
         let mut runs = try_vec("episodes", episodes)?;
         for i in 0..episodes {
             runs.push(Run::new(&config, seed + i as u64, if i < traced { trace_rows } else { 0 })?);

@@ -12,7 +12,8 @@
 //! Simulation of Circular Crane Anti-sway Payload* (a Lagrangian model of a
 //! nuclear plant's circular crane); the task in `docs/task.md`.
 //!
-//! The crate root holds the environment API: configurations ([`EnvConfig`]),
+//! The crate root holds the environment API: configurations ([`EnvConfig`],
+//! checked once into a [`ValidConfig`]),
 //! one env ([`CraneEnv`], or the functional [`sample_episode`] / [`step`]),
 //! the batch ([`Batch`], with its snapshots: [`Batch::snapshot`],
 //! [`Batch::restore`]), the paired evaluation ([`Evaluation`]) with its
@@ -50,8 +51,8 @@ pub mod limits;
 
 pub use batch::{AutoReset, Batch, INFO_FIELDS, MIN_ENVS_PER_THREAD, StepOutput, check_actions};
 pub use config::{
-    ActionAxes, ActionMode, DEFAULT_PRESET, EnvConfig, PRESETS, ResidualConfig, RewardConfig, SimConfig, StartConfig, TargetConfig,
-    TaskConfig, merge_overrides, preset_names, preset_text,
+    ActionAxes, ActionMode, DEFAULT_PRESET, DEFAULT_SUBSTEPS, EnvConfig, PRESETS, ResidualConfig, RewardConfig, SimConfig, StartConfig,
+    TargetConfig, TaskConfig, ValidConfig, merge_overrides, preset_names, preset_text,
 };
 pub use controller::{Controller, Lqr, LqrGains, PolicyController};
 pub use dist::Dist;
@@ -65,7 +66,7 @@ pub use metrics::{EpisodeMetrics, Recorder, Sample};
 pub use operator::Operator;
 pub use params::{Axis, CraneParams, DriveKind, DriveParams, DriveSet};
 pub use policy::Mlp;
-pub use simulate::{DEFAULT_SUBSTEPS, Simulation, simulate};
+pub use simulate::{Simulation, simulate};
 pub use state::EnvState;
 pub use task::{AT_REST, Cause, observation_names, observation_size};
 

@@ -66,3 +66,35 @@ pub fn try_vec<T>(what: &str, len: usize) -> Result<Vec<T>> {
     })?;
     Ok(out)
 }
+
+/// Checks a control period against [`MAX_DT`] and a substep count against
+/// [`MAX_SUBSTEPS`].
+pub(crate) fn validate_step(dt: f64, substeps: usize) -> Result<()> {
+    if !(dt > 0.0 && dt <= MAX_DT) {
+        return Err(CraneError::invalid(
+            "dt",
+            dt,
+            format!("a control period in (0, {MAX_DT}] s (limits::MAX_DT: longer periods do not resolve the swing and drive dynamics)"),
+        ));
+    }
+    check_count("substeps", substeps, 1, MAX_SUBSTEPS, "an integer number of RK4 substeps")
+}
+
+/// Checks that the RK4 substep resolves the swing of the shortest rope
+/// `rope_min` at gravity `gravity` ([`MIN_SUBSTEPS_PER_SWING`] substeps per
+/// period); the error blames `dt`, the value to change.
+pub(crate) fn validate_resolution(dt: f64, substeps: usize, rope_min: f64, gravity: f64) -> Result<()> {
+    let period = 2.0 * std::f64::consts::PI * (rope_min / gravity).sqrt();
+    let longest = period / MIN_SUBSTEPS_PER_SWING * substeps as f64;
+    if dt > longest {
+        return Err(CraneError::invalid(
+            "dt",
+            dt,
+            format!(
+                "a control period <= {longest:.4} s at {substeps} substep(s): RK4 needs {MIN_SUBSTEPS_PER_SWING} substeps per swing period \
+                 ({period:.3} s at rope_min = {rope_min} m); raise substeps or lower dt"
+            ),
+        ));
+    }
+    Ok(())
+}

@@ -10,7 +10,8 @@
 //! Choices where the study is silent (masses, accelerations) are documented
 //! on the field.
 
-use serde::{Deserialize, Serialize};
+use serde::de::{MapAccess, Visitor};
+use serde::{Deserialize, Deserializer, Serialize};
 
 use crate::error::{CraneError, Result};
 
@@ -319,16 +320,71 @@ impl DriveParams {
     }
 }
 
-/// The drives of the three axes.
+/// The drives of the three axes. A drive's table may be partial, like every
+/// other table of a config: its missing keys take that axis' default.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct DriveSet {
     /// Bridge slew drive. Default [`DriveParams::default_slew`].
+    #[serde(deserialize_with = "slew_over_default")]
     pub slew: DriveParams,
     /// Trolley drive. Default [`DriveParams::default_trolley`].
+    #[serde(deserialize_with = "trolley_over_default")]
     pub trolley: DriveParams,
     /// Hoist drive. Default [`DriveParams::default_hoist`].
+    #[serde(deserialize_with = "hoist_over_default")]
     pub hoist: DriveParams,
+}
+
+fn slew_over_default<'de, D: Deserializer<'de>>(table: D) -> std::result::Result<DriveParams, D::Error> {
+    table.deserialize_map(OverDefault(DriveParams::default_slew()))
+}
+
+fn trolley_over_default<'de, D: Deserializer<'de>>(table: D) -> std::result::Result<DriveParams, D::Error> {
+    table.deserialize_map(OverDefault(DriveParams::default_trolley()))
+}
+
+fn hoist_over_default<'de, D: Deserializer<'de>>(table: D) -> std::result::Result<DriveParams, D::Error> {
+    table.deserialize_map(OverDefault(DriveParams::default_hoist()))
+}
+
+/// The keys of a drive's table (unknown ones are refused with this list).
+#[derive(Deserialize)]
+#[serde(field_identifier, rename_all = "snake_case")]
+enum DriveKey {
+    Kind,
+    MaxSpeed,
+    MaxAccel,
+    MaxForce,
+    TimeConstant,
+    Bandwidth,
+}
+
+/// Reads a drive's table over an axis' default: serde's `#[serde(default)]`
+/// takes one default per type, and the three axes have their own.
+struct OverDefault(DriveParams);
+
+impl<'de> Visitor<'de> for OverDefault {
+    type Value = DriveParams;
+
+    fn expecting(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str("a drive table")
+    }
+
+    fn visit_map<A: MapAccess<'de>>(self, mut table: A) -> std::result::Result<DriveParams, A::Error> {
+        let mut drive = self.0;
+        while let Some(key) = table.next_key()? {
+            match key {
+                DriveKey::Kind => drive.kind = table.next_value()?,
+                DriveKey::MaxSpeed => drive.max_speed = table.next_value()?,
+                DriveKey::MaxAccel => drive.max_accel = table.next_value()?,
+                DriveKey::MaxForce => drive.max_force = table.next_value()?,
+                DriveKey::TimeConstant => drive.time_constant = table.next_value()?,
+                DriveKey::Bandwidth => drive.bandwidth = table.next_value()?,
+            }
+        }
+        Ok(drive)
+    }
 }
 
 impl Default for DriveSet {

@@ -5,13 +5,8 @@
 use crate::dynamics::{BETA, BETA_LIMIT, CraneState, L, R};
 use crate::error::{CraneError, Result, check_finite};
 use crate::integrator::advance_mechanics;
-use crate::limits::{MAX_DT, MAX_SUBSTEPS, MIN_SUBSTEPS_PER_SWING, check_count, try_vec};
+use crate::limits::{try_vec, validate_resolution, validate_step};
 use crate::params::{CraneParams, DriveKind};
-
-/// Default substeps per control interval of `simulate` and of the polar
-/// crane presets: at `dt = 0.1 s` one RK4 step keeps the swing error below
-/// 1e-4 rad over 120 s (`tests/convergence.rs`; the tower crane needs 2).
-pub const DEFAULT_SUBSTEPS: usize = 1;
 
 /// Simulates `inputs.len()` control intervals from `initial` and returns the
 /// `inputs.len() + 1` states at the control instants, each
@@ -70,37 +65,6 @@ impl Simulation {
         }
         Ok(())
     }
-}
-
-/// Checks a control period and substep count against [`crate::limits`].
-pub(crate) fn validate_step(dt: f64, substeps: usize) -> Result<()> {
-    if !(dt > 0.0 && dt <= MAX_DT) {
-        return Err(CraneError::invalid(
-            "dt",
-            dt,
-            format!("a control period in (0, {MAX_DT}] s (limits::MAX_DT: longer periods do not resolve the swing and drive dynamics)"),
-        ));
-    }
-    check_count("substeps", substeps, 1, MAX_SUBSTEPS, "an integer number of RK4 substeps")
-}
-
-/// Checks that the RK4 substep resolves the swing of the shortest rope
-/// `rope_min` at gravity `gravity` ([`MIN_SUBSTEPS_PER_SWING`] substeps per
-/// period); the error blames `dt`, the value to change.
-pub(crate) fn validate_resolution(dt: f64, substeps: usize, rope_min: f64, gravity: f64) -> Result<()> {
-    let period = 2.0 * std::f64::consts::PI * (rope_min / gravity).sqrt();
-    let longest = period / MIN_SUBSTEPS_PER_SWING * substeps as f64;
-    if dt > longest {
-        return Err(CraneError::invalid(
-            "dt",
-            dt,
-            format!(
-                "a control period <= {longest:.4} s at {substeps} substep(s): RK4 needs {MIN_SUBSTEPS_PER_SWING} substeps per swing period \
-                 ({period:.3} s at rope_min = {rope_min} m); raise substeps or lower dt"
-            ),
-        ));
-    }
-    Ok(())
 }
 
 /// Checks that an initial state is finite, within the travel and rope limits

@@ -2,7 +2,7 @@
 
 use std::sync::Arc;
 
-use cranegym_env::{AutoReset, Batch, CraneEnv, CraneError, EnvConfig, INFO_FIELDS, StepOutput, observation_size};
+use cranegym_env::{AutoReset, Batch, CraneEnv, CraneError, EnvConfig, INFO_FIELDS, StepOutput, ValidConfig, observation_size};
 
 struct Buffers {
     obs: Vec<f32>,
@@ -44,7 +44,7 @@ fn actions(n: usize, size: usize, k: usize) -> Vec<f32> {
     (0..n * size).map(|j| (((j * 7919 + k * 104729) % 1000) as f32 / 1000.0 - 0.5) * 2.4).collect()
 }
 
-fn short_episodes() -> EnvConfig {
+fn short_episodes() -> ValidConfig {
     EnvConfig::load("polar_crane", Some("[task]\ntime_limit = 5.0".parse().expect("toml"))).expect("config")
 }
 
@@ -59,7 +59,7 @@ struct StepRecord {
 
 const ROLLOUT_SEED: u64 = 42;
 
-fn rollout(config: EnvConfig, n: usize, threads: usize, steps: usize, mode: AutoReset) -> Vec<StepRecord> {
+fn rollout(config: ValidConfig, n: usize, threads: usize, steps: usize, mode: AutoReset) -> Vec<StepRecord> {
     let mut batch = Batch::new(config, n, ROLLOUT_SEED, Some(threads), mode).expect("batch");
     let mut buffers = Buffers::new(&batch);
     batch.reset(Some(ROLLOUT_SEED), None, &mut buffers.obs).expect("reset");
@@ -89,7 +89,7 @@ fn results_do_not_depend_on_the_thread_count() {
     // actions.
     let d = observation_size(&short_episodes());
     for i in 0..n {
-        let mut env = CraneEnv::new(Arc::new(short_episodes()), ROLLOUT_SEED + i as u64);
+        let mut env = CraneEnv::new(Arc::new(short_episodes().into_inner()), ROLLOUT_SEED + i as u64);
         let mut expected = vec![0.0f32; d];
         let mut resets = 0;
         for (k, record) in one.iter().enumerate() {
@@ -116,7 +116,7 @@ fn env_i_of_a_batch_is_a_single_env_seeded_seed_plus_i() {
     let mut buffers = Buffers::new(&batch);
     let d = batch.observation_size();
     batch.reset(Some(1000), None, &mut buffers.obs).expect("reset");
-    let mut singles: Vec<CraneEnv> = (0..n).map(|i| CraneEnv::new(Arc::new(config.clone()), 1000 + i as u64)).collect();
+    let mut singles: Vec<CraneEnv> = (0..n).map(|i| CraneEnv::new(Arc::new(config.clone().into_inner()), 1000 + i as u64)).collect();
     let mut single_obs = vec![0.0f32; d];
     for (i, env) in singles.iter_mut().enumerate() {
         env.observe(&mut single_obs);
@@ -285,7 +285,7 @@ fn masked_reset_touches_only_the_masked_envs() {
     assert_eq!(&obs[..d], &buffers.obs[..d]);
     assert_eq!(&obs[2 * d..], &buffers.obs[2 * d..]);
     let single = {
-        let mut env = CraneEnv::new(Arc::new(short_episodes()), 101);
+        let mut env = CraneEnv::new(Arc::new(short_episodes().into_inner()), 101);
         let mut o = vec![0.0; d];
         env.observe(&mut o);
         o

@@ -1,19 +1,19 @@
 //! Presets, the TOML schema and validation.
 
-use cranegym_env::{ActionAxes, CraneError, Dist, DriveKind, EnvConfig, PRESETS};
+use cranegym_env::{ActionAxes, CraneError, Dist, DriveKind, DriveParams, EnvConfig, PRESETS, ValidConfig};
 
 fn overrides(text: &str) -> Option<toml::Table> {
     Some(text.parse::<toml::Table>().expect("toml"))
 }
 
-fn message(result: Result<EnvConfig, CraneError>) -> String {
+fn message(result: Result<ValidConfig, CraneError>) -> String {
     result.expect_err("must be rejected").to_string()
 }
 
 #[test]
 fn default_preset_equals_default() {
     let loaded = EnvConfig::load("polar_crane", None).expect("preset");
-    assert_eq!(loaded, EnvConfig::default());
+    assert_eq!(*loaded, EnvConfig::default());
 }
 
 #[test]
@@ -101,20 +101,112 @@ fn distribution_syntax_errors_are_explained() {
 
 #[test]
 fn wrong_types_are_rejected() {
-    // The parser's message quotes the offending line of the merged document
-    // (key and value) and ends with the type it expected.
-    let expect_config_error = |text: &str, line: &str, expected: &str| match EnvConfig::load("polar_crane", overrides(text)) {
+    // The overrides are checked against the schema on their own: the
+    // parser's message names the value and the type it expected, then the
+    // key path as the caller gave it (no line: the overrides are no text).
+    let expect_config_error = |text: &str, path: &str, expected: &str| match EnvConfig::load("polar_crane", overrides(text)) {
         Err(CraneError::Config { source_name, message }) => {
-            assert_eq!(source_name, " in polar_crane");
-            assert!(message.lines().any(|l| l.ends_with(&format!("| {line}"))), "{message}");
-            assert_eq!(message.lines().last(), Some(expected), "{message}");
+            assert_eq!(source_name, " in the overrides");
+            assert_eq!(message.lines().next(), Some(expected), "{message}");
+            assert_eq!(message.lines().last(), Some(format!("in `{path}`").as_str()), "{message}");
         }
         other => panic!("expected a configuration error for {text:?}, got {other:?}"),
     };
-    expect_config_error("[crane]\ngravity = \"9.81\"", "gravity = \"9.81\"", "invalid type: string \"9.81\", expected f64");
+    expect_config_error("[crane]\ngravity = \"9.81\"", "crane.gravity", "invalid type: string \"9.81\", expected f64");
     expect_config_error(
         "[drives.slew]\nkind = \"hydraulic\"",
-        "kind = \"hydraulic\"",
+        "drives.slew.kind",
         "unknown variant `hydraulic`, expected `kinematic` or `force`",
     );
+}
+
+/// A file of `text` in the temp directory, unique to this test process.
+fn write_file(name: &str, text: &str) -> String {
+    let path = std::env::temp_dir().join(format!("cranegym-config-{}-{name}", std::process::id()));
+    std::fs::write(&path, text).expect("write the config file");
+    path.to_str().expect("a UTF-8 temp path").to_owned()
+}
+
+/// The source and message of a configuration error.
+fn config_error(result: Result<ValidConfig, CraneError>) -> (String, String) {
+    match result {
+        Err(CraneError::Config { source_name, message }) => (source_name, message),
+        other => panic!("expected a configuration error, got {other:?}"),
+    }
+}
+
+#[test]
+fn a_typo_in_a_file_is_reported_at_the_files_own_line() {
+    let path = write_file("typo.toml", "base = \"polar_crane\"\n[task]\ntime_limt = 60\n");
+    let (source, message) = config_error(EnvConfig::load(&path, None));
+    assert_eq!(source, format!(" in `{path}`"));
+    assert_eq!(message.lines().next(), Some("TOML parse error at line 3, column 1"), "{message}");
+    assert!(message.contains("3 | time_limt = 60"), "{message}");
+    assert!(message.contains("unknown field `time_limt`") && message.contains("`time_limit`"), "{message}");
+    // The same document given as text.
+    let (source, message) = config_error(EnvConfig::from_toml_str("base = \"polar_crane\"\n[task]\ntime_limt = 60\n"));
+    assert_eq!(source, " in <string>");
+    assert!(message.starts_with("TOML parse error at line 3, column 1"), "{message}");
+}
+
+#[test]
+fn a_wrongly_typed_override_names_its_key_path_nested_or_dotted() {
+    let nested = toml::Table::from_iter([("crane".to_owned(), toml::Value::Table(overrides("gravity = \"9.81\"").expect("toml")))]);
+    let cases = [
+        (nested, "crane.gravity", "\"9.81\""),
+        (overrides("\"task.time_limit\" = \"x\"").expect("toml"), "task.time_limit", "\"x\""),
+        (overrides("[task]\n\"reward.swing_weight\" = true").expect("toml"), "task.reward.swing_weight", "true"),
+    ];
+    for (layer, path, value) in cases {
+        let (source, message) = config_error(EnvConfig::load("polar_crane", Some(layer)));
+        assert_eq!(source, " in the overrides");
+        assert!(message.contains(&format!("in `{path}`")) && message.contains(value) && message.contains("expected f64"), "{message}");
+        assert!(!message.contains("polar_crane") && !message.contains("line"), "{message}");
+    }
+    let msg = message(EnvConfig::load("polar_crane", overrides("base = \"tower_crane\"")));
+    assert!(msg.contains("`base`") && msg.contains("tower_crane") && msg.contains("no `base` in overrides"), "{msg}");
+}
+
+#[test]
+fn an_error_in_a_base_chain_names_the_file_that_has_it() {
+    let parent = write_file("parent.toml", "base = \"polar_crane\"\n[crane]\n\ngravity = \"high\"\n");
+    let child = write_file("child.toml", &format!("base = {parent:?}\n[task]\ntime_limit = 30.0\n"));
+    let (source, message) = config_error(EnvConfig::load(&child, None));
+    assert_eq!(source, format!(" in `{parent}`"));
+    assert!(message.starts_with("TOML parse error at line 4, column 11"), "{message}");
+    assert!(message.contains("invalid type: string \"high\", expected f64"), "{message}");
+    // With a valid parent, the child's own error names the child.
+    let parent = write_file("good-parent.toml", "base = \"polar_crane\"\n[crane]\ngravity = 9.8\n");
+    let child = write_file("bad-child.toml", &format!("base = {parent:?}\n[sim]\nsubsteps = \"two\"\n"));
+    let (source, message) = config_error(EnvConfig::load(&child, None));
+    assert_eq!(source, format!(" in `{child}`"));
+    assert!(message.starts_with("TOML parse error at line 3, column 12"), "{message}");
+    let missing = EnvConfig::load(&write_file("no-base.toml", "base = \"no_such_preset\"\n"), None);
+    assert!(matches!(&missing, Err(CraneError::UnknownName { name, .. }) if name == "no_such_preset"), "{missing:?}");
+}
+
+#[test]
+fn a_file_over_a_base_loads_as_the_explicit_merge() {
+    let text = "base = \"polar_crane\"\nname = \"mine\"\n[crane]\npayload_mass = 5.0e4\n[task]\ntime_limit = 30.0\n\
+                [task.reward]\nswing_weight = 2.0\n[drives.slew]\nkind = \"kinematic\"\n[randomize]\nrope_min = { uniform = [2.0, 3.0] }\n";
+    let loaded = EnvConfig::load(&write_file("over-base.toml", text), None).expect("valid file");
+    let mut expected = EnvConfig { name: "mine".to_owned(), ..EnvConfig::default() };
+    expected.crane.payload_mass = 5.0e4;
+    expected.task.time_limit = 30.0;
+    expected.task.reward.swing_weight = 2.0;
+    expected.drives.slew.kind = DriveKind::Kinematic;
+    // The explicit payload mass drops the base's randomization of it.
+    expected.randomize = [("rope_min".to_owned(), Dist::Uniform { low: 2.0, high: 3.0 })].into();
+    assert_eq!(*loaded, expected);
+    assert_eq!(EnvConfig::from_toml_str(text).expect("valid text"), loaded);
+}
+
+#[test]
+fn a_partial_drive_table_takes_that_axis_defaults() {
+    let config = EnvConfig::from_toml_str("[drives.hoist]\nkind = \"force\"\n[drives.slew]\nmax_speed = 0.01").expect("valid");
+    assert_eq!(config.drives.hoist, DriveParams { kind: DriveKind::Force, ..DriveParams::default_hoist() });
+    assert_eq!(config.drives.slew, DriveParams { max_speed: 0.01, ..DriveParams::default_slew() });
+    assert_eq!(config.drives.trolley, DriveParams::default_trolley());
+    let (_, message) = config_error(EnvConfig::from_toml_str("[drives.trolley]\nmax_sped = 1.0"));
+    assert!(message.contains("line 2") && message.contains("unknown field `max_sped`") && message.contains("`max_speed`"), "{message}");
 }

@@ -24,7 +24,7 @@ fn scenario(preset: &str, substeps: Option<usize>) -> EnvConfig {
     if let Some(substeps) = substeps {
         text.push_str(&format!("[sim]\nsubsteps = {substeps}\n"));
     }
-    EnvConfig::load(preset, Some(text.parse().expect("toml"))).expect("config")
+    EnvConfig::load(preset, Some(text.parse().expect("toml"))).expect("config").into_inner()
 }
 
 /// Full-speed references that reverse every 11.3 s (not a multiple of the

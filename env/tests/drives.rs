@@ -7,7 +7,7 @@ use rand_pcg::Pcg64;
 
 fn setup(preset: &str, extra: &str) -> (EnvConfig, Episode, EnvState) {
     let text = format!("[task]\ntime_limit = 1000.0\nswing_limit = 0.5\n[task.start]\nslew = 0.0\ntrolley = -15.0\nrope = 10.0\n{extra}");
-    let config = EnvConfig::load(preset, Some(text.parse().expect("toml"))).expect("config");
+    let config = EnvConfig::load(preset, Some(text.parse().expect("toml"))).expect("config").into_inner();
     let (episode, state) = sample_episode(&config, &mut Pcg64::seed_from_u64(1));
     (config, episode, state)
 }

@@ -4,18 +4,23 @@
 
 use cranegym_env::limits::{MAX_ENVS, MAX_EPISODES, MAX_THREADS};
 use cranegym_env::{
-    AutoReset, Batch, Controller, CraneError, CraneParams, CraneState, DriveKind, EnvConfig, Evaluation, Mlp, PolicyController, Vec5,
+    AutoReset, Batch, Controller, CraneError, CraneParams, CraneState, DriveKind, EnvConfig, Evaluation, Mlp, PolicyController,
+    ValidConfig, Vec5,
 };
 
-fn config(text: &str) -> EnvConfig {
+fn config(text: &str) -> ValidConfig {
     EnvConfig::load("polar_crane", Some(text.parse().expect("toml"))).expect("config")
+}
+
+fn default_config() -> ValidConfig {
+    EnvConfig::default().validate().expect("the default config is valid")
 }
 
 fn rejected<T: std::fmt::Debug>(result: Result<T, CraneError>) -> String {
     result.expect_err("must be rejected").to_string()
 }
 
-fn field(result: Result<EnvConfig, CraneError>) -> String {
+fn field(result: Result<ValidConfig, CraneError>) -> String {
     match result.expect_err("must be rejected") {
         CraneError::InvalidValue { field, .. } => field,
         other => panic!("expected an invalid value, got {other}"),
@@ -24,40 +29,40 @@ fn field(result: Result<EnvConfig, CraneError>) -> String {
 
 #[test]
 fn oversized_batches_and_evaluations_are_errors_before_allocating() {
-    let e = rejected(Batch::new(EnvConfig::default(), 1_000_000_000, 0, Some(1), AutoReset::NextStep));
+    let e = rejected(Batch::new(default_config(), 1_000_000_000, 0, Some(1), AutoReset::NextStep));
     assert!(e.contains("`num_envs`") && e.contains(&MAX_ENVS.to_string()), "{e}");
-    let e = rejected(Evaluation::new(EnvConfig::default(), 1_000_000_000, 0, Some(1), 1));
+    let e = rejected(Evaluation::new(default_config(), 1_000_000_000, 0, Some(1), 1));
     assert!(e.contains("`episodes`") && e.contains(&MAX_EPISODES.to_string()), "{e}");
 }
 
 #[test]
 fn thread_counts_are_bounded_and_no_idle_thread_starts() {
-    let e = rejected(Batch::new(EnvConfig::default(), 4, 0, Some(20_000), AutoReset::NextStep));
+    let e = rejected(Batch::new(default_config(), 4, 0, Some(20_000), AutoReset::NextStep));
     assert!(e.contains("`num_threads`") && e.contains(&MAX_THREADS.to_string()), "{e}");
     // 64 envs keep at most 2 threads busy (32 envs per thread).
-    let batch = Batch::new(EnvConfig::default(), 64, 0, Some(MAX_THREADS), AutoReset::NextStep).expect("batch");
+    let batch = Batch::new(default_config(), 64, 0, Some(MAX_THREADS), AutoReset::NextStep).expect("batch");
     assert_eq!(batch.num_threads(), 2);
-    let e = rejected(Evaluation::new(EnvConfig::default(), 2, 0, Some(20_000), 0));
+    let e = rejected(Evaluation::new(default_config(), 2, 0, Some(20_000), 0));
     assert!(e.contains("`num_threads`"), "{e}");
 }
 
 #[test]
 fn seeds_never_wrap_around() {
-    let e = rejected(Batch::new(EnvConfig::default(), 3, u64::MAX - 1, Some(1), AutoReset::NextStep));
+    let e = rejected(Batch::new(default_config(), 3, u64::MAX - 1, Some(1), AutoReset::NextStep));
     assert!(e.contains("`seed`"), "{e}");
-    let mut batch = Batch::new(EnvConfig::default(), 3, u64::MAX - 2, Some(1), AutoReset::NextStep).expect("the largest seed that fits");
+    let mut batch = Batch::new(default_config(), 3, u64::MAX - 2, Some(1), AutoReset::NextStep).expect("the largest seed that fits");
     let mut obs = vec![0.0; 3 * batch.observation_size()];
     assert!(rejected(batch.reset(Some(u64::MAX), None, &mut obs)).contains("`seed`"));
-    assert!(rejected(Evaluation::new(EnvConfig::default(), 2, u64::MAX, Some(1), 0)).contains("`seed`"));
+    assert!(rejected(Evaluation::new(default_config(), 2, u64::MAX, Some(1), 0)).contains("`seed`"));
 }
 
 #[test]
 fn per_env_seeds_give_each_env_exactly_its_seed() {
-    let mut batch = Batch::new(EnvConfig::default(), 3, 0, Some(1), AutoReset::NextStep).expect("batch");
+    let mut batch = Batch::new(default_config(), 3, 0, Some(1), AutoReset::NextStep).expect("batch");
     let d = batch.observation_size();
     let mut each = vec![0.0; 3 * d];
     batch.reset_each(&[Some(u64::MAX), Some(7), Some(0)], None, &mut each).expect("reset");
-    let mut single = Batch::new(EnvConfig::default(), 1, 0, Some(1), AutoReset::NextStep).expect("batch");
+    let mut single = Batch::new(default_config(), 1, 0, Some(1), AutoReset::NextStep).expect("batch");
     let mut obs = vec![0.0; d];
     for (i, seed) in [u64::MAX, 7, 0].into_iter().enumerate() {
         single.reset(Some(seed), None, &mut obs).expect("reset");
@@ -152,7 +157,7 @@ fn overflowing_policy() -> String {
 
 #[test]
 fn a_policy_with_non_finite_actions_is_an_error_naming_scenario_and_step() {
-    let config = EnvConfig::default();
+    let config = default_config();
     let network = Mlp::from_json(&overflowing_policy()).expect("loads: every weight is finite");
     let mut evaluation = Evaluation::new(config.clone(), 3, 0, Some(1), 0).expect("evaluation");
     let mut controllers: Vec<Box<dyn Controller>> =

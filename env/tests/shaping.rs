@@ -105,13 +105,13 @@ fn move_config(extra: &str) -> EnvConfig {
         "[task]\ntime_limit = 120.0\n[task.start]\nslew = 0.0\ntrolley = 6.0\nrope = 12.0\n\
          [task.target]\nslew_offset = 0.0\ntrolley = 12.0\n{extra}"
     );
-    EnvConfig::load("polar_crane_kinematic", Some(text.parse().expect("toml"))).expect("config")
+    EnvConfig::load("polar_crane_kinematic", Some(text.parse().expect("toml"))).expect("config").into_inner()
 }
 
 fn residual(config: &EnvConfig, shaper: Option<ShaperKind>, design_error: f64) -> f64 {
     let mut config = config.clone();
     config.task.rope_estimate_error = Dist::Fixed(design_error);
-    let mut evaluation = Evaluation::new(config.clone(), 1, 0, Some(1), 0).expect("evaluation");
+    let mut evaluation = Evaluation::new(config.clone().validate().expect("valid config"), 1, 0, Some(1), 0).expect("evaluation");
     let mut controllers: Vec<Box<dyn Controller>> = vec![Box::new(Operator::new(&config, shaper).expect("operator"))];
     evaluation.run(&mut controllers).expect("run");
     evaluation.metrics()[0].expect("done").residual_swing_deg
@@ -211,7 +211,7 @@ fn metrics_of_a_synthetic_episode() {
 
 #[test]
 fn every_controller_sees_identical_scenarios() {
-    let config = EnvConfig::default();
+    let config = EnvConfig::default().validate().expect("the default config is valid");
     let evaluations: Vec<Evaluation> = (0..3).map(|_| Evaluation::new(config.clone(), 20, 77, Some(2), 0).expect("evaluation")).collect();
     let mut evaluations = evaluations;
     let mut operator: Vec<Box<dyn Controller>> =

@@ -1,13 +1,13 @@
 //! Batch snapshots: a restored batch continues bit for bit; bytes that are
 //! not a snapshot of a batch of the restoring config are refused by name.
 
-use cranegym_env::{AutoReset, Batch, CraneError, EnvConfig, INFO_FIELDS, StepOutput};
+use cranegym_env::{AutoReset, Batch, CraneError, EnvConfig, INFO_FIELDS, StepOutput, ValidConfig};
 
 /// Residual actions (an embedded operator with plans and shaper filters),
 /// observation noise (the RNG stream moves every observation), a delay line,
 /// force drives, and short episodes so that a few hundred steps cross
 /// several autoresets.
-fn stateful_config() -> EnvConfig {
+fn stateful_config() -> ValidConfig {
     let overrides = r#"
         [task]
         time_limit = 6.0
@@ -134,7 +134,7 @@ fn a_restored_batch_keeps_the_ended_flags() {
 }
 
 /// The message of a refused snapshot, which must name the argument.
-fn refusal(config: EnvConfig, bytes: &[u8]) -> String {
+fn refusal(config: ValidConfig, bytes: &[u8]) -> String {
     match Batch::restore(config, Some(1), AutoReset::NextStep, bytes) {
         Err(CraneError::InvalidValue { field, value, expected }) => {
             assert_eq!(field, "snapshot");
@@ -170,11 +170,11 @@ fn bytes_that_are_not_a_snapshot_of_this_config_are_refused() {
     let message = refusal(stateful_config(), &garbage);
     assert!(message.contains("corrupt bytes") || message.contains("more bytes") || message.contains("snapshot of"), "{message}");
 
-    let mut other = stateful_config();
+    let mut other = stateful_config().into_inner();
     other.task.time_limit = 7.0;
-    assert!(refusal(other, &snapshot).contains("another config"));
-    let mut privileged = stateful_config();
+    assert!(refusal(other.validate().expect("valid config"), &snapshot).contains("another config"));
+    let mut privileged = stateful_config().into_inner();
     privileged.task.privileged = true;
-    let message = refusal(privileged, &snapshot);
+    let message = refusal(privileged.validate().expect("valid config"), &snapshot);
     assert!(message.contains("observations of 22 entries; expected a snapshot of this config's observations of 23 entries"), "{message}");
 }

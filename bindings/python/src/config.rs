@@ -2,7 +2,7 @@
 
 use cranegym_env::Cause;
 use cranegym_env::CraneParams;
-use cranegym_env::EnvConfig;
+use cranegym_env::{EnvConfig, ValidConfig};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
@@ -10,7 +10,7 @@ use crate::convert::{self, count, dict_to_toml};
 use crate::errors::Result;
 
 /// Loads a preset or file with overrides, merged and validated.
-pub(crate) fn load(config: &str, overrides: Option<&Bound<'_, PyDict>>) -> Result<EnvConfig> {
+pub(crate) fn load(config: &str, overrides: Option<&Bound<'_, PyDict>>) -> Result<ValidConfig> {
     let overrides = overrides.map(dict_to_toml).transpose()?;
     Ok(EnvConfig::load(config, overrides)?)
 }

@@ -1,0 +1,335 @@
+//! The schema: every section of a config as a struct, whose `impl Default`
+//! is the one table of defaults (mirrored by `env/presets/polar_crane.toml`,
+//! a test checks they agree). Every table has `#[serde(default,
+//! deny_unknown_fields)]`, so any part of a document is a valid partial
+//! document: missing keys take the defaults, unknown keys are refused.
+
+use std::collections::BTreeMap;
+
+use serde::{Deserialize, Serialize};
+
+use crate::dist::Dist;
+use crate::error::{CraneError, Result};
+use crate::params::{CraneParams, DriveSet};
+use crate::shaper::ShaperKind;
+
+/// Name of the default preset.
+pub const DEFAULT_PRESET: &str = "polar_crane";
+
+/// Default substeps per control interval of the config's `[sim]` and of
+/// `simulate`: at `dt = 0.1 s` one RK4 step keeps the swing error below
+/// 1e-4 rad over 120 s (`tests/convergence.rs`; the tower crane needs 2).
+pub const DEFAULT_SUBSTEPS: usize = 1;
+
+/// Integration settings.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct SimConfig {
+    /// Control period: actions are held for `dt` [s]. Default `0.1` (10 Hz,
+    /// a crane PLC's usual cycle; 20+ samples per swing period of the
+    /// shortest default rope).
+    pub dt: f64,
+    /// RK4 substeps per control period. Default [`DEFAULT_SUBSTEPS`] (1):
+    /// the swing error stays below 1e-4 rad over 120 s on the polar crane
+    /// (3.6e-5 rad measured by `tests/convergence.rs`).
+    pub substeps: usize,
+}
+
+impl Default for SimConfig {
+    fn default() -> Self {
+        Self { dt: 0.1, substeps: DEFAULT_SUBSTEPS }
+    }
+}
+
+impl SimConfig {
+    /// The RK4 step `dt / substeps` [s].
+    pub fn substep(&self) -> f64 {
+        self.dt / self.substeps as f64
+    }
+}
+
+/// Which axes the agent commands.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ActionAxes {
+    /// Slew and trolley; the hoist follows its own time-optimal profile to
+    /// the target rope length.
+    SlewTrolley,
+    /// Slew, trolley and hoist.
+    All,
+}
+
+impl ActionAxes {
+    /// Number of action components.
+    pub fn count(self) -> usize {
+        match self {
+            ActionAxes::SlewTrolley => 2,
+            ActionAxes::All => 3,
+        }
+    }
+}
+
+/// What an action component means.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ActionMode {
+    /// Speed reference as a fraction of the drive's `max_speed`.
+    Speed,
+    /// Acceleration reference as a fraction of the drive's `max_accel`; the
+    /// drive still keeps the speed within `max_speed`.
+    Acceleration,
+    /// Speed reference added to the command of the shaped operator of
+    /// `[task.residual]`: the action, times `residual.scale`, corrects the
+    /// operator's trapezoid move after its input shaper, and the sum is
+    /// clipped to `[−1, 1]`. A zero action reproduces the shaped operator
+    /// exactly (see `docs/task.md`, "Residual actions").
+    Residual,
+}
+
+/// The shaped operator under a residual agent (`action_mode = "residual"`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ResidualConfig {
+    /// Input shaper of the operator's trapezoid: `"zv"`, `"zvd"`, `"zvdd"`,
+    /// `"ei"`, `"ei2"` or `"unshaped"`. Default `"zv"`.
+    pub shaper: String,
+    /// Largest correction as a fraction of each drive's `max_speed`: action
+    /// `a` adds `scale · a`. Default `1.0` (the agent can command any
+    /// speed).
+    pub scale: f64,
+}
+
+impl Default for ResidualConfig {
+    fn default() -> Self {
+        Self { shaper: "zv".to_owned(), scale: 1.0 }
+    }
+}
+
+impl ResidualConfig {
+    /// The shaper kind (`None`: unshaped); the name is checked by
+    /// [`EnvConfig::validate`].
+    pub fn shaper_kind(&self) -> Result<Option<ShaperKind>> {
+        if self.shaper == "unshaped" {
+            return Ok(None);
+        }
+        ShaperKind::parse(&self.shaper)
+            .map(Some)
+            .map_err(|_| CraneError::invalid("task.residual.shaper", &self.shaper, "one of zv, zvd, zvdd, ei, ei2, unshaped"))
+    }
+}
+
+/// Start of an episode: where the payload hangs and how it swings.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct StartConfig {
+    /// Bridge slew angle φ0 [rad]. Default `U(−π, π)`.
+    pub slew: Dist,
+    /// Trolley radius r0 [m]. Default `U(8, 14)`.
+    pub trolley: Dist,
+    /// Rope length l0 [m]. Default `U(5, 30)`.
+    pub rope: Dist,
+    /// Initial radial swing α0 [rad]. Default `0`.
+    pub swing_radial: Dist,
+    /// Initial tangential swing β0 [rad]. Default `0`.
+    pub swing_tangential: Dist,
+}
+
+impl Default for StartConfig {
+    fn default() -> Self {
+        Self {
+            slew: Dist::Uniform { low: -std::f64::consts::PI, high: std::f64::consts::PI },
+            trolley: Dist::Uniform { low: 8.0, high: 14.0 },
+            rope: Dist::Uniform { low: 5.0, high: 30.0 },
+            swing_radial: Dist::Fixed(0.0),
+            swing_tangential: Dist::Fixed(0.0),
+        }
+    }
+}
+
+/// Target of an episode.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct TargetConfig {
+    /// Target slew angle relative to the start, φ* − φ0 [rad]. Default
+    /// `U(−0.3, 0.3)` (±17°, up to 19 s of slewing at full speed).
+    pub slew_offset: Dist,
+    /// Target trolley radius r* [m]. Default `U(8, 14)` (moves of up to 6 m,
+    /// 36 s at full speed).
+    pub trolley: Dist,
+    /// Target rope length relative to the start, l* − l0 [m]. Default `0`
+    /// (no hoisting).
+    pub rope_offset: Dist,
+}
+
+impl Default for TargetConfig {
+    fn default() -> Self {
+        Self {
+            slew_offset: Dist::Uniform { low: -0.3, high: 0.3 },
+            trolley: Dist::Uniform { low: 8.0, high: 14.0 },
+            rope_offset: Dist::Fixed(0.0),
+        }
+    }
+}
+
+/// Reward weights and scales (`docs/task.md`, "Reward", for the formula).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct RewardConfig {
+    /// Weight of the time cost: every step before success costs it, so the
+    /// return counts the time to settle, the evaluation's own measure.
+    /// Default `0.0`.
+    pub time_weight: f64,
+    /// Weight of the payload's position error. Default `1.0`.
+    pub position_weight: f64,
+    /// Weight of the progress term, the change of the position error per
+    /// step (potential-based shaping, Ng et al. 1999: it rewards each step's
+    /// approach and leaves the optimal policy unchanged). Default `1.0`.
+    pub progress_weight: f64,
+    /// Weight of the swing energy. Default `1.0`.
+    pub swing_weight: f64,
+    /// Weight of the action rate. Default `0.2`.
+    pub action_rate_weight: f64,
+    /// Bonus on success [reward units]. Default `50.0`.
+    pub settle_bonus: f64,
+    /// Position error at which the position term saturates [m]. Default `10.0`.
+    pub position_scale: f64,
+    /// Swing amplitude at which the swing term saturates [rad]. Default
+    /// `0.02` (1.15°).
+    pub swing_scale: f64,
+}
+
+impl Default for RewardConfig {
+    fn default() -> Self {
+        Self {
+            time_weight: 0.0,
+            position_weight: 1.0,
+            progress_weight: 1.0,
+            swing_weight: 1.0,
+            action_rate_weight: 0.2,
+            settle_bonus: 50.0,
+            position_scale: 10.0,
+            swing_scale: 0.02,
+        }
+    }
+}
+
+/// The transfer task (`docs/task.md`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct TaskConfig {
+    /// Episode time limit [s]; reaching it truncates. Default `60.0` (600
+    /// control steps): the longest default move (6 m of trolley travel at
+    /// 10 m/min, 36 s) plus margin for settling and the hold time.
+    pub time_limit: f64,
+    /// Commanded axes. Default `slew_trolley`.
+    pub axes: ActionAxes,
+    /// Meaning of an action. Default `speed`.
+    pub action_mode: ActionMode,
+    /// Control periods between an action and its effect. Default `0`.
+    pub action_delay: usize,
+    /// Control periods an action is held for: one env step advances this
+    /// many periods (summing their rewards, ending early where the episode
+    /// ends), so an agent decides at `1 / (action_repeat · dt)`. The
+    /// evaluation keeps its per-period record and holds a policy's action
+    /// instead. Default `1`.
+    pub action_repeat: usize,
+    /// Success: payload within this horizontal distance of the target [m].
+    /// Default `0.2`: the automatic approach of a heavy crane, after which
+    /// operators set down at creep speed.
+    pub position_tolerance: f64,
+    /// Success: equivalent swing amplitude below this [rad]. Default `0.01`
+    /// (0.57°, 10 cm at 10 m of rope, as much as the position tolerance).
+    pub swing_tolerance: f64,
+    /// Success: both tolerances held this long [s]. Default `3.0`.
+    pub hold_time: f64,
+    /// Fault: a swing angle beyond this ends the episode [rad]. Default `0.1`
+    /// (5.7°). Also the observation scale of the swing angles.
+    pub swing_limit: f64,
+    /// Standard deviation of Gaussian noise added to each normalised
+    /// observation. Default `0.0`.
+    pub observation_noise: f64,
+    /// Append the payload-to-total mass ratio `m2 / (m1 + m2)` to the
+    /// observation. Default `false`.
+    pub privileged: bool,
+    /// Scale of the fine position-error observations [m]: the errors near
+    /// the target also enter the observation as `tanh(e / fine_scale)`,
+    /// so that the last decimetres before the 0.2 m tolerance are not lost
+    /// in a scale of the whole travel. Default `0.5`.
+    pub fine_scale: f64,
+    /// Relative error of the rope length every controller is told, drawn
+    /// per episode: the observation, the operator's shaper design and the
+    /// LQR schedule use `l (1 + e)`, the physics the true `l`. Default `0`.
+    pub rope_estimate_error: Dist,
+    /// The operator under a residual agent. Default
+    /// [`ResidualConfig::default`].
+    pub residual: ResidualConfig,
+    /// Episode start. Default [`StartConfig::default`].
+    pub start: StartConfig,
+    /// Episode target. Default [`TargetConfig::default`].
+    pub target: TargetConfig,
+    /// Reward. Default [`RewardConfig::default`].
+    pub reward: RewardConfig,
+}
+
+impl Default for TaskConfig {
+    fn default() -> Self {
+        Self {
+            time_limit: 60.0,
+            axes: ActionAxes::SlewTrolley,
+            action_mode: ActionMode::Speed,
+            action_delay: 0,
+            action_repeat: 1,
+            position_tolerance: 0.2,
+            swing_tolerance: 0.01,
+            hold_time: 3.0,
+            swing_limit: 0.1,
+            observation_noise: 0.0,
+            privileged: false,
+            fine_scale: 0.5,
+            rope_estimate_error: Dist::Fixed(0.0),
+            residual: ResidualConfig::default(),
+            start: StartConfig::default(),
+            target: TargetConfig::default(),
+            reward: RewardConfig::default(),
+        }
+    }
+}
+
+/// A complete environment configuration.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct EnvConfig {
+    /// Preset this document starts from (resolved at load time, then empty).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub base: Option<String>,
+    /// Name of the configuration. Default `"polar_crane"`.
+    pub name: String,
+    /// One-line description.
+    pub description: String,
+    /// Crane parameters (the nominal values). Default [`CraneParams::default`].
+    pub crane: CraneParams,
+    /// Drives. Default [`DriveSet::default`].
+    pub drives: DriveSet,
+    /// Integration. Default [`SimConfig::default`].
+    pub sim: SimConfig,
+    /// Task. Default [`TaskConfig::default`].
+    pub task: TaskConfig,
+    /// Crane parameters drawn per episode, by `[crane]` field name. Default:
+    /// `payload_mass = U(20 t, 217 t)`.
+    pub randomize: BTreeMap<String, Dist>,
+}
+
+impl Default for EnvConfig {
+    fn default() -> Self {
+        Self {
+            base: None,
+            name: DEFAULT_PRESET.to_owned(),
+            description: "Polar crane of a ~1000 MW reactor building (42 m span, 217 t main hoist)".to_owned(),
+            crane: CraneParams::default(),
+            drives: DriveSet::default(),
+            sim: SimConfig::default(),
+            task: TaskConfig::default(),
+            randomize: BTreeMap::from([("payload_mass".to_owned(), Dist::Uniform { low: 2.0e4, high: 2.17e5 })]),
+        }
+    }
+}
