@@ -326,7 +326,6 @@ def test_step_before_reset_and_after_close():
         ({"crane": {"payload_mass": -1.0}}, r"crane.payload_mass.*> 0, got -1"),
         ({"task.swing_limit": 0.0}, r"task.swing_limit"),
         ({"randomize": {"payload_mass": {"uniform": [5.0, 1.0]}}}, r"low <= high"),
-        ({"tasks": {}}, r"unknown field `tasks`"),
         ({"task": {"axes": "four"}}, r"four"),
         ({"sim": {"substeps": 1.5}}, r"substeps|integer"),
     ],

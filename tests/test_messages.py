@@ -27,6 +27,8 @@ MISSPELT_SECTION: dict[str, Any] = {"tsk.time_limit": 3.0}
         (lambda: CraneEnv(rendermode="rgb_array"), "unknown argument `rendermode` of CraneEnv; did you mean `render_mode`?"),
         (lambda: CraneEnv(**MISSPELT_SECTION), "unknown argument `tsk.time_limit` of CraneEnv; did you mean `task.time_limit`?"),
         (lambda: CraneVectorEnv(2, randomise={}), "unknown argument `randomise` of CraneVectorEnv; did you mean `randomize`?"),
+        # A misspelt section, once the config loader's `unknown field` (tests/test_envs.py).
+        (lambda: CraneEnv(tasks={}), "unknown argument `tasks` of CraneEnv; did you mean `task`?"),
         # Refused before any connection: no server needed.
         (lambda: RemoteVectorEnv(2, service="none", spin=10), "unknown argument `spin` of RemoteVectorEnv; did you mean `spin_us`?"),
         (lambda: RemoteVecEnv(2, service="none", timeot=1.0), "unknown argument `timeot` of RemoteVecEnv; did you mean `timeout`?"),
