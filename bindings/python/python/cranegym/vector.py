@@ -54,7 +54,8 @@ class CraneVectorEnv(VectorEnv):
     ``SAME_STEP`` — the ending step resets at once and puts the last
     observation in ``infos["final_obs"]`` and the episode summary in
     ``infos["final_info"]``; ``DISABLED`` — reset ended envs yourself with
-    ``reset_mask``.
+    ``reset_mask``. ``autoreset_mode`` takes the enum, its value
+    (``"SameStep"``) or its name (``"SAME_STEP"``, ``"same_step"``).
 
     ``infos`` are those of a ``SyncVectorEnv`` of :class:`cranegym.CraneEnv`:
     every key of a step's info (``cause``, ``episode_return`` ...: the
