@@ -165,7 +165,9 @@ class CraneEnv(gym.Env[np.ndarray, np.ndarray]):
     - ``config``: a preset name (``cranegym.presets()``) or a TOML file.
     - ``render_mode``: ``None`` or ``"rgb_array"`` (top and side views).
     - ``**overrides``: config sections as dicts, or dotted keys; unknown keys
-      and invalid values raise :class:`cranegym.ConfigError`.
+      inside a section and invalid values raise :class:`cranegym.ConfigError`.
+      A keyword that is neither a parameter nor a section raises
+      ``TypeError`` with the closest name (every front end alike).
 
     ## Version History
 
