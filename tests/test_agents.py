@@ -1,14 +1,13 @@
 """The learned and classical controllers: residual actions, the LQR baseline, training's selection."""
 
 import json
-import tomllib
 
 import numpy as np
 import pytest
 from conftest import policy_document
 
 from agents import train
-from cranegym import _native, evaluation
+from cranegym import _native, evaluation, load_config
 from cranegym.evaluation import lqr
 
 
@@ -38,7 +37,7 @@ def test_zero_residual_equals_the_shaper_bit_for_bit():
 @pytest.mark.parametrize("preset", ["polar_crane", "tower_crane"])
 def test_lqr_gains_stabilise_the_linearised_swing_at_every_scheduled_rope(preset):
     ropes, gains = lqr.gain_schedule(preset)
-    document = tomllib.loads(_native.load_config(preset, {}))
+    document = load_config(preset)
     assert ropes[0] == document["crane"]["rope_min"] and np.isclose(ropes[-1], document["crane"]["rope_max"])
     for rope, rope_gains in zip(ropes, gains, strict=True):
         for model, gain in zip(lqr.axis_models(document), rope_gains, strict=True):

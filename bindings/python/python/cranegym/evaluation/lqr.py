@@ -45,7 +45,7 @@ class AxisModel:
 
 
 def axis_models(config: Mapping[str, Any]) -> list[AxisModel]:
-    """The slew and trolley axis models of a config (as ``load_config`` returns it, parsed)."""
+    """The slew and trolley axis models of a config (as :func:`cranegym.load_config` returns it)."""
     crane, drives = config["crane"], config["drives"]
     models = []
     for name in ("slew", "trolley"):
