@@ -1,6 +1,8 @@
 """The gymnasium single and vector environments."""
 
+import re
 import warnings
+from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
@@ -9,7 +11,7 @@ from gymnasium.utils.env_checker import check_env
 from gymnasium.vector import AutoresetMode
 
 import cranegym
-from cranegym import CraneEnv, CraneVectorEnv
+from cranegym import CraneEnv, CraneVectorEnv, _native
 
 TIME_LIMIT = CraneEnv.metadata["causes"].index("time_limit")
 
@@ -396,3 +398,39 @@ def test_rgb_array_rendering():
         return np.argwhere(np.all(image[:, :400] == orange, axis=2)).mean(axis=0)
 
     assert np.abs(trolley(moved) - trolley(frame)).max() > 2.0
+
+
+def docstring_table(section: str) -> list[list[str]]:
+    """The rows of the first table under ``## section`` of CraneEnv's docstring, cells stripped (header and rule left out)."""
+    text = (CraneEnv.__doc__ or "").split(f"## {section}\n", 1)[1].split("\n    ## ", 1)[0]
+    lines = [line.strip() for line in text.splitlines() if line.strip().startswith("|")]
+    return [[cell.strip() for cell in line.strip("|").split("|")] for line in lines[2:]]
+
+
+def test_the_docstring_observation_table_is_the_native_one():
+    # Each row names its entries (``name``); its Num is their index, or a range of them.
+    batch = _native.Batch("polar_crane", overrides={"task": {"privileged": True}})
+    documented: dict[int, str] = {}
+    for num, observation, *_ in docstring_table("Observation Space"):
+        first, _, last = num.partition("-")
+        names = re.findall(r"``(\w+)``", observation.split(" (")[0])
+        documented.update(zip(range(int(first), int(last or first) + 1), names, strict=True))
+    assert list(documented.values()) == batch.observation_names
+    assert list(documented) == list(range(batch.observation_size))
+    assert f"``Box(-1, 1, ({CraneEnv().observation_space.shape[0]},), float32)``" in (CraneEnv.__doc__ or "")
+
+
+def test_the_docstring_reward_terms_are_the_reward_config():
+    # Every weight of RewardConfig is in the table and the formula, with the default preset's value.
+    reward = cranegym.load_config("polar_crane")["task"]["reward"]
+    doc = CraneEnv.__doc__ or ""
+    formula = re.search(r"``r = -\((.*?)\) / W``", doc)
+    assert formula is not None
+    rows = docstring_table("Rewards")
+    assert sorted(row[1].strip("`") for row in rows) == sorted(key for key in reward if key.endswith("_weight"))
+    for symbol, key, _term, default in rows:
+        assert symbol.strip("`") in formula.group(1), symbol
+        assert float(default.split()[0]) == reward[key.strip("`")], key
+    # The training presets that shape the reward all set the time cost the table names.
+    for preset in ("ppo", "polar_residual", "tower_residual"):
+        assert "time_weight = 1.0" in (Path(__file__).resolve().parents[1] / "configs" / "train" / f"{preset}.toml").read_text()

@@ -6,13 +6,16 @@ with a message naming the argument, the value and what is allowed; and
 import signal
 import subprocess
 import sys
+import tomllib
 import uuid
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 import cranegym
 from cranegym import _native
+from cranegym.cli import main
 
 # Guards against a hang only; a clean stop takes milliseconds.
 HANG_GUARD = 20.0
@@ -158,3 +161,19 @@ def test_cranegym_serve_stops_cleanly_on_sigterm_and_sigint(signum):
     finally:
         again.kill()
         again.wait()
+
+
+def test_cranegym_serve_defaults_are_the_server_config_defaults(monkeypatch):
+    # One table of server defaults: ServerConfig's, which configs/server.toml mirrors (a cargo test holds the file to it).
+    root = Path(__file__).resolve().parents[1]
+    assert tomllib.loads((root / "configs" / "server.toml").read_text()) == _native.SERVER_DEFAULTS
+    calls = []
+    monkeypatch.setattr(_native, "serve", lambda *args: calls.append(args))
+    assert main(["serve"]) == 0
+    defaults = _native.SERVER_DEFAULTS
+    assert calls == [(defaults["service"], defaults["threads"], defaults["max_sessions"], defaults["max_envs"], None)]
+    # The flags' limits are the server's own.
+    assert main(["serve", "--max-sessions", str(_native.MAX_SESSIONS), "--spin-us", str(_native.MAX_SPIN_US)]) == 0
+    for flag, value in [("--max-sessions", _native.MAX_SESSIONS + 1), ("--spin-us", _native.MAX_SPIN_US + 1)]:
+        with pytest.raises(SystemExit):
+            main(["serve", flag, str(value)])

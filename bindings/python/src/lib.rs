@@ -53,6 +53,9 @@ mod native {
         m.add("MAX_EPISODES", MAX_EPISODES)?;
         m.add("MAX_THREADS", MAX_THREADS)?;
         m.add("MAX_SUBSTEPS", MAX_SUBSTEPS)?;
+        m.add("MAX_SESSIONS", MAX_SESSIONS)?;
+        m.add("MAX_SPIN_US", MAX_SPIN_US)?;
+        m.add("SERVER_DEFAULTS", crate::remote::server_defaults(m.py())?)?;
         m.add("__version__", env!("CARGO_PKG_VERSION"))?;
         Ok(())
     }
@@ -63,5 +66,6 @@ mod native {
     use cranegym_env::TRACE_FIELDS;
     use cranegym_env::limits::{MAX_ENVS, MAX_EPISODES, MAX_SUBSTEPS, MAX_THREADS};
     use cranegym_env::shaping::ShaperKind;
+    use cranegym_shm::server::{MAX_SESSIONS, MAX_SPIN_US};
     use pyo3::prelude::*;
 }

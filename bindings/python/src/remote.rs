@@ -337,6 +337,23 @@ pub fn serve(
     }
 }
 
+/// `ServerConfig::default()` as a dict of its TOML keys (`configs/server.toml`'s):
+/// the one table of server defaults, which `cranegym serve` shows and uses.
+pub fn server_defaults(py: Python<'_>) -> Result<Bound<'_, PyDict>> {
+    let table = toml::Table::try_from(ServerConfig::default())
+        .map_err(|e| errors::InternalError::new_err(format!("internal error: ServerConfig is not a TOML table: {e}")))?;
+    let out = PyDict::new(py);
+    for (key, value) in table {
+        match value {
+            toml::Value::String(s) => out.set_item(key, s)?,
+            toml::Value::Integer(i) => out.set_item(key, i)?,
+            toml::Value::Boolean(b) => out.set_item(key, b)?,
+            other => return Err(errors::InternalError::new_err(format!("internal error: server default {key} = {other}")).into()),
+        }
+    }
+    Ok(out)
+}
+
 /// An optional argument that is neither absent nor `None`.
 fn given_arg<'a, 'py>(obj: Option<&'a Bound<'py, PyAny>>) -> Option<&'a Bound<'py, PyAny>> {
     obj.filter(|o| !o.is_none())

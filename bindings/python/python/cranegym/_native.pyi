@@ -16,6 +16,9 @@ MAX_ENVS: Final[int]
 MAX_EPISODES: Final[int]
 MAX_THREADS: Final[int]
 MAX_SUBSTEPS: Final[int]
+MAX_SESSIONS: Final[int]
+MAX_SPIN_US: Final[int]
+SERVER_DEFAULTS: Final[dict[str, str | int | bool]]
 
 class ConfigError(ValueError): ...
 class ShapeError(ValueError): ...

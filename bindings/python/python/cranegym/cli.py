@@ -151,16 +151,20 @@ def main(argv: list[str] | None = None) -> int:
     render.add_argument("--out", default="results/rollout.gif", help="output .gif (for MP4 use gymnasium's RecordVideo)")
     render.set_defaults(run=_render)
 
+    # The server's defaults and limits are its own (ServerConfig, configs/server.toml).
+    defaults = _native.SERVER_DEFAULTS
     serve = commands.add_parser("serve", help="serve environments over shared memory (until Ctrl-C)")
-    serve.add_argument("--service", default="cranegym")
-    serve.add_argument("--threads", type=_integer(0, _native.MAX_THREADS), default=0, help="threads per session (0: all cores)")
-    serve.add_argument("--max-sessions", type=_integer(1, 4096), default=64)
-    serve.add_argument("--max-envs", type=_integer(1, _native.MAX_ENVS), default=65536)
+    serve.add_argument("--service", default=defaults["service"])
+    serve.add_argument(
+        "--threads", type=_integer(0, _native.MAX_THREADS), default=defaults["threads"], help="threads per session (0: all cores)"
+    )
+    serve.add_argument("--max-sessions", type=_integer(1, _native.MAX_SESSIONS), default=defaults["max_sessions"])
+    serve.add_argument("--max-envs", type=_integer(1, _native.MAX_ENVS), default=defaults["max_envs"])
     serve.add_argument(
         "--spin-us",
-        type=_integer(0, 1_000_000),
+        type=_integer(0, _native.MAX_SPIN_US),
         default=None,
-        help="always busy-poll this long after each answer [µs] (default: up to 100 µs, adaptively; 0: always block)",
+        help=f"always busy-poll this long after each answer [µs] (default: up to {defaults['spin_us']} µs, adaptively; 0: always block)",
     )
     serve.set_defaults(run=_serve)
 

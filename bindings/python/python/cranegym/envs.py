@@ -67,31 +67,33 @@ class CraneEnv(gym.Env[np.ndarray, np.ndarray]):
 
     | Num | Observation | Definition |
     |-----|-------------|------------|
-    | 0 | trolley radius | ``r / max(|trolley_min|, |trolley_max|)`` |
-    | 1 | trolley error | ``(r* - r) / (trolley_max - trolley_min)`` |
-    | 2 | slew error | ``wrap(φ* - φ) / π`` |
-    | 3 | slew error as arc | ``r* wrap(φ* - φ) / (trolley_max - trolley_min)`` |
-    | 4 | rope length told to the controller | ``l̂ / rope_max``, ``l̂ = l (1 + e)`` |
-    | 5 | rope error | ``(l* - l) / (rope_max - rope_min)`` |
-    | 6 | slew speed | ``Ω / slew.max_speed`` |
-    | 7 | trolley speed | ``ṙ / trolley.max_speed`` |
-    | 8 | hoist speed | ``l̇ / hoist.max_speed`` |
-    | 9 | radial swing | ``α / swing_limit`` |
-    | 10 | tangential swing | ``β / swing_limit`` |
-    | 11 | radial swing rate | ``α̇ / (swing_limit √(g/l̂))`` |
-    | 12 | tangential swing rate | ``β̇ / (swing_limit √(g/l̂))`` |
-    | 13 | payload error, radial | target minus payload along the bridge ``/ (trolley_max - trolley_min)`` |
-    | 14 | payload error, tangential | the same across the bridge |
-    | 15 | fine trolley error | ``tanh((r* - r) / fine_scale)`` |
-    | 16 | fine slew error as arc | ``tanh(r* wrap(φ* - φ) / fine_scale)`` |
-    | 17-18 | fine payload errors | ``tanh(e / fine_scale)`` of entries 13 and 14 |
-    | 19-20 | previous command | last step's speed references / top speed (3 with 3 axes; residual mode: operator's plus correction) |
-    | 21 | time left | ``1 - steps / (time_limit / dt)`` |
-    | 22 | mass ratio (option ``privileged``) | ``m2 / (m1 + m2)`` |
+    | 0 | ``trolley_radius`` | ``r / max(|trolley_min|, |trolley_max|)`` |
+    | 1 | ``trolley_error`` | ``(r* - r) / (trolley_max - trolley_min)`` |
+    | 2 | ``slew_error`` | ``wrap(φ* - φ) / π`` |
+    | 3 | ``slew_error_arc`` | ``r* wrap(φ* - φ) / (trolley_max - trolley_min)`` |
+    | 4 | ``rope_length`` (told to the controller) | ``l̂ / rope_max``, ``l̂ = l (1 + e)`` |
+    | 5 | ``rope_error`` | ``(l* - l) / (rope_max - rope_min)`` |
+    | 6 | ``slew_speed`` | ``Ω / slew.max_speed`` |
+    | 7 | ``trolley_speed`` | ``ṙ / trolley.max_speed`` |
+    | 8 | ``hoist_speed`` | ``l̇ / hoist.max_speed`` |
+    | 9 | ``swing_radial`` | ``α / swing_limit`` |
+    | 10 | ``swing_tangential`` | ``β / swing_limit`` |
+    | 11 | ``swing_radial_rate`` | ``α̇ / (swing_limit √(g/l̂))`` |
+    | 12 | ``swing_tangential_rate`` | ``β̇ / (swing_limit √(g/l̂))`` |
+    | 13 | ``payload_error_radial`` | target minus payload along the bridge ``/ (trolley_max - trolley_min)`` |
+    | 14 | ``payload_error_tangential`` | the same across the bridge |
+    | 15 | ``fine_trolley_error`` | ``tanh((r* - r) / fine_scale)`` |
+    | 16 | ``fine_slew_error_arc`` | ``tanh(r* wrap(φ* - φ) / fine_scale)`` |
+    | 17-18 | ``fine_payload_error_radial``, ``fine_payload_error_tangential`` | ``tanh(e / fine_scale)`` of entries 13 and 14 |
+    | 19-20 | ``previous_action_slew``, ``previous_action_trolley`` | last speed references / top speed (3 axes: 3) |
+    | 21 | ``time_left`` | ``1 - steps / (time_limit / dt)`` |
+    | 22 | ``mass_ratio`` (option ``privileged``) | ``m2 / (m1 + m2)`` |
 
-    Swing angles are in the bridge frame. ``e`` is the episode's rope-length
-    estimate error (``task.rope_estimate_error``, 0 by default; the
-    ``length_error`` suite draws it in ±30 %): the controller is told
+    In residual mode the previous action (19-20) is the operator's speed
+    reference plus the correction. Swing angles are in the bridge frame.
+    ``e`` is the episode's rope-length estimate error
+    (``task.rope_estimate_error``, 0 by default; the ``length_error`` suite
+    draws it in ±30 %): the controller is told
     ``l̂``, the physics uses ``l``; payload errors are computed from ``l̂``.
     The fine errors (``task.fine_scale``, 0.5 m) resolve the last decimetres
     before the 0.2 m tolerance, which the travel-wide scale compresses.
@@ -100,23 +102,28 @@ class CraneEnv(gym.Env[np.ndarray, np.ndarray]):
 
     ## Rewards
 
-    Per step ``r = -(w_p e_p + w_v e_v + w_s e_s + w_a e_a) / W`` with ``W``
-    the sum of the weights, in ``[-1, w_v / W]``:
+    Per step ``r = -(w_t + w_p e_p + w_v e_v + w_s e_s + w_a e_a) / W`` with
+    ``W`` the sum of the weights, in ``[-1, w_v / W]``:
 
-    - ``e_p = min(d / position_scale, 1)``, ``d`` the payload's horizontal
-      distance to the target;
-    - ``e_v = clamp((d - d_prev) / (v_max dt), -1, 1)``, the step's progress
-      (potential-based shaping: its episode sum is fixed by the start and end
-      distances, so it leaves the best policy unchanged but rewards every
-      step of approach);
-    - ``e_s = min((θ_eq / swing_scale)², 1)``, ``θ_eq`` the swing amplitude
-      equivalent to the swing energy;
-    - ``e_a``: the squared action change.
+    | Weight | ``task.reward`` key | Term | Default |
+    |--------|---------------------|------|---------|
+    | ``w_t`` | ``time_weight`` | 1, a time cost per step before success | 0 (1 in the PPO presets, ``configs/train``) |
+    | ``w_p`` | ``position_weight`` | ``e_p = min(d / position_scale, 1)`` | 1 |
+    | ``w_v`` | ``progress_weight`` | ``e_v = clamp((d - d_prev) / (v_max dt), -1, 1)`` | 1 |
+    | ``w_s`` | ``swing_weight`` | ``e_s = min((θ_eq / swing_scale)², 1)`` | 1 |
+    | ``w_a`` | ``action_rate_weight`` | ``e_a``, the squared action change | 0.2 |
+
+    ``d`` is the payload's horizontal distance to the target and ``θ_eq`` the
+    swing amplitude equivalent to the swing energy. The time cost makes the
+    return measure the time to settle. ``e_v``, the step's progress, is
+    potential-based shaping: its episode sum is fixed by the start and end
+    distances, so it leaves the best policy unchanged but rewards every step
+    of approach.
 
     Reaching the target adds ``settle_bonus``; a fault costs ``-(steps
     left)``, at least the worst return the rest of the episode could have
-    had. Defaults: ``w_p = w_v = w_s = 1``, ``w_a = 0.2``, ``position_scale =
-    10 m``, ``swing_scale = 0.02 rad``, ``settle_bonus = 50``.
+    had. Defaults: ``position_scale = 10 m``, ``swing_scale = 0.02 rad``,
+    ``settle_bonus = 50``.
 
     ## Starting State
 
