@@ -417,7 +417,7 @@ def test_the_docstring_observation_table_is_the_native_one():
         documented.update(zip(range(int(first), int(last or first) + 1), names, strict=True))
     assert list(documented.values()) == batch.observation_names
     assert list(documented) == list(range(batch.observation_size))
-    assert f"``Box(-1, 1, ({CraneEnv().observation_space.shape[0]},), float32)``" in (CraneEnv.__doc__ or "")
+    assert f"``Box(-1, 1, ({_native.Batch().observation_size},), float32)``" in (CraneEnv.__doc__ or "")
 
 
 def test_the_docstring_reward_terms_are_the_reward_config():
