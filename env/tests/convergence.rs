@@ -9,7 +9,7 @@
 //! polar_crane_kinematic 3.7e-5 at 1; tower_crane 4.9e-2 at 1, 9.4e-6 at 2.
 
 use cranegym_env::physics::{ALPHA, BETA};
-use cranegym_env::{DEFAULT_SUBSTEPS, EnvConfig, sample_episode, step};
+use cranegym_env::{DEFAULT_PRESET, DEFAULT_SUBSTEPS, EnvConfig, preset_text, sample_episode, step};
 use rand::SeedableRng;
 use rand_pcg::Pcg64;
 
@@ -71,7 +71,13 @@ fn preset_substeps_meet_the_swing_accuracy() {
     }
 }
 
+/// `DEFAULT_SUBSTEPS` (what `simulate` and a config without `[sim]` use) is
+/// the substeps the default preset's file states, which the test above
+/// holds to the accuracy.
 #[test]
 fn the_default_preset_uses_the_default_substeps() {
-    assert_eq!(EnvConfig::default().sim.substeps, DEFAULT_SUBSTEPS);
+    let table: toml::Table = preset_text(DEFAULT_PRESET).expect("the default preset").parse().expect("toml");
+    let stated = table.get("sim").and_then(|sim| sim.get("substeps")).and_then(toml::Value::as_integer);
+    assert_eq!(stated, Some(DEFAULT_SUBSTEPS as i64), "{DEFAULT_PRESET}.toml's [sim] substeps");
+    assert_eq!(scenario(DEFAULT_PRESET, None).sim.substeps, DEFAULT_SUBSTEPS);
 }
