@@ -30,13 +30,15 @@ pub enum CraneError {
         /// The accepted names, comma separated.
         expected: String,
     },
-    /// A TOML document (preset, file or merged overrides) that does not parse
-    /// into the configuration schema.
+    /// A layer of a configuration (a preset, a file, the overrides) that does
+    /// not fit the configuration schema.
     #[error("invalid configuration{source_name}: {message}")]
     Config {
-        /// ` in <file>` or empty.
+        /// The layer: `` in preset `<name>` ``, `` in `<path>` ``, ` in the
+        /// overrides` or ` in <string>`.
         source_name: String,
-        /// The parser's message, which names the key and the expected type.
+        /// The parser's message: the expected type or keys, then the line
+        /// and column of a text, or the key path of the overrides.
         message: String,
     },
     /// A buffer or array with the wrong length or shape.

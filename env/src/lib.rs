@@ -13,12 +13,11 @@
 //! nuclear plant's circular crane); the task in `docs/task.md`.
 //!
 //! The crate root holds the environment API: configurations ([`EnvConfig`],
-//! checked once into a [`ValidConfig`]),
-//! one env ([`CraneEnv`], or the functional [`sample_episode`] / [`step`]),
-//! the batch ([`Batch`], with its snapshots: [`Batch::snapshot`],
-//! [`Batch::restore`]), the paired evaluation ([`Evaluation`]) with its
-//! controllers ([`Operator`], [`Lqr`], [`PolicyController`]) and the
-//! open-loop [`simulate`]. Three namespaces hold the rest: [`physics`] (the
+//! checked once into a [`ValidConfig`]), one env ([`CraneEnv`], or the
+//! functional [`sample_episode`] / [`step`]), the batch ([`Batch`], with its
+//! snapshots: [`Batch::snapshot`], [`Batch::restore`]), the paired
+//! evaluation ([`Evaluation`]) with its controllers ([`Operator`], [`Lqr`],
+//! [`PolicyController`]) and the open-loop [`simulate`]. Three namespaces hold the rest: [`physics`] (the
 //! equations of motion and their invariants), [`shaping`] (input shapers and
 //! trapezoidal moves) and [`limits`] (the bounds every size is checked
 //! against).

@@ -89,24 +89,26 @@ fn resolve(spec: &str, depth: usize) -> Result<toml::Table> {
 /// The table of the document `text` (named `source` in errors) merged over
 /// its `base` chain, without the `base` key.
 fn layered(text: &str, source: &str, depth: usize) -> Result<toml::Table> {
-    let mut table = parse_layer(text, source)?;
-    match table.remove("base") {
+    let (table, base) = parse_layer(text, source)?;
+    match base {
         None => Ok(table),
-        Some(toml::Value::String(base)) => {
+        Some(base) => {
             let mut merged = resolve(&base, depth + 1)?;
             merge_layer(&mut merged, table);
             Ok(merged)
         }
-        Some(other) => Err(CraneError::invalid("base", other, "the name of a preset (a string)")),
     }
 }
 
 /// Parses one layer's text and checks it against the schema on its own, so
-/// that toml's error quotes this text's line and names its key.
-fn parse_layer(text: &str, source: &str) -> Result<toml::Table> {
+/// that toml's error quotes this text's line and names its key; returns the
+/// layer's table without `base`, and its `base`.
+fn parse_layer(text: &str, source: &str) -> Result<(toml::Table, Option<String>)> {
     let schema_error = |e: toml::de::Error| config_error(source, &e);
-    toml::from_str::<EnvConfig>(text).map_err(schema_error)?;
-    text.parse::<toml::Table>().map_err(schema_error)
+    let layer: EnvConfig = toml::from_str(text).map_err(schema_error)?;
+    let mut table = text.parse::<toml::Table>().map_err(schema_error)?;
+    table.remove("base");
+    Ok((table, layer.base))
 }
 
 /// The overrides as a layer: dotted keys expanded, checked against the
