@@ -1,10 +1,10 @@
 """Trains a stable-baselines3 agent on a cranegym environment from a preset.
 
 Presets live in ``configs/train/``. The recommended ones are
-``polar_residual`` and ``tower_residual`` (the default agents of ``make
-demo``: PPO corrections on top of a shaped operator); ``ppo`` — the
-default of ``--preset`` — commands the speed references itself and does not
-learn to settle yet; ``sac`` and ``td3`` are the off-policy alternatives.
+``polar_residual`` (the default of ``--preset``) and ``tower_residual``,
+the default agents of ``make demo``: PPO corrections on top of a shaped
+operator. ``ppo`` commands the speed references itself and does not learn
+to settle yet; ``sac`` and ``td3`` are the off-policy alternatives.
 A run writes into ``--out`` (default ``runs/<preset>``):
 
 - ``model.zip`` and ``vecnormalize.pkl``: the policy and the observation
@@ -34,7 +34,7 @@ last checkpoint with the run's own preset, step count and seed: the resumed
 run is, bit for bit, the one that was not killed (docs/training.md).
 Resuming a finished run does nothing.
 
-Run: ``python -m agents.train [--preset ppo] [--timesteps N] [--out DIR] [--seed K]``
+Run: ``python -m agents.train [--preset polar_residual] [--timesteps N] [--out DIR] [--seed K]``
 or ``python -m agents.train --resume DIR``.
 """
 
@@ -669,7 +669,7 @@ def main(argv: list[str] | None = None) -> None:
         epilog=f"presets (configs/train/): {', '.join(preset_names())}; recommended: polar_residual, tower_residual",
     )
     parser.add_argument(
-        "--preset", default=None, help="training preset name or .toml path (default ppo, which does not learn yet; see the presets below)"
+        "--preset", default=None, help="training preset name or .toml path (default polar_residual, recommended; see the presets below)"
     )
     parser.add_argument("--timesteps", type=int, default=None, help="override total_timesteps")
     parser.add_argument("--out", type=Path, default=None, help="output folder (default runs/<preset name>)")
@@ -684,7 +684,7 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     args = parser.parse_args(argv)
     if args.resume is None:
-        preset = load_preset(args.preset or "ppo")
+        preset = load_preset(args.preset or "polar_residual")
         out = args.out or ROOT / "runs" / preset["name"]
         state = read_state(out) if (out / RUN).is_file() else None
         if state is not None and not state["complete"]:
