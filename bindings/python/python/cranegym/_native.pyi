@@ -1,7 +1,7 @@
 """Type stubs of the Rust extension ``cranegym._native``."""
 
 from collections.abc import Callable, Sequence
-from typing import Any, Final, NoReturn, SupportsIndex
+from typing import Any, Final, NoReturn, SupportsIndex, final
 
 import numpy as np
 import numpy.typing as npt
@@ -33,8 +33,8 @@ def presets() -> list[str]: ...
 def preset_text(name: str) -> str: ...
 def parameter_names() -> list[str]: ...
 def cause_names() -> list[str]: ...
-def design_shaper(kind: str, omega: float, zeta: float = 0.0, v_tol: float = 0.05) -> tuple[list[float], list[float]]: ...
-def residual_vibration(kind: str, omega_design: float, omegas: Sequence[float], zeta: float = 0.0, v_tol: float = 0.05) -> list[float]: ...
+def design_shaper(kind: str, omega: float, zeta: float = 0.0, v_tol: float = ...) -> tuple[list[float], list[float]]: ...
+def residual_vibration(kind: str, omega_design: float, omegas: Sequence[float], zeta: float = 0.0, v_tol: float = ...) -> list[float]: ...
 def serve(
     service: str = "cranegym",
     threads: int | None = None,
@@ -52,21 +52,22 @@ def simulate(
     inputs: npt.NDArray[np.float64],
     dt: float,
     drive: str | Sequence[str],
-    substeps: int = ...,
+    substeps: int | None = None,
 ) -> npt.NDArray[np.float64]: ...
 
+@final
 class Batch:
     """An in-process batch; it pickles and deep-copies (``__reduce__``: ``restore`` of its ``snapshot()``)."""
 
-    def __init__(
-        self,
+    def __new__(
+        cls,
         config: str = "polar_crane",
-        num_envs: int = 1,
-        seed: int = 0,
+        num_envs: int | None = None,
+        seed: int | None = None,
         num_threads: int | None = None,
         autoreset: str = "same_step",
         overrides: dict[str, Any] | None = None,
-    ) -> None: ...
+    ) -> Batch: ...
     @property
     def num_envs(self) -> int: ...
     @property
@@ -108,20 +109,21 @@ class Batch:
     def __reduce__(self) -> tuple[Callable[[str, int, str, bytes], Batch], tuple[str, int, str, bytes]]: ...
     def close(self) -> None: ...
 
+@final
 class RemoteBatch:
     """A batch served by a shared-memory server; the buffers of ``Batch``. Pickling or copying it raises ``TypeError``."""
 
-    def __init__(
-        self,
+    def __new__(
+        cls,
         service: str = "cranegym",
         config: str = "polar_crane",
-        num_envs: int = 1,
-        seed: int = 0,
+        num_envs: int | None = None,
+        seed: int | None = None,
         autoreset: str = "same_step",
         overrides: dict[str, Any] | None = None,
         timeout: float = 5.0,
-        spin_us: int = 50,
-    ) -> None: ...
+        spin_us: int | None = None,
+    ) -> RemoteBatch: ...
     @property
     def num_envs(self) -> int: ...
     @property
@@ -157,18 +159,19 @@ class RemoteBatch:
 
 def merge_overrides(*layers: dict[str, Any]) -> str: ...
 
+@final
 class Evaluation:
     """Paired scenarios, run by Rust controllers or stepped with external actions."""
 
-    def __init__(
-        self,
+    def __new__(
+        cls,
         config: str = "polar_crane",
-        episodes: int = 100,
-        seed: int = 0,
+        episodes: int | None = None,
+        seed: int | None = None,
         num_threads: int | None = None,
-        traced: int = 1,
+        traced: int | None = None,
         overrides: dict[str, Any] | None = None,
-    ) -> None: ...
+    ) -> Evaluation: ...
     @property
     def episodes(self) -> int: ...
     @property
