@@ -56,7 +56,7 @@ lint-python: install
 	$(BIN)/ruff format --check $(PY_SOURCES)
 	$(BIN)/mypy $(PY_SOURCES)
 	# The hand-written stub of the extension against the built module.
-	$(BIN)/python -m mypy.stubtest cranegym._native --allowlist bindings/python/stubtest-allowlist.txt
+	$(PY) -m mypy.stubtest cranegym._native --allowlist bindings/python/stubtest-allowlist.txt
 
 # The fuzz suite (tests/test_fuzz.py, hypothesis) and the README's Python
 # blocks (tests/test_readme.py) run with the other tests; venvs made before
