@@ -20,7 +20,7 @@ import sys
 import time
 from collections.abc import Callable
 from pathlib import Path
-from typing import NoReturn
+from typing import NoReturn, TypeAlias
 
 import numpy as np
 
@@ -114,15 +114,14 @@ def _presets(_: argparse.Namespace) -> int:
     return 0
 
 
-def main(argv: list[str] | None = None) -> int:
-    from cranegym import _native
+# The subcommands of the parser.
+_Commands: TypeAlias = "argparse._SubParsersAction[_Parser]"
+# Seeds, as every front end takes them: gymnasium's rule.
+_SEED = _integer(0, 2**64 - 1)
 
-    parser = _Parser(prog="cranegym", description="Anti-sway control of a polar crane")
-    parser.add_argument("--debug", action="store_true", help="show tracebacks instead of one-line errors")
-    commands = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
-    seed = _integer(0, 2**64 - 1)
 
-    from cranegym import evaluation
+def _add_evaluate(commands: _Commands) -> None:
+    from cranegym import _native, evaluation
 
     evaluate = commands.add_parser(
         "evaluate", help="paired evaluation of controllers on scenario suites", formatter_class=argparse.ArgumentDefaultsHelpFormatter
@@ -135,21 +134,27 @@ def main(argv: list[str] | None = None) -> int:
         help=f"built-in controllers ({', '.join(evaluation.BASELINES)}), policy.json files or training run folders",
     )
     evaluate.add_argument("--episodes", type=_integer(1, _native.MAX_EPISODES), default=100)
-    evaluate.add_argument("--seed", type=seed, default=0)
+    evaluate.add_argument("--seed", type=_SEED, default=0)
     evaluate.add_argument("--threads", type=_integer(1, _native.MAX_THREADS), default=None)
     evaluate.add_argument("--out", default="results/evaluation")
     evaluate.add_argument("--sensitivity", action="store_true", help="also plot residual swing vs rope-length error")
     evaluate.add_argument("--no-plots", action="store_true", help="write and print the tables only (no plot extra needed)")
     evaluate.set_defaults(run=_evaluate)
 
+
+def _add_render(commands: _Commands) -> None:
     render = commands.add_parser("render", help="render one episode to an animated GIF")
     render.add_argument("--controller", default="zv")
     render.add_argument("--suite", default="nominal")
-    render.add_argument("--seed", type=seed, default=0)
+    render.add_argument("--seed", type=_SEED, default=0)
     render.add_argument("--fps", type=_integer(1, 1000), default=20)
     render.add_argument("--every", type=_integer(1), default=5, help="render every n-th control step")
     render.add_argument("--out", default="results/rollout.gif", help="output .gif (for MP4 use gymnasium's RecordVideo)")
     render.set_defaults(run=_render)
+
+
+def _add_serve(commands: _Commands) -> None:
+    from cranegym import _native
 
     # The server's defaults and limits are its own (ServerConfig, configs/server.toml).
     defaults = _native.SERVER_DEFAULTS
@@ -168,10 +173,20 @@ def main(argv: list[str] | None = None) -> int:
     )
     serve.set_defaults(run=_serve)
 
-    presets = commands.add_parser("presets", help="list env presets and evaluation suites")
-    presets.set_defaults(run=_presets)
 
-    args = parser.parse_args(argv)
+def _parser() -> _Parser:
+    parser = _Parser(prog="cranegym", description="Anti-sway control of a polar crane")
+    parser.add_argument("--debug", action="store_true", help="show tracebacks instead of one-line errors")
+    commands = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    _add_evaluate(commands)
+    _add_render(commands)
+    _add_serve(commands)
+    commands.add_parser("presets", help="list env presets and evaluation suites").set_defaults(run=_presets)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = _parser().parse_args(argv)
     np.set_printoptions(precision=4)
     try:
         status: int = args.run(args)
