@@ -239,7 +239,7 @@ impl Batch {
     pub fn new(config: ValidConfig, num_envs: usize, seed: u64, num_threads: Option<usize>, autoreset: AutoReset) -> Result<Self> {
         check_count("num_envs", num_envs, 1, MAX_ENVS, "a number of environments")?;
         let num_threads = thread_count(num_threads, num_envs)?;
-        env_seed("seed", seed, num_envs - 1)?;
+        check_seed("seed", seed.into(), num_envs - 1)?;
         let pool = worker_pool(num_threads)?;
         let config = Arc::new(config.into_inner());
         let mut envs = try_vec("num_envs", num_envs)?;
@@ -324,7 +324,7 @@ impl Batch {
             expect_len("mask", mask.len(), n, || format!("({n},)"))?;
         }
         if let Some(seed) = seed {
-            env_seed("seed", seed, n - 1)?;
+            check_seed("seed", seed.into(), n - 1)?;
         }
         for (i, env) in self.envs.iter_mut().enumerate() {
             if mask.is_some_and(|m| !m[i]) {
@@ -421,12 +421,24 @@ fn worker_pool(num_threads: usize) -> Result<Option<rayon::ThreadPool>> {
     Ok(Some(pool))
 }
 
-/// Checks that `seed + offset` (the seed of env `offset`) is a seed, so that
-/// no two envs share a stream by wrapping around 2^64.
-pub(crate) fn env_seed(name: &str, seed: u64, offset: usize) -> Result<u64> {
-    seed.checked_add(offset as u64).ok_or_else(|| {
-        CraneError::invalid(name, seed, format!("a seed <= 2**64 - {} so that env i's seed + i stays below 2**64", offset as u128 + 1))
-    })
+/// The seed rule of every front end (the bindings, the server's protocol,
+/// the batch and the evaluation): gymnasium's, a non-negative integer, here
+/// below 2**64; `offset` more envs take `seed + 1 ...` and must stay below
+/// 2**64 as well, so that no two envs share a stream by wrapping around.
+/// `seed` is wide so that a caller's negative or oversized integer is
+/// checked by this rule too.
+pub fn check_seed(name: &str, seed: i128, offset: usize) -> Result<u64> {
+    match u64::try_from(seed) {
+        Ok(valid) if valid.checked_add(offset as u64).is_some() => Ok(valid),
+        _ => {
+            let expected = if offset == 0 {
+                "a non-negative integer below 2**64".to_owned()
+            } else {
+                format!("a non-negative integer below 2**64 - {offset} (env i takes seed + i)")
+            };
+            Err(CraneError::invalid(name, seed, expected))
+        }
+    }
 }
 
 fn expect_len(what: &'static str, got: usize, expected: usize, shape: impl Fn() -> String) -> Result<()> {

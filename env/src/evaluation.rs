@@ -10,7 +10,7 @@ use std::sync::Arc;
 
 use rayon::prelude::*;
 
-use crate::batch::env_seed;
+use crate::batch::check_seed;
 use crate::config::{EnvConfig, ValidConfig};
 use crate::controller::Controller;
 use crate::dynamics::{ALPHA, BETA, L, PHI, R};
@@ -149,7 +149,7 @@ impl Evaluation {
         if let Some(n) = num_threads {
             check_count("num_threads", n, 1, MAX_THREADS, "a number of threads")?;
         }
-        env_seed("seed", seed, episodes - 1)?;
+        check_seed("seed", seed.into(), episodes - 1)?;
         // A trace holds the first row and one per step of the longest episode.
         let trace_rows = (config.task.time_limit / config.sim.dt).ceil() as usize + 2;
         if traced.saturating_mul(trace_rows) > MAX_TRACE_ROWS {

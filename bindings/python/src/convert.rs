@@ -1,7 +1,7 @@
 //! Conversions between Python values and core types.
 
 use cranegym_env::StepOutput;
-use cranegym_env::{CraneParams, DriveKind};
+use cranegym_env::{CraneError, CraneParams, DriveKind};
 use numpy::ndarray::{Array2, Dimension};
 use numpy::{
     Element, IntoPyArray, PyArray2, PyReadonlyArray, PyReadwriteArray, PyReadwriteArray1, PyReadwriteArray2, PyUntypedArrayMethods,
@@ -187,21 +187,15 @@ pub fn count(obj: &Bound<'_, PyAny>, name: &str, min: usize, max: usize) -> Resu
     }
 }
 
-/// Seeds follow gymnasium's rule: a non-negative integer (numpy integers
-/// too), here below 2**64; `offset` more envs take `seed + 1 ...` and must
-/// stay below 2**64 as well, so that no two seeds alias by wrapping.
+/// A seed argument (numpy integers too) by the core's rule,
+/// [`cranegym_env::check_seed`]; its error shows the value as the caller
+/// gave it (an integer beyond `i128` saturates on the way).
 pub fn seed(obj: &Bound<'_, PyAny>, name: &str, offset: usize) -> Result<u64> {
-    let limit = (1u128 << 64) - offset as u128;
-    let expected = if offset == 0 {
-        "a non-negative integer below 2**64".to_owned()
-    } else {
-        format!("a non-negative integer below 2**64 - {offset} (env i takes seed + i)")
-    };
-    let value = integer(obj, name, &expected)?;
-    match u128::try_from(value) {
-        Ok(v) if v < limit => Ok(v as u64),
-        _ => Err(ConfigError::new_err(format!("invalid value for `{name}`: expected {expected}, got {}", describe(obj))).into()),
-    }
+    let value = integer(obj, name, "a non-negative integer")?;
+    cranegym_env::check_seed(name, value, offset).map_err(|e| match e {
+        CraneError::InvalidValue { field, expected, .. } => CraneError::invalid(field, describe(obj), expected).into(),
+        other => other.into(),
+    })
 }
 
 /// The seeds of a reset.

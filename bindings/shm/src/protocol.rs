@@ -26,7 +26,7 @@ use std::borrow::Cow;
 
 use cranegym_env::INFO_FIELDS;
 use cranegym_env::limits::try_filled;
-use cranegym_env::{AutoReset, CraneError, StepOutput, check_actions};
+use cranegym_env::{AutoReset, CraneError, StepOutput, check_actions, check_seed};
 use iceoryx2::config::Config;
 use iceoryx2::prelude::*;
 
@@ -316,9 +316,7 @@ fn decode_open<'a>(header: &RequestHeader, payload: &[f32], max_envs: usize) -> 
     if num_envs == 0 || num_envs > max_envs {
         return Err((Status::BadRequest, format!("num_envs: expected 1 to {max_envs} (the server's --max-envs), got {num_envs}")));
     }
-    if header.seed.checked_add(num_envs as u64 - 1).is_none() {
-        return Err((Status::Rejected, format!("seed: expected a seed <= 2**64 - {num_envs} for {num_envs} envs, got {}", header.seed)));
-    }
+    check_seed("seed", header.seed.into(), num_envs - 1).map_err(refusal)?;
     let Some(config) = unpack_text(payload, header.text_bytes as usize) else {
         return Err((Status::BadRequest, "open payload: the config is not UTF-8 text of the stated length".to_owned()));
     };
@@ -336,10 +334,8 @@ fn decode_reset_request<'a>(header: &RequestHeader, payload: &[f32], n: usize) -
         return Err((Status::BadRequest, format!("reset payload: expected {expected} words, got {}", payload.len())));
     }
     let seed = (header.flags & flag::HAS_SEED != 0).then_some((header.seed, header.flags & flag::EXACT_SEED != 0));
-    if let Some((seed, false)) = seed
-        && seed.checked_add(n as u64 - 1).is_none()
-    {
-        return Err((Status::Rejected, format!("seed: expected a seed <= 2**64 - {n} for {n} envs, got {seed}")));
+    if let Some((seed, false)) = seed {
+        check_seed("seed", seed.into(), n - 1).map_err(refusal)?;
     }
     let mask = has_mask.then(|| Cow::Owned(payload.iter().map(|v| *v != 0.0).collect()));
     Ok(Request::Reset { session: header.session, seed, mask })

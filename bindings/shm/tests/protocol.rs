@@ -201,7 +201,7 @@ fn malformed_and_mismatched_requests_get_an_error_status() {
             RequestHeader { command: command::RESET, session, flags: flag::HAS_SEED, seed: u64::MAX, ..RequestHeader::default() },
             vec![],
             Status::Rejected,
-            "seed: expected a seed <= 2**64 - 4",
+            "invalid value for `seed`: expected a non-negative integer below 2**64 - 3 (env i takes seed + i)",
         ),
         (
             RequestHeader { command: command::OPEN, num_envs: 2, text_bytes: 13, ..RequestHeader::default() },
