@@ -124,36 +124,72 @@ impl Cause {
 /// Number of fixed observation entries before the previous action.
 const FIXED_OBS: usize = 19;
 
-/// Observation entries on the travel-wide scales (the rest of the fixed
-/// entries are the fine errors).
-const COARSE_OBS: usize = 15;
+/// What the fixed observation entries read, computed once per step.
+struct Reading<'a> {
+    state: &'a CraneState,
+    target: &'a Target,
+    /// `wrap(φ* − φ)`.
+    slew_error: f64,
+    /// The rope length the controllers are told, `l̂`.
+    rope: f64,
+    /// `√(l̂/g)`: rates in units of the pendulum frequency.
+    period_scale: f64,
+    /// Target minus payload `(e_r, e_t)` on the told rope.
+    payload_error: (f64, f64),
+}
+
+/// One fixed observation entry: its name, the scale it is divided by, its
+/// value; `fine` entries are `tanh(value / scale)`.
+struct Entry {
+    name: &'static str,
+    scale: fn(&EnvConfig) -> f64,
+    value: fn(&Reading<'_>) -> f64,
+    fine: bool,
+}
+
+impl Entry {
+    const fn coarse(name: &'static str, scale: fn(&EnvConfig) -> f64, value: fn(&Reading<'_>) -> f64) -> Self {
+        Self { name, scale, value, fine: false }
+    }
+
+    const fn fine(name: &'static str, value: fn(&Reading<'_>) -> f64) -> Self {
+        Self { name, scale: |c| c.task.fine_scale, value, fine: true }
+    }
+}
+
+/// The fixed observation entries in order (the table in the module docs):
+/// names, scales and values all come from here.
+const FIXED: [Entry; FIXED_OBS] = [
+    Entry::coarse("trolley_radius", |c| c.crane.trolley_min.abs().max(c.crane.trolley_max.abs()), |r| r.state.q[R]),
+    Entry::coarse("trolley_error", travel, |r| r.target.trolley - r.state.q[R]),
+    Entry::coarse("slew_error", |_| PI, |r| r.slew_error),
+    Entry::coarse("slew_error_arc", travel, |r| r.target.trolley * r.slew_error),
+    Entry::coarse("rope_length", |c| c.crane.rope_max, |r| r.rope),
+    Entry::coarse("rope_error", |c| c.crane.rope_max - c.crane.rope_min, |r| r.target.rope - r.state.q[L]),
+    Entry::coarse("slew_speed", |c| c.drives.slew.max_speed, |r| r.state.qd[PHI]),
+    Entry::coarse("trolley_speed", |c| c.drives.trolley.max_speed, |r| r.state.qd[R]),
+    Entry::coarse("hoist_speed", |c| c.drives.hoist.max_speed, |r| r.state.qd[L]),
+    Entry::coarse("swing_radial", |c| c.task.swing_limit, |r| r.state.q[ALPHA]),
+    Entry::coarse("swing_tangential", |c| c.task.swing_limit, |r| r.state.q[BETA]),
+    Entry::coarse("swing_radial_rate", |c| c.task.swing_limit, |r| r.state.qd[ALPHA] * r.period_scale),
+    Entry::coarse("swing_tangential_rate", |c| c.task.swing_limit, |r| r.state.qd[BETA] * r.period_scale),
+    Entry::coarse("payload_error_radial", travel, |r| r.payload_error.0),
+    Entry::coarse("payload_error_tangential", travel, |r| r.payload_error.1),
+    Entry::fine("fine_trolley_error", |r| r.target.trolley - r.state.q[R]),
+    Entry::fine("fine_slew_error_arc", |r| r.target.trolley * r.slew_error),
+    Entry::fine("fine_payload_error_radial", |r| r.payload_error.0),
+    Entry::fine("fine_payload_error_tangential", |r| r.payload_error.1),
+];
+
+/// The trolley's travel, `trolley_max − trolley_min`: the scale of the
+/// position errors.
+fn travel(config: &EnvConfig) -> f64 {
+    config.crane.trolley_max - config.crane.trolley_min
+}
 
 /// Names of the observation entries for a config, in order.
 pub fn observation_names(config: &EnvConfig) -> Vec<String> {
-    let mut names: Vec<String> = [
-        "trolley_radius",
-        "trolley_error",
-        "slew_error",
-        "slew_error_arc",
-        "rope_length",
-        "rope_error",
-        "slew_speed",
-        "trolley_speed",
-        "hoist_speed",
-        "swing_radial",
-        "swing_tangential",
-        "swing_radial_rate",
-        "swing_tangential_rate",
-        "payload_error_radial",
-        "payload_error_tangential",
-        "fine_trolley_error",
-        "fine_slew_error_arc",
-        "fine_payload_error_radial",
-        "fine_payload_error_tangential",
-    ]
-    .iter()
-    .map(|s| s.to_string())
-    .collect();
+    let mut names: Vec<String> = FIXED.iter().map(|entry| entry.name.to_owned()).collect();
     for axis in ["slew", "trolley", "hoist"].iter().take(config.task.axes.count()) {
         names.push(format!("previous_action_{axis}"));
     }
@@ -207,44 +243,20 @@ pub(crate) fn payload_error_for_rope(state: &CraneState, target: &Target, trig: 
     (target.trolley * c - x, target.trolley * s - y)
 }
 
-/// Reciprocals of a config's observation scales, computed once per batch so
-/// that an observation costs products, not divisions.
+/// Reciprocals of a config's observation scales ([`FIXED`]), computed once
+/// per batch so that an observation costs products, not divisions.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub(crate) struct ObservationScales {
-    /// `1 / scale` of the 15 coarse entries; for the swing rates, of
-    /// `swing_limit` (the `√(g/l)` factor varies and is applied per step).
-    inverse: [f64; COARSE_OBS],
-    /// `1 / fine_scale`.
-    inverse_fine: f64,
+    /// `1 / scale` of each fixed entry.
+    inverse: [f64; FIXED_OBS],
     /// `1 / episode_steps`.
     inverse_episode_steps: f64,
 }
 
 impl ObservationScales {
-    /// The scales of `config` (see the table in the module docs).
+    /// The scales of `config`.
     pub(crate) fn new(config: &EnvConfig) -> Self {
-        let c = &config.crane;
-        let t = &config.task;
-        let d = &config.drives;
-        let position = c.trolley_max - c.trolley_min;
-        let scales = [
-            c.trolley_min.abs().max(c.trolley_max.abs()),
-            c.trolley_max - c.trolley_min,
-            PI,
-            position,
-            c.rope_max,
-            c.rope_max - c.rope_min,
-            d.slew.max_speed,
-            d.trolley.max_speed,
-            d.hoist.max_speed,
-            t.swing_limit,
-            t.swing_limit,
-            t.swing_limit,
-            t.swing_limit,
-            position,
-            position,
-        ];
-        Self { inverse: scales.map(f64::recip), inverse_fine: t.fine_scale.recip(), inverse_episode_steps: episode_steps(config).recip() }
+        Self { inverse: std::array::from_fn(|i| (FIXED[i].scale)(config).recip()), inverse_episode_steps: episode_steps(config).recip() }
     }
 }
 
@@ -253,42 +265,25 @@ impl ObservationScales {
 pub(crate) fn observe(config: &EnvConfig, scales: &ObservationScales, episode: &Episode, state: &EnvState, out: &mut [f32]) {
     let t = &config.task;
     let (params, target) = (&episode.params, &episode.target);
-    let (q, qd) = (&state.crane.q, &state.crane.qd);
-    let slew_error = wrap_angle(target.slew - q[PHI]);
     let rope = episode.estimated_rope(&state.crane);
-    let (error_r, error_t) = if episode.rope_estimate_error == 0.0 {
+    let payload_error = if episode.rope_estimate_error == 0.0 {
         state.payload_error
     } else {
         payload_error_for_rope(&state.crane, target, &state.crane.swing_trig(), rope)
     };
-    // Rates in units of the pendulum frequency √(g/l̂).
-    let period_scale = (rope / params.gravity).sqrt();
-    let values = [
-        q[R],
-        target.trolley - q[R],
-        slew_error,
-        target.trolley * slew_error,
+    let reading = Reading {
+        state: &state.crane,
+        target,
+        slew_error: wrap_angle(target.slew - state.crane.q[PHI]),
         rope,
-        target.rope - q[L],
-        qd[PHI],
-        qd[R],
-        qd[L],
-        q[ALPHA],
-        q[BETA],
-        qd[ALPHA] * period_scale,
-        qd[BETA] * period_scale,
-        error_r,
-        error_t,
-    ];
+        period_scale: (rope / params.gravity).sqrt(),
+        payload_error,
+    };
     let axes = t.axes.count();
     let (fixed, rest) = out.split_at_mut(FIXED_OBS);
-    let (coarse, fine) = fixed.split_at_mut(COARSE_OBS);
-    for ((slot, value), inverse) in coarse.iter_mut().zip(values).zip(scales.inverse) {
-        *slot = bounded(value * inverse);
-    }
-    let fine_errors = [values[1], values[3], error_r, error_t];
-    for (slot, value) in fine.iter_mut().zip(fine_errors) {
-        *slot = bounded((value * scales.inverse_fine).tanh());
+    for ((slot, entry), inverse) in fixed.iter_mut().zip(&FIXED).zip(scales.inverse) {
+        let scaled = (entry.value)(&reading) * inverse;
+        *slot = bounded(if entry.fine { scaled.tanh() } else { scaled });
     }
     for (slot, value) in rest.iter_mut().zip(state.previous_action.iter().take(axes)) {
         *slot = *value as f32;

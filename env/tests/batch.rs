@@ -292,3 +292,27 @@ fn masked_reset_touches_only_the_masked_envs() {
     };
     assert_eq!(&obs[d..2 * d], &single[..]);
 }
+
+#[test]
+fn every_observation_entry_has_one_name_and_its_place() {
+    // Names, scales and values come from one table: as many names as
+    // entries for every layout, none twice, and the optional entries last.
+    for (axes, privileged) in [("slew_trolley", false), ("all", false), ("slew_trolley", true), ("all", true)] {
+        let text = format!("[task]\naxes = \"{axes}\"\nprivileged = {privileged}\n");
+        let config = EnvConfig::load("polar_crane", Some(text.parse().expect("toml"))).expect("config").into_inner();
+        let names = cranegym_env::observation_names(&config);
+        assert_eq!(names.len(), observation_size(&config), "{axes}, privileged {privileged}");
+        let unique: std::collections::BTreeSet<&String> = names.iter().collect();
+        assert_eq!(unique.len(), names.len(), "{names:?}");
+        let tail: Vec<&str> = names[19..].iter().map(String::as_str).collect();
+        let mut expected = vec!["previous_action_slew", "previous_action_trolley"];
+        if axes == "all" {
+            expected.push("previous_action_hoist");
+        }
+        expected.push("time_left");
+        if privileged {
+            expected.push("mass_ratio");
+        }
+        assert_eq!(tail, expected);
+    }
+}
