@@ -72,16 +72,8 @@ def within(gap: float, tolerance: float, digits: int) -> str:
     return f"{'' if gap <= tolerance else 'not '}within {100 * tolerance:.{digits}f} % (largest gap {100 * gap:.2f} %)"
 
 
-def run_and_report(out: Path) -> None:
-    """Runs the scenarios, prints the comparison and writes the CSV and the plot into ``out``."""
-    out.mkdir(parents=True, exist_ok=True)
-
-    period = 2.0 * math.pi * math.sqrt(ROPE / GRAVITY)
-    rows = [summary(a, 10.0) for a in (0.2, 0.4, 0.6)]
-    optimized_a = 0.2
-    rows += [summary(optimized_a, STUDY_OPTIMIZED_TIME), summary(optimized_a, 10.0 * period)]
-
-    print(f"Rope {ROPE} m: small-angle period 2π√(l/g) = {period:.3f} s (the study states {STUDY_PERIOD} s).\n")
+def print_table(rows: list[dict[str, float]]) -> None:
+    """The scenarios' swing beside the closed forms and the study's figures, as a markdown table."""
     header = (
         "| acceleration [m/s²] | phase [s] | peak swing during [°] | analytic 2·atan(a/g) [°] | residual swing [°] "
         "| analytic (2a/g)·|sin(ωT/2)| [°] | study [°] |"
@@ -99,6 +91,10 @@ def run_and_report(out: Path) -> None:
             f"| {row['acceleration']:.1f} | {row['duration']:.2f} | {row['peak_during_deg']:.3f} | "
             f"{row['analytic_peak_deg']:.3f} | {row['residual_deg']:.4f} | {row['analytic_residual_deg']:.4f} | {study} |"
         )
+
+
+def print_verdicts(rows: list[dict[str, float]], period: float, optimized_a: float) -> None:
+    """Where the simulation agrees with the study and where it differs, each verdict computed from the numbers."""
     table2 = rows[:3]
     ratio = rows[0]["residual_deg"] / STUDY_TABLE2[0.2]
     closed_form_gap = max(abs(r["residual_deg"] / r["analytic_residual_deg"] - 1.0) for r in table2)
@@ -125,9 +121,9 @@ def run_and_report(out: Path) -> None:
         f"residual of a 10 s phase at {optimized_guess:.3f} m/s² (simulated: {optimized_check:.3f}°)."
     )
 
-    csv_path = out / "paper_reproduction.csv"
-    write_csv(csv_path, rows)
 
+def plot(path: Path, period: float, optimized_a: float) -> None:
+    """Swing against time for the three accelerations and the three phase lengths, written to ``path``."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -146,9 +142,26 @@ def run_and_report(out: Path) -> None:
     ax2.set(xlabel="time [s]", ylabel="radial swing α [°]", title=f"Phase length at a = {optimized_a} m/s²")
     ax2.legend()
     fig.tight_layout()
-    plot_path = out / "swing_vs_time.png"
-    replace_file(plot_path, lambda temporary: fig.savefig(temporary, dpi=120))
+    replace_file(path, lambda temporary: fig.savefig(temporary, dpi=120))
     plt.close(fig)
+
+
+def run_and_report(out: Path) -> None:
+    """Runs the scenarios, prints the comparison and writes the CSV and the plot into ``out``."""
+    out.mkdir(parents=True, exist_ok=True)
+
+    period = 2.0 * math.pi * math.sqrt(ROPE / GRAVITY)
+    rows = [summary(a, 10.0) for a in (0.2, 0.4, 0.6)]
+    optimized_a = 0.2
+    rows += [summary(optimized_a, STUDY_OPTIMIZED_TIME), summary(optimized_a, 10.0 * period)]
+
+    print(f"Rope {ROPE} m: small-angle period 2π√(l/g) = {period:.3f} s (the study states {STUDY_PERIOD} s).\n")
+    print_table(rows)
+    print_verdicts(rows, period, optimized_a)
+    csv_path = out / "paper_reproduction.csv"
+    write_csv(csv_path, rows)
+    plot_path = out / "swing_vs_time.png"
+    plot(plot_path, period, optimized_a)
     print(f"\nWrote {csv_path} and {plot_path}")
 
 
