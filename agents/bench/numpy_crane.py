@@ -290,6 +290,21 @@ class NumpyCraneBatch:
         time_left = np.clip(1.0 - self.steps / self.episode_steps, 0.0, 1.0)
         return np.concatenate([obs, self.previous[:, : self.axes], time_left[:, None]], axis=1).astype(np.float32)
 
+    def _integrate(self, command: np.ndarray) -> np.ndarray:
+        """One control period of RK4 substeps under ``command``; where an end stop was hit."""
+        h = self.dt / self.substeps
+        y = np.concatenate([self.q, self.qd, self.w, self.z], axis=1)
+        end_stop = np.zeros(self.n, dtype=bool)
+        for _ in range(self.substeps):
+            k1 = self._derivative(y, command)
+            k2 = self._derivative(y + 0.5 * h * k1, command)
+            k3 = self._derivative(y + 0.5 * h * k2, command)
+            k4 = self._derivative(y + h * k3, command)
+            y = y + (k1 + 2 * (k2 + k3) + k4) * (h / 6)
+            end_stop |= self._stops(y)
+        self.q, self.qd, self.w, self.z = y[:, :5].copy(), y[:, 5:10].copy(), y[:, 10:13].copy(), y[:, 13:16].copy()
+        return end_stop
+
     def step(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         t = self.c["task"]
         applied = np.zeros((self.n, 3))
@@ -304,19 +319,9 @@ class NumpyCraneBatch:
                 np.abs(error) / (2 * hoist["time_constant"]),
             )
             command[:, 2] = np.sign(error) * speed
-        h = self.dt / self.substeps
-        y = np.concatenate([self.q, self.qd, self.w, self.z], axis=1)
-        end_stop = np.zeros(self.n, dtype=bool)
-        for _ in range(self.substeps):
-            k1 = self._derivative(y, command)
-            k2 = self._derivative(y + 0.5 * h * k1, command)
-            k3 = self._derivative(y + 0.5 * h * k2, command)
-            k4 = self._derivative(y + h * k3, command)
-            y = y + (k1 + 2 * (k2 + k3) + k4) * (h / 6)
-            end_stop |= self._stops(y)
-        self.q, self.qd, self.w, self.z = y[:, :5].copy(), y[:, 5:10].copy(), y[:, 10:13].copy(), y[:, 13:16].copy()
+        end_stop = self._integrate(command)
         self.steps += 1
-        invalid = ~np.isfinite(y[:, :10]).all(axis=1) | (np.abs(self.q[:, BETA]) >= np.radians(85.0))
+        invalid = ~np.isfinite(np.concatenate([self.q, self.qd], axis=1)).all(axis=1) | (np.abs(self.q[:, BETA]) >= np.radians(85.0))
 
         w = t["reward"]
         previous_distance = np.sqrt((self.error**2).sum(axis=1))

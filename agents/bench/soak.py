@@ -86,7 +86,7 @@ def rss_mb(pid: int) -> float:
     return float("nan")
 
 
-def main() -> None:
+def arguments() -> argparse.Namespace:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--seconds", type=float, default=40.0)
     parser.add_argument("--clients", type=int, default=3)
@@ -94,7 +94,11 @@ def main() -> None:
     parser.add_argument("--sample", type=float, default=5.0)
     parser.add_argument("--envs", type=int, default=16)
     parser.add_argument("--client", help=argparse.SUPPRESS)
-    args = parser.parse_args()
+    return parser.parse_args()
+
+
+def main() -> None:
+    args = arguments()
     if args.client:
         client(args.client, args.envs)
         return
