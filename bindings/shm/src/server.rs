@@ -268,23 +268,7 @@ impl Server {
                 // Busy-poll for the next request of a client stepping in a
                 // loop before blocking; waking from the WaitSet costs more.
                 if !spin.is_zero() && (quick || !adaptive) {
-                    let mut until = Instant::now() + spin;
-                    // A client that never pauses must not hold off the
-                    // housekeeping or the stop check: end the spin when
-                    // housekeeping is due.
-                    while Instant::now() < until.min(*next_housekeeping) {
-                        if sessions.serve_pending(ports)? > 0 {
-                            quick = true;
-                            answered = Some(Instant::now());
-                            until = Instant::now() + spin;
-                        } else {
-                            // Yield rather than burn: on a loaded machine
-                            // (2 cores, a trainer) the client needs this core
-                            // to send the next request; on an idle one the
-                            // yield returns at once.
-                            std::thread::yield_now();
-                        }
-                    }
+                    quick |= sessions.spin(ports, spin, *next_housekeeping, &mut answered)?;
                 }
             }
             let mut woken = false;
@@ -317,6 +301,28 @@ impl Server {
 }
 
 impl Sessions {
+    /// Serves requests as they come until none has come for `spin`, or
+    /// housekeeping is due at `housekeeping` (a client that never pauses must
+    /// not hold off the housekeeping or the stop check); `answered` is when
+    /// the last answer went out. Returns whether any request was served.
+    fn spin(&mut self, ports: &Ports, spin: Duration, housekeeping: Instant, answered: &mut Option<Instant>) -> Result<bool, ShmError> {
+        let mut served = false;
+        let mut until = Instant::now() + spin;
+        while Instant::now() < until.min(housekeeping) {
+            if self.serve_pending(ports)? > 0 {
+                served = true;
+                *answered = Some(Instant::now());
+                until = Instant::now() + spin;
+            } else {
+                // Yield rather than burn: on a loaded machine (2 cores, a
+                // trainer) the client needs this core to send the next
+                // request; on an idle one the yield returns at once.
+                std::thread::yield_now();
+            }
+        }
+        Ok(served)
+    }
+
     /// Answers every pending request; returns how many. A request that
     /// fails — its client died, its response could not be loaned, or the
     /// native code panicked — costs that request only, never the server,
