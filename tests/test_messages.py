@@ -2,6 +2,8 @@
 
 import ast
 import graphlib
+import subprocess
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -112,6 +114,35 @@ def test_train_help_lists_the_presets_and_names_the_recommended_ones(capsys):
     presets = sorted(p.stem for p in (ROOT / "configs" / "train").glob("*.toml"))
     assert f"presets (configs/train/): {', '.join(presets)}; recommended: polar_residual, tower_residual" in text
     assert "cranegym.evaluation.evaluate" in text and "``cranegym.evaluate``" not in text
+
+
+def test_evaluate_help_lists_the_suites_and_controllers_with_their_defaults(capsys):
+    from cranegym.cli import main
+
+    with pytest.raises(SystemExit):
+        main(["evaluate", "--help"])
+    text = " ".join(capsys.readouterr().out.split())  # argparse wraps the lines
+    assert f"scenario suites, of: {', '.join(evaluation.suites())} (default: ['nominal'])" in text
+    assert f"built-in controllers ({', '.join(evaluation.BASELINES)})" in text
+    assert f"(default: {list(evaluation.RUST_OPERATORS)})" in text
+
+
+def test_a_pipe_closed_early_ends_quietly():
+    # The reader has exited before the CLI writes (`cranegym presets | head
+    # -0`): its write meets a closed pipe; it ends with status 1, without a
+    # traceback or "Exception ignored" on stderr.
+    reader = subprocess.Popen(["true"], stdin=subprocess.PIPE)
+    reader.wait()
+    assert reader.stdin is not None
+    writer = subprocess.run(
+        [sys.executable, "-m", "cranegym", "presets"],
+        stdout=reader.stdin,
+        stderr=subprocess.PIPE,
+        text=True,
+        timeout=120,
+    )
+    reader.stdin.close()
+    assert writer.stderr == "" and writer.returncode == 1
 
 
 def module_files() -> dict[str, Path]:
