@@ -13,7 +13,7 @@
 //! change of basis, which leaves `JᵀJ` unchanged), the Jacobian's `φ` column
 //! is `e_z × ρ` and the bias acceleration is the relative convective term plus
 //! Coriolis `2Ω e_z × ρ̇_rel` and centripetal `−Ω² ρ_⊥` accelerations (the
-//! Euler term `Ω̇ e_z × ρ` is the `φ̈` column). `tests/lagrangian.rs` checks the
+//! Euler term `Ω̇ e_z × ρ` is the `φ̈` column). `env/tests/suite/lagrangian.rs` checks the
 //! result against complex-step derivatives of `T − V`.
 //!
 //! No small-angle simplification is made anywhere.

@@ -22,7 +22,7 @@ pub const MAX_THREADS: usize = 1024;
 /// Most RK4 substeps per control period: at the default `dt = 0.1 s` this is
 /// a 0.1 ms substep, 1000 times finer than the drives' 0.5 s time constant;
 /// finer substeps add rounding and run time, not accuracy (the swing error
-/// is already 3.6e-5 rad at one substep, `tests/convergence.rs`).
+/// is already 3.6e-5 rad at one substep, `env/tests/suite/convergence.rs`).
 pub const MAX_SUBSTEPS: usize = 1000;
 
 /// Longest control period [s]: beyond 1 s a held action spans more than a

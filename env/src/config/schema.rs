@@ -18,7 +18,7 @@ pub const DEFAULT_PRESET: &str = "polar_crane";
 
 /// Default substeps per control interval of the config's `[sim]` and of
 /// `simulate`: at `dt = 0.1 s` one RK4 step keeps the swing error below
-/// 1e-4 rad over 120 s (`tests/convergence.rs`; the tower crane needs 2).
+/// 1e-4 rad over 120 s (`env/tests/suite/convergence.rs`; the tower crane needs 2).
 pub const DEFAULT_SUBSTEPS: usize = 1;
 
 /// Integration settings.
@@ -31,7 +31,7 @@ pub struct SimConfig {
     pub dt: f64,
     /// RK4 substeps per control period. Default [`DEFAULT_SUBSTEPS`] (1):
     /// the swing error stays below 1e-4 rad over 120 s on the polar crane
-    /// (3.6e-5 rad measured by `tests/convergence.rs`).
+    /// (3.6e-5 rad measured by `env/tests/suite/convergence.rs`).
     pub substeps: usize,
 }
 
