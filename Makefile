@@ -16,13 +16,14 @@ all: demo
 
 $(BIN)/activate:
 	$(PYTHON) -m venv $(VENV)
-	$(PY) -m pip install --quiet "maturin>=1.9.4,<2" "pytest>=8" "hypothesis>=6.100"
+	$(PY) -m pip install --quiet "maturin>=1.9.4,<2" "pytest>=8" "pytest-xdist>=3.6" "hypothesis>=6.100"
 
 # Build the extension in release mode and install the package with its
 # training, plotting, Ray and clients extras (stable-baselines3, torch,
 # matplotlib, RLlib and Tune, skrl and tianshou for tests/test_clients.py ...).
+# (NO_INSTALL=1: `make test` has just installed it.)
 install: $(BIN)/activate
-	cd bindings/python && $(abspath $(BIN))/maturin develop --release --quiet --extras train,plot,ray,clients
+	$(if $(NO_INSTALL),,cd bindings/python && $(abspath $(BIN))/maturin develop --release --quiet --extras train,plot,ray,clients)
 
 # The main job on the embedded default presets: reproduce the study, train
 # the default agents (runs/demo/), evaluate them against input shaping and
@@ -59,11 +60,12 @@ lint-python: install
 	$(PY) -m mypy.stubtest cranegym._native --allowlist bindings/python/stubtest-allowlist.txt
 
 # The fuzz suite (tests/test_fuzz.py, hypothesis) and the README's Python
-# blocks (tests/test_readme.py) run with the other tests; venvs made before
-# the fuzz suite existed get hypothesis here.
+# blocks (tests/test_readme.py) run with the other tests, in two workers
+# (pytest-xdist; the tests that start a Ray instance share one worker, see
+# tests/conftest.py); venvs made before get hypothesis and pytest-xdist here.
 test-python: install lint-python
-	$(PY) -c "import hypothesis" 2>/dev/null || $(PY) -m pip install --quiet "hypothesis>=6.100"
-	$(PY) -m pytest tests -q
+	$(PY) -c "import hypothesis, xdist" 2>/dev/null || $(PY) -m pip install --quiet "hypothesis>=6.100" "pytest-xdist>=3.6"
+	$(PY) -m pytest tests -q -n 2 --dist loadgroup
 
 # The core install alone, as `pip install ./bindings/python` gives it: this
 # tree's wheel (the extension built by `install`, linked again) in a venv
@@ -77,7 +79,11 @@ test-core: install
 	$(CORE)/bin/python -m pip install --quiet target/wheels-core/*.whl "pytest>=8"
 	cd tests/core && $(abspath $(CORE))/bin/python -m pytest -q -p no:cacheprovider .
 
-test: test-rust test-python test-core
+# The Rust gates and tests while pip fetches and installs the Python side
+# (mostly network and disk), then the Python suites.
+test:
+	$(MAKE) -j2 test-rust install
+	$(MAKE) test-python test-core NO_INSTALL=1
 
 bench: install
 	$(PY) -m agents.bench

@@ -6,6 +6,18 @@ import pytest
 # (`make test-core`); this suite's venv has them all.
 collect_ignore = ["core"]
 
+# The tests that start a Ray instance run in one pytest-xdist worker, one
+# after another (`make test` runs two workers): two local instances at once
+# would compete for the machine's two cores and Ray's ports.
+RAY_TEST_FILES = {"test_ray.py", "test_resume.py", "test_readme.py"}
+
+
+def pytest_collection_modifyitems(items):
+    for item in items:
+        if item.path.name in RAY_TEST_FILES:
+            item.add_marker(pytest.mark.xdist_group("ray"))
+
+
 # Episodes that end quickly: the start is the target (success after the 3 s
 # hold), or a hard push breaks a tight swing limit.
 AT_TARGET = {
