@@ -10,7 +10,7 @@ export PYO3_PYTHON := $(abspath $(PY))
 export VIRTUAL_ENV := $(abspath $(VENV))
 export PATH := $(abspath $(BIN)):$(PATH)
 
-.PHONY: all install demo curves test test-rust lint-python test-python test-core bench bench-remote bench-ray tune soak reproduce clean
+.PHONY: all install demo curves benchmark test test-rust lint-python test-python test-core bench bench-remote bench-ray tune soak reproduce clean
 
 all: demo
 
@@ -35,6 +35,12 @@ demo: install
 # training throughput beside the first release's batching (results/training/).
 curves: install
 	$(PY) -m agents.curves --presets polar_residual tower_residual --seeds 0 1 2 --baseline polar_residual --baseline-timesteps 400000
+
+# The algorithms benchmark: every training preset over three seeds, two runs
+# at a time, beside the classical controllers and time_optimal
+# (results/benchmark/; about an hour on 2 cores).
+benchmark: install
+	$(PY) -m agents.benchmark
 
 reproduce: install
 	$(PY) -m agents.reproduce_paper --out results/paper

@@ -67,6 +67,7 @@ from stable_baselines3.common.vec_env import VecEnv, VecMonitor, VecNormalize
 
 from agents.atomic import copy_file, remove_leftovers, replace_file, sync_folder, write_csv, write_text
 from cranegym import CraneVecEnv, evaluation, merge_overrides
+from cranegym.sb3 import CurriculumCallback
 
 __all__ = [
     "ALGORITHMS",
@@ -112,6 +113,7 @@ SECTIONS = {
     "hyperparameters",
     "schedules",
     "selection",
+    "curriculum",
     "tune",
 }
 # Seeds: training env i of a run seeded s starts its stream at
@@ -153,6 +155,21 @@ def check_preset(preset: dict[str, Any], source: str) -> None:
     for key, kind in preset.get("schedules", {}).items():
         if kind not in ("constant", "linear"):
             raise ValueError(f"{source}: schedules.{key} = {kind!r}, expected 'constant' or 'linear'")
+    for k, stage in enumerate(preset.get("curriculum", [])):
+        if not isinstance(stage, dict) or set(stage) != {"timestep", "change"}:
+            raise ValueError(f"{source}: curriculum[{k}] = {stage!r}, expected a table of 'timestep' and 'change'")
+
+
+def curriculum(preset: dict[str, Any], after: int) -> list[CurriculumCallback]:
+    """The preset's ``[[curriculum]]`` stages after step ``after`` as a :class:`cranegym.sb3.CurriculumCallback` (none left: none).
+
+    A resumed run continues after its checkpoint's step: the envs of the
+    checkpoint hold every change of the stages at or before it (a stage's
+    change is applied at the step it names, a checkpoint is taken at a
+    rollout's start, after it).
+    """
+    stages = [(stage["timestep"], stage["change"]) for stage in preset.get("curriculum", []) if stage["timestep"] > after]
+    return [CurriculumCallback(stages)] if stages else []
 
 
 class LearningCurve(BaseCallback):
@@ -641,7 +658,7 @@ def run(
     if state is not None:
         selection.resumed_at.append(state["timesteps"])
     if model.num_timesteps < total:
-        callbacks = CallbackList([curve, selection])
+        callbacks = CallbackList([curve, selection, *curriculum(preset, -1 if state is None else state["timesteps"])])
         model.learn(total - model.num_timesteps, callback=callbacks, progress_bar=progress, reset_num_timesteps=state is None)
         selection.select()
     venv.close()

@@ -208,6 +208,49 @@ def test_an_off_policy_run_resumes_with_its_replay_buffer(tmp_path):
     assert_same_run(tmp_path / "run", reference)
 
 
+# Two stages: short trolley moves from the start, the slew held, then at
+# 5000 steps (between the checkpoints at 4096 and 5120) long ones.
+CURRICULUM = """
+[[curriculum]]
+timestep = 0
+change = { "task.start.trolley" = 11.0, "task.target.trolley" = { uniform = [10.5, 11.5] }, "task.target.slew_offset" = 0.0 }
+[[curriculum]]
+timestep = 5000
+change = { "task.start.trolley" = 8.0, "task.target.trolley" = 14.0 }
+"""
+
+
+def test_a_presets_curriculum_changes_the_training_and_resumes_with_its_later_stages(tmp_path):
+    preset = train.load_preset(str(write_preset(tmp_path, tiny(TOTAL) + CURRICULUM)))
+    assert [c.schedule for c in train.curriculum(preset, 4096)] == [[(5000, preset["curriculum"][1]["change"])]]
+    assert train.curriculum(preset, 5000) == []
+
+    def crash(summary):
+        if summary["timesteps"] >= 4096:
+            raise Crash
+
+    with pytest.raises(Crash):
+        train.train(preset, tmp_path / "run", progress=False, on_checkpoint=crash)
+    result = train.resume(tmp_path / "run", progress=False)
+    assert result["complete"] and result["timesteps"] >= TOTAL
+    # The resumed run applied the later stage at its step, as the run that was not killed did.
+    reference = train.train(preset, tmp_path / "reference", progress=False)
+    assert_same_run(tmp_path / "run", reference)
+    # And the stages made a difference: without them the training is another one.
+    plain = train.train(train.load_preset(str(write_preset(tmp_path, tiny(TOTAL)))), tmp_path / "plain", progress=False)
+    assert without_seconds(plain["curve"]) != without_seconds(reference["curve"])
+    only_first = tiny(TOTAL) + CURRICULUM[: CURRICULUM.index("[[curriculum]]\ntimestep = 5000")]
+    first = train.train(train.load_preset(str(write_preset(tmp_path, only_first))), tmp_path / "first", progress=False)
+    assert without_seconds(first["curve"]) != without_seconds(reference["curve"])
+
+
+@pytest.mark.parametrize("stage", ["timestep = 0", "timestep = 0\nchange = {}\nat = 1"])
+def test_a_malformed_curriculum_stage_is_refused_by_name(tmp_path, stage):
+    path = write_preset(tmp_path, tiny(TOTAL) + f"[[curriculum]]\n{stage}\n")
+    with pytest.raises(ValueError, match=r"curriculum\[0\] = .*expected a table of 'timestep' and 'change'"):
+        train.load_preset(str(path))
+
+
 def recorded_checkpoint(experiment: Path) -> int:
     """The index of the newest trial checkpoint that Tune's experiment state names (-1: none)."""
     names = [re.findall(r"checkpoint_(\d{6})", path.read_text()) for path in experiment.glob("experiment_state-*.json")]

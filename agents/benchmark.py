@@ -1,0 +1,302 @@
+"""The algorithms benchmark (``make benchmark``): every training preset over seeds, beside the classical controllers and the limit.
+
+Trains every preset of ``configs/train/`` (pure and residual, every
+algorithm) with every seed into ``runs/benchmark/<preset>/seed<k>/``,
+``--jobs`` runs at a time (a finished run is kept, a killed one resumed:
+calling it again continues). Then it evaluates, paired on ``--episodes``
+scenarios per suite from ``--seed`` (seeds no training or selection
+uses):
+
+- each run's kept policy on the suites of its crane (a residual preset's
+  are the demo's, ``agents.demo.AGENTS``; a pure preset's are the polar
+  crane's);
+- every classical controller of those suites (``evaluation.baselines``);
+- ``time_optimal``, the physical limit, on the first ``--limit-episodes``
+  nominal scenarios: each scenario solves about twenty LPs, so it runs
+  beside the training, as one more job.
+
+It writes into ``--out`` (default ``results/benchmark/``):
+
+- ``benchmark.md``: per preset, the training (steps, end-to-end
+  throughput, steps and wall time to 99 % success on its first selection
+  suite) and per suite the success rate and settle time, each as the mean
+  and the range over the seeds; the classical controllers' rows; and each
+  controller's settle time in excess of ``time_optimal`` on nominal;
+- ``benchmark.csv``: one row per preset, seed and suite;
+- ``curves_<preset>.png``: the selection's learning curves (mean and range
+  over the seeds).
+
+Run: ``python -m agents.benchmark [--presets ppo sac ...] [--seeds 0 1 2] [--jobs 2]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import multiprocessing
+import platform
+import time
+from collections.abc import Iterable
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from agents import curves, demo, train
+from agents.atomic import write_csv, write_text
+from cranegym import evaluation
+
+ROOT = Path(__file__).resolve().parents[1]
+LIMIT = "time_optimal"
+LIMIT_SUITE = "nominal"
+
+
+@dataclass(frozen=True)
+class Entry:
+    """A benchmarked preset: its name, algorithm, the shaper under it (None: pure) and the suites it is judged on."""
+
+    preset: str
+    algorithm: str
+    shaper: str | None
+    suites: list[str]
+
+    @classmethod
+    def of(cls, name: str) -> Entry:
+        preset = train.load_preset(name)
+        judged = {agent.preset: agent.suites for agent in demo.AGENTS.values()}
+        task = preset.get("controller", {}).get("task", {})
+        shaper = task["residual"]["shaper"] if task.get("action_mode") == "residual" else None
+        return cls(name, preset["algorithm"], shaper, judged.get(name, demo.AGENTS["polar_crane"].suites))
+
+
+@dataclass(frozen=True)
+class Plan:
+    """The runs: presets, seeds, steps per run (None: each preset's own) and the folder of the run folders."""
+
+    entries: list[Entry]
+    seeds: list[int]
+    timesteps: int | None
+    runs: Path
+
+    def folder(self, preset: str, seed: int) -> Path:
+        return self.runs / preset / f"seed{seed}"
+
+    def controllers(self, entry: Entry) -> dict[str, str]:
+        """The report names and run folders of a preset's runs."""
+        return {f"{entry.preset}/seed{k}": str(self.folder(entry.preset, k)) for k in self.seeds}
+
+
+def train_job(plan: Plan, preset: str, seed: int) -> tuple[str, int]:
+    """Trains one run, or continues or keeps the run of the same preset, steps and seed there; in a worker process."""
+    out, settings = plan.folder(preset, seed), train.load_preset(preset)
+    total = plan.timesteps or settings["total_timesteps"]
+    earlier = train.read_run(out) if (out / train.RUN).is_file() else None
+    if earlier is not None and (earlier["preset"], earlier["seed"], earlier["total_timesteps"]) == (settings, seed, total):
+        train.resume(out, progress=False)
+    else:
+        train.train(settings, out, total, progress=False, seed=seed)
+    return preset, seed
+
+
+def limit_job(episodes: int, seed: int) -> evaluation.Results:
+    """``time_optimal`` on the first ``episodes`` nominal scenarios; in a worker process."""
+    return evaluation.evaluate({LIMIT: LIMIT}, [LIMIT_SUITE], episodes, seed)
+
+
+def run_jobs(plan: Plan, jobs: int, limit_episodes: int, seed: int) -> evaluation.Results:
+    """Every training run and the limit's evaluation, ``jobs`` at a time; returns the limit's results."""
+    context = multiprocessing.get_context("spawn")  # torch and the Rust pools do not survive a fork
+    with ProcessPoolExecutor(max_workers=jobs, mp_context=context) as pool:
+        limit = pool.submit(limit_job, limit_episodes, seed)
+        runs = [pool.submit(train_job, plan, e.preset, k) for e in plan.entries for k in plan.seeds]
+        for future in runs:
+            name, k = future.result()
+            print(f"trained {name} seed {k}", flush=True)
+        return limit.result()
+
+
+def evaluate_runs(plan: Plan, episodes: int, seed: int) -> evaluation.Results:
+    """Each run's kept policy and every classical controller of its suites, paired (classical controllers once per suite)."""
+    results = evaluation.Results(episodes=episodes, seed=seed)
+    done: set[str] = set()
+    for entry in plan.entries:
+        for suite in entry.suites:
+            controllers = plan.controllers(entry)
+            if suite not in done:
+                controllers |= {name: name for name in evaluation.baselines(suite)}
+                done.add(suite)
+            results.outcomes += evaluation.evaluate(controllers, [suite], episodes, seed).outcomes
+    return results
+
+
+def score(results: evaluation.Results, suite: str, controller: str) -> tuple[float, float]:
+    """Success rate and mean settle time [s] of the settled episodes (NaN: none settled)."""
+    outcome = results.get(suite, controller)
+    settle = outcome.column("settle_time")
+    return float(np.mean(outcome.column("success_rate"))), float(np.nanmean(settle)) if np.isfinite(settle).any() else math.nan
+
+
+def spread(values: Iterable[float], digits: int, percent: bool = False) -> str:
+    """Mean [min, max] of the finite values, and how many there are if not all."""
+    values = list(values)
+    finite = np.array([v for v in values if math.isfinite(v)]) * (100.0 if percent else 1.0)
+    if finite.size == 0:
+        return "—"
+    unit = " %" if percent else ""
+    if len(values) == 1:
+        return f"{finite[0]:.{digits}f}{unit}"
+    text = f"{finite.mean():.{digits}f}{unit} [{finite.min():.{digits}f}, {finite.max():.{digits}f}]"
+    return text if finite.size == len(values) else f"{text} ({finite.size}/{len(values)} seeds)"
+
+
+def run_rows(plan: Plan, results: evaluation.Results) -> list[dict[str, Any]]:
+    """One row per preset, seed and suite: the training's figures and the evaluation's."""
+    rows = []
+    for entry in plan.entries:
+        for k in plan.seeds:
+            selection = curves.read_selection(plan.folder(entry.preset, k) / "selection.csv")
+            first = train.load_preset(entry.preset)["selection"]["suites"][0]
+            trained = curves.summarize(entry.preset, first, k, selection)
+            for suite in entry.suites:
+                success, settle = score(results, suite, f"{entry.preset}/seed{k}")
+                rows.append(
+                    {
+                        "preset": entry.preset,
+                        "algorithm": entry.algorithm,
+                        "shaper": entry.shaper or "none (pure)",
+                        "seed": k,
+                        "steps": trained["steps"],
+                        "seconds": trained["seconds"],
+                        "steps_per_second": trained["steps_per_second"],
+                        "to_99_suite": first,
+                        "steps_to_99": trained["steps_to_99"],
+                        "seconds_to_99": trained["seconds_to_99"],
+                        "suite": suite,
+                        "success_rate": success,
+                        "settle_time": settle,
+                    }
+                )
+    return rows
+
+
+def training_table(entries: list[Entry], rows: list[dict[str, Any]]) -> list[str]:
+    lines = [
+        "| preset | algorithm | shaper under it | steps | wall time [s] | steps/s | steps to 99 % success | wall time to 99 % [s] |",
+        "|---|---|---|---:|---|---|---|---|",
+    ]
+    for entry in entries:
+        first = {r["seed"]: r for r in rows if r["preset"] == entry.preset}.values()  # one row per seed
+        lines.append(
+            f"| {entry.preset} | {entry.algorithm} | {entry.shaper or 'none (pure)'} | {max(r['steps'] for r in first)} "
+            f"| {spread((r['seconds'] for r in first), 0)} | {spread((r['steps_per_second'] for r in first), 0)} "
+            f"| {spread((r['steps_to_99'] for r in first), 0)} on {next(iter(first))['to_99_suite']} "
+            f"| {spread((r['seconds_to_99'] for r in first), 0)} |"
+        )
+    return lines
+
+
+def suite_table(entries: list[Entry], rows: list[dict[str, Any]], results: evaluation.Results) -> list[str]:
+    lines = ["| suite | controller | success rate | settle time [s] |", "|---|---|---|---|"]
+    for suite in results.suites:
+        for entry in (e for e in entries if suite in e.suites):
+            group = [r for r in rows if r["preset"] == entry.preset and r["suite"] == suite]
+            lines.append(
+                f"| {suite} | {entry.preset} ({len(group)} seeds) | {spread((r['success_rate'] for r in group), 1, True)} "
+                f"| {spread((r['settle_time'] for r in group), 2)} |"
+            )
+        for name in evaluation.baselines(suite):
+            success, settle = score(results, suite, name)
+            lines.append(f"| {suite} | {name} | {spread([success], 1, True)} | {spread([settle], 2)} |")
+    return lines
+
+
+def limit_table(plan: Plan, results: evaluation.Results, limit: evaluation.Results) -> list[str]:
+    """Each controller's settle time less ``time_optimal``'s on the nominal scenarios both settled."""
+    bound = limit.get(LIMIT_SUITE, LIMIT).column("settle_time")
+    n = bound.size
+    success, settle = score(limit, LIMIT_SUITE, LIMIT)
+    lines = [
+        f"On the first {n} `{LIMIT_SUITE}` scenarios `{LIMIT}` settles {100 * success:.1f} % in {settle:.2f} s on average.",
+        "",
+        "| controller | excess settle time over time_optimal [s], mean (scenarios both settled) |",
+        "|---|---|",
+    ]
+    named = [(name, [name]) for name in evaluation.baselines(LIMIT_SUITE) if name != "unshaped"]
+    named += [(e.preset, list(plan.controllers(e))) for e in plan.entries if LIMIT_SUITE in e.suites]
+    for label, controllers in named:
+        excess = [results.get(LIMIT_SUITE, c).column("settle_time")[:n] - bound for c in controllers]
+        means = [float(np.nanmean(x)) if np.isfinite(x).any() else math.nan for x in excess]
+        settled = int(np.mean([np.isfinite(x).sum() for x in excess]))
+        lines.append(f"| {label} | {spread(means, 2)} ({settled} of {n}) |")
+    return lines
+
+
+def report(plan: Plan, results: evaluation.Results, limit: evaluation.Results, out: Path, minutes: float) -> Path:
+    rows = run_rows(plan, results)
+    write_csv(out / "benchmark.csv", rows)
+    for entry in plan.entries:
+        selections = [curves.read_selection(plan.folder(entry.preset, k) / "selection.csv") for k in plan.seeds]
+        curves.plot(entry.preset, train.load_preset(entry.preset)["selection"]["suites"][0], selections, out / f"curves_{entry.preset}.png")
+    steps = f"{plan.timesteps} steps per run" if plan.timesteps else "each preset its own steps"
+    seeds = ", ".join(map(str, plan.seeds))
+    text = [
+        "# Algorithms benchmark",
+        "",
+        f"Written by `make benchmark` (`python -m agents.benchmark`) in {minutes:.0f} min on {platform.machine()} "
+        f"with {multiprocessing.cpu_count()} cores, {len(plan.seeds)} training seeds per preset ({seeds}), {steps}, "
+        f"{results.episodes} evaluation scenarios per suite from seed {results.seed} "
+        "(no training or selection env uses them). Figures over seeds: mean [min, max].",
+        "",
+        "## Training",
+        "",
+        *training_table(plan.entries, rows),
+        "",
+        "Wall times and throughput are end to end (stepping, learning, selections), "
+        "with the other jobs of the benchmark sharing the machine.",
+        "",
+        "## Evaluation: the kept policy of each run, and the classical controllers",
+        "",
+        *suite_table(plan.entries, rows, results),
+        "",
+        "## The physical limit",
+        "",
+        *limit_table(plan, results, limit),
+        "",
+    ]
+    path = out / "benchmark.md"
+    write_text(path, "\n".join(text))
+    return path
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--presets", nargs="+", default=train.preset_names(), help="training presets (default: every one)")
+    parser.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
+    parser.add_argument("--jobs", type=int, default=2, help="training runs at a time")
+    parser.add_argument("--episodes", type=int, default=200, help="evaluation scenarios per suite")
+    parser.add_argument("--limit-episodes", type=int, default=100, help="nominal scenarios time_optimal plans")
+    parser.add_argument("--seed", type=int, default=0, help="evaluation seed (training and selection use none below 10000)")
+    parser.add_argument("--timesteps", type=int, default=None, help="steps per run (default: each preset's own)")
+    parser.add_argument("--runs", type=Path, default=ROOT / "runs" / "benchmark", help="folder of the run folders")
+    parser.add_argument("--out", type=Path, default=ROOT / "results" / "benchmark")
+    args = parser.parse_args(argv)
+    for name in ("jobs", "episodes", "limit_episodes", "timesteps"):
+        value = getattr(args, name)
+        if value is not None and value < 1:
+            parser.error(f"--{name.replace('_', '-')} {value}: expected at least 1")
+    if args.limit_episodes > args.episodes:
+        parser.error(f"--limit-episodes {args.limit_episodes}: expected at most --episodes ({args.episodes})")
+    start = time.perf_counter()
+    plan = Plan([Entry.of(name) for name in args.presets], args.seeds, args.timesteps, args.runs)
+    limit = run_jobs(plan, args.jobs, args.limit_episodes, args.seed)
+    results = evaluate_runs(plan, args.episodes, args.seed)
+    args.out.mkdir(parents=True, exist_ok=True)
+    path = report(plan, results, limit, args.out, (time.perf_counter() - start) / 60)
+    print(path.read_text())
+    print(f"Wrote {path}, {args.out / 'benchmark.csv'} and the curves_<preset>.png beside them")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,92 @@
+"""The algorithms benchmark (agents/benchmark.py): its runs, its paired evaluation and its report."""
+
+import csv
+import math
+
+import numpy as np
+import pytest
+
+from agents import benchmark, curves
+from cranegym import evaluation
+
+PRESETS = ["polar_residual", "td3"]
+SEEDS = [0, 1]
+EPISODES, LIMIT_EPISODES = 4, 2
+
+
+@pytest.fixture(scope="module")
+def tiny_benchmark(tmp_path_factory):
+    """Two presets (a residual PPO and a pure TD3), two seeds, a few thousand steps each."""
+    root = tmp_path_factory.mktemp("benchmark")
+    argv = ["--presets", *PRESETS, "--seeds", *map(str, SEEDS), "--timesteps", "2500", "--episodes", str(EPISODES)]
+    argv += ["--limit-episodes", str(LIMIT_EPISODES), "--runs", str(root / "runs"), "--out", str(root / "out")]
+    benchmark.main(argv)
+    return root, argv
+
+
+def read_rows(root):
+    with (root / "out" / "benchmark.csv").open() as f:
+        return list(csv.DictReader(f))
+
+
+def test_every_run_is_evaluated_on_the_suites_of_its_crane(tiny_benchmark):
+    root, _ = tiny_benchmark
+    rows = read_rows(root)
+    for preset in PRESETS:
+        suites = benchmark.Entry.of(preset).suites
+        got = sorted((int(r["seed"]), r["suite"]) for r in rows if r["preset"] == preset)
+        assert got == sorted((k, s) for k in SEEDS for s in suites)
+    assert {r["shaper"] for r in rows if r["preset"] == "polar_residual"} == {"zv"}
+    assert {r["shaper"] for r in rows if r["preset"] == "td3"} == {"none (pure)"}
+    for name in ("benchmark.md", *(f"curves_{p}.png" for p in PRESETS)):
+        assert (root / "out" / name).stat().st_size > 0
+
+
+def test_the_reported_scores_are_the_paired_evaluation_of_the_kept_policy(tiny_benchmark):
+    root, _ = tiny_benchmark
+    row = next(r for r in read_rows(root) if r["preset"] == "polar_residual" and r["seed"] == "1" and r["suite"] == "initial_sway")
+    run = root / "runs" / "polar_residual" / "seed1"
+    again = evaluation.evaluate({"agent": str(run)}, ["initial_sway"], EPISODES, 0)
+    success, settle = benchmark.score(again, "initial_sway", "agent")
+    assert float(row["success_rate"]) == success
+    assert float(row["settle_time"]) == pytest.approx(settle, nan_ok=True)
+    # The training figures are the run's own selection record.
+    selection = curves.read_selection(run / "selection.csv")
+    assert int(row["steps"]) == int(selection[-1]["timesteps"]) >= 2500
+
+
+def test_the_limit_table_is_each_controllers_excess_over_time_optimal(tiny_benchmark):
+    root, _ = tiny_benchmark
+    both = evaluation.evaluate({"zv": "zv", "time_optimal": "time_optimal"}, ["nominal"], LIMIT_EPISODES, 0)
+    excess = both.get("nominal", "zv").column("settle_time") - both.get("nominal", "time_optimal").column("settle_time")
+    assert np.isfinite(excess).all() and (excess > 0).all()  # ZV waits half a period the limit does not
+    line = next(t for t in (root / "out" / "benchmark.md").read_text().splitlines() if t.startswith("| zv |") and "of 2)" in t)
+    assert line == f"| zv | {excess.mean():.2f} ({LIMIT_EPISODES} of {LIMIT_EPISODES}) |"
+
+
+def test_a_second_call_keeps_the_finished_runs(tiny_benchmark):
+    root, argv = tiny_benchmark
+    run = root / "runs" / "td3" / "seed0" / "run.json"
+    before = run.stat().st_mtime_ns, (run.parent / "selection.csv").read_text()
+    benchmark.train_job(benchmark.Plan([benchmark.Entry.of("td3")], [0], 2500, root / "runs"), "td3", 0)
+    assert (run.stat().st_mtime_ns, (run.parent / "selection.csv").read_text()) == before
+
+
+def test_spread_is_the_mean_and_range_of_the_finite_values():
+    assert benchmark.spread([1.0, 2.0, 6.0], 1) == "3.0 [1.0, 6.0]"
+    assert benchmark.spread([0.5, math.nan, 1.0], 1, percent=True) == "75.0 % [50.0, 100.0] (2/3 seeds)"
+    assert benchmark.spread([math.nan], 2) == "—"
+    assert benchmark.spread([0.25], 2) == "0.25"
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["--jobs", "0"], "--jobs 0: expected at least 1"),
+        (["--episodes", "10", "--limit-episodes", "20"], "--limit-episodes 20: expected at most --episodes (10)"),
+    ],
+)
+def test_bad_arguments_are_refused_before_any_training(argv, message, capsys):
+    with pytest.raises(SystemExit) as exit_:
+        benchmark.main(argv)
+    assert exit_.value.code == 2 and message in capsys.readouterr().err
