@@ -26,6 +26,7 @@ import argparse
 import copy
 import csv
 import math
+import warnings
 from pathlib import Path
 from typing import Any
 
@@ -99,12 +100,15 @@ def plot(label: str, suite: str, runs: list[list[dict[str, Any]]], path: Path) -
             ((f"{suite}_success_rate", "success rate"), (f"{suite}_settle_time", "mean settle time [s]"))
         ):
             y = np.array([[row[metric] for row in r[:n]] for r in runs], dtype=float)
+            with warnings.catch_warnings():  # a selection no seed settled has no settle time: a gap in the curve
+                warnings.simplefilter("ignore", RuntimeWarning)
+                mean, low, high = np.nanmean(y, axis=0), np.nanmin(y, axis=0), np.nanmax(y, axis=0)
             ax = axes[row_index, column]
-            line = ax.plot(x, np.nanmean(y, axis=0), marker="o", ms=3, label=f"mean of {len(runs)} seeds")[0]
-            ax.fill_between(x, np.nanmin(y, axis=0), np.nanmax(y, axis=0), color=line.get_color(), alpha=0.25, label="range")
+            line = ax.plot(x, mean, marker="o", ms=3, label=f"mean of {len(runs)} seeds")[0]
+            ax.fill_between(x, low, high, color=line.get_color(), alpha=0.25, label="range")
             ax.set(xlabel=x_label, ylabel=y_label)
     axes[0, 0].legend(fontsize=8)
-    fig.suptitle(f"{label}: held-out {suite} scenarios of the selection during training (step 0 = the untrained correction)")
+    fig.suptitle(f"{label}: held-out {suite} scenarios of the selection during training (step 0 = the untrained policy)")
     fig.tight_layout()
     replace_file(path, lambda temporary: fig.savefig(temporary, dpi=110))
     plt.close(fig)
