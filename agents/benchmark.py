@@ -68,6 +68,8 @@ class Entry:
         judged = {agent.preset: agent.suites for agent in demo.AGENTS.values()}
         task = preset.get("controller", {}).get("task", {})
         shaper = task["residual"]["shaper"] if task.get("action_mode") == "residual" else None
+        if name not in judged and (preset["env"], preset.get("training_suites", ["nominal"])) != ("polar_crane", ["nominal"]):
+            raise ValueError(f"preset {name!r}: not a default agent, so judged on the polar crane's suites, but it trains elsewhere")
         return cls(name, preset["algorithm"], shaper, judged.get(name, demo.AGENTS["polar_crane"].suites))
 
 

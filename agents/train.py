@@ -81,6 +81,7 @@ __all__ = [
     "SuiteMixture",
     "build_model",
     "check_preset",
+    "curriculum",
     "export_policy",
     "is_complete",
     "load_preset",

@@ -90,3 +90,10 @@ def test_bad_arguments_are_refused_before_any_training(argv, message, capsys):
     with pytest.raises(SystemExit) as exit_:
         benchmark.main(argv)
     assert exit_.value.code == 2 and message in capsys.readouterr().err
+
+
+def test_a_preset_that_is_no_default_agent_must_train_on_the_polar_cranes_nominal_moves(tmp_path):
+    path = tmp_path / "pure_tower.toml"
+    path.write_text((benchmark.ROOT / "configs" / "train" / "td3.toml").read_text().replace('env = "polar_crane"', 'env = "tower_crane"'))
+    with pytest.raises(ValueError, match="not a default agent, so judged on the polar crane's suites, but it trains elsewhere"):
+        benchmark.Entry.of(str(path))
