@@ -134,10 +134,9 @@ def evaluate_runs(plan: Plan, episodes: int, seed: int) -> evaluation.Results:
 
 
 def score(results: evaluation.Results, suite: str, controller: str) -> tuple[float, float]:
-    """Success rate and mean settle time [s] of the settled episodes (NaN: none settled)."""
-    outcome = results.get(suite, controller)
-    settle = outcome.column("settle_time")
-    return float(np.mean(outcome.column("success_rate"))), float(np.nanmean(settle)) if np.isfinite(settle).any() else math.nan
+    """The demo's :class:`agents.demo.Score`: success rate and mean settle time [s] of the settled episodes (NaN: none settled)."""
+    judged = demo.Score.of(results, suite, controller)
+    return judged.success, judged.settle if math.isfinite(judged.settle) else math.nan
 
 
 def spread(values: Iterable[float], digits: int, percent: bool = False) -> str:
