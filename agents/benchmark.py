@@ -55,12 +55,13 @@ LIMIT_SUITE = "nominal"
 
 @dataclass(frozen=True)
 class Entry:
-    """A benchmarked preset: its name, algorithm, the shaper under it (None: pure) and the suites it is judged on."""
+    """A benchmarked preset: its name, algorithm, the shaper under it (None: pure), its judged suites and first selection suite."""
 
     preset: str
     algorithm: str
     shaper: str | None
     suites: list[str]
+    selection_suite: str
 
     @classmethod
     def of(cls, name: str) -> Entry:
@@ -70,7 +71,8 @@ class Entry:
         shaper = task["residual"]["shaper"] if task.get("action_mode") == "residual" else None
         if name not in judged and (preset["env"], preset.get("training_suites", ["nominal"])) != ("polar_crane", ["nominal"]):
             raise ValueError(f"preset {name!r}: not a default agent, so judged on the polar crane's suites, but it trains elsewhere")
-        return cls(name, preset["algorithm"], shaper, judged.get(name, demo.AGENTS["polar_crane"].suites))
+        suites = judged.get(name, demo.AGENTS["polar_crane"].suites)
+        return cls(name, preset["algorithm"], shaper, suites, preset["selection"]["suites"][0])
 
 
 @dataclass(frozen=True)
@@ -158,8 +160,7 @@ def run_rows(plan: Plan, results: evaluation.Results) -> list[dict[str, Any]]:
     for entry in plan.entries:
         for k in plan.seeds:
             selection = curves.read_selection(plan.folder(entry.preset, k) / "selection.csv")
-            first = train.load_preset(entry.preset)["selection"]["suites"][0]
-            trained = curves.summarize(entry.preset, first, k, selection)
+            trained = curves.summarize(entry.preset, entry.selection_suite, k, selection)
             for suite in entry.suites:
                 success, settle = score(results, suite, f"{entry.preset}/seed{k}")
                 rows.append(
@@ -171,7 +172,7 @@ def run_rows(plan: Plan, results: evaluation.Results) -> list[dict[str, Any]]:
                         "steps": trained["steps"],
                         "seconds": trained["seconds"],
                         "steps_per_second": trained["steps_per_second"],
-                        "to_99_suite": first,
+                        "to_99_suite": entry.selection_suite,
                         "steps_to_99": trained["steps_to_99"],
                         "seconds_to_99": trained["seconds_to_99"],
                         "suite": suite,
@@ -239,7 +240,7 @@ def report(plan: Plan, results: evaluation.Results, limit: evaluation.Results, o
     write_csv(out / "benchmark.csv", rows)
     for entry in plan.entries:
         selections = [curves.read_selection(plan.folder(entry.preset, k) / "selection.csv") for k in plan.seeds]
-        curves.plot(entry.preset, train.load_preset(entry.preset)["selection"]["suites"][0], selections, out / f"curves_{entry.preset}.png")
+        curves.plot(entry.preset, entry.selection_suite, selections, out / f"curves_{entry.preset}.png")
     steps = f"{plan.timesteps} steps per run" if plan.timesteps else "each preset its own steps"
     seeds = ", ".join(map(str, plan.seeds))
     text = [
