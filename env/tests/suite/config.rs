@@ -120,9 +120,10 @@ fn wrong_types_are_rejected() {
     );
 }
 
-/// A file of `text` in the temp directory, unique to this test process.
-fn write_file(name: &str, text: &str) -> String {
-    let path = std::env::temp_dir().join(format!("cranegym-config-{}-{name}", std::process::id()));
+/// A file of `text` named `name` in `dir`, a test's own temporary
+/// directory, removed with it when the test ends.
+fn write_file(dir: &tempfile::TempDir, name: &str, text: &str) -> String {
+    let path = dir.path().join(name);
     std::fs::write(&path, text).expect("write the config file");
     path.to_str().expect("a UTF-8 temp path").to_owned()
 }
@@ -137,7 +138,8 @@ fn config_error(result: Result<ValidConfig, CraneError>) -> (String, String) {
 
 #[test]
 fn a_typo_in_a_file_is_reported_at_the_files_own_line() {
-    let path = write_file("typo.toml", "base = \"polar_crane\"\n[task]\ntime_limt = 60\n");
+    let dir = tempfile::tempdir().expect("a temporary directory");
+    let path = write_file(&dir, "typo.toml", "base = \"polar_crane\"\n[task]\ntime_limt = 60\n");
     let (source, message) = config_error(EnvConfig::load(&path, None));
     assert_eq!(source, format!(" in `{path}`"));
     assert_eq!(message.lines().next(), Some("TOML parse error at line 3, column 1"), "{message}");
@@ -169,27 +171,29 @@ fn a_wrongly_typed_override_names_its_key_path_nested_or_dotted() {
 
 #[test]
 fn an_error_in_a_base_chain_names_the_file_that_has_it() {
-    let parent = write_file("parent.toml", "base = \"polar_crane\"\n[crane]\n\ngravity = \"high\"\n");
-    let child = write_file("child.toml", &format!("base = {parent:?}\n[task]\ntime_limit = 30.0\n"));
+    let dir = tempfile::tempdir().expect("a temporary directory");
+    let parent = write_file(&dir, "parent.toml", "base = \"polar_crane\"\n[crane]\n\ngravity = \"high\"\n");
+    let child = write_file(&dir, "child.toml", &format!("base = {parent:?}\n[task]\ntime_limit = 30.0\n"));
     let (source, message) = config_error(EnvConfig::load(&child, None));
     assert_eq!(source, format!(" in `{parent}`"));
     assert!(message.starts_with("TOML parse error at line 4, column 11"), "{message}");
     assert!(message.contains("invalid type: string \"high\", expected f64"), "{message}");
     // With a valid parent, the child's own error names the child.
-    let parent = write_file("good-parent.toml", "base = \"polar_crane\"\n[crane]\ngravity = 9.8\n");
-    let child = write_file("bad-child.toml", &format!("base = {parent:?}\n[sim]\nsubsteps = \"two\"\n"));
+    let parent = write_file(&dir, "good-parent.toml", "base = \"polar_crane\"\n[crane]\ngravity = 9.8\n");
+    let child = write_file(&dir, "bad-child.toml", &format!("base = {parent:?}\n[sim]\nsubsteps = \"two\"\n"));
     let (source, message) = config_error(EnvConfig::load(&child, None));
     assert_eq!(source, format!(" in `{child}`"));
     assert!(message.starts_with("TOML parse error at line 3, column 12"), "{message}");
-    let missing = EnvConfig::load(&write_file("no-base.toml", "base = \"no_such_preset\"\n"), None);
+    let missing = EnvConfig::load(&write_file(&dir, "no-base.toml", "base = \"no_such_preset\"\n"), None);
     assert!(matches!(&missing, Err(CraneError::UnknownName { name, .. }) if name == "no_such_preset"), "{missing:?}");
 }
 
 #[test]
 fn a_file_over_a_base_loads_as_the_explicit_merge() {
+    let dir = tempfile::tempdir().expect("a temporary directory");
     let text = "base = \"polar_crane\"\nname = \"mine\"\n[crane]\npayload_mass = 5.0e4\n[task]\ntime_limit = 30.0\n\
                 [task.reward]\nswing_weight = 2.0\n[drives.slew]\nkind = \"kinematic\"\n[randomize]\nrope_min = { uniform = [2.0, 3.0] }\n";
-    let loaded = EnvConfig::load(&write_file("over-base.toml", text), None).expect("valid file");
+    let loaded = EnvConfig::load(&write_file(&dir, "over-base.toml", text), None).expect("valid file");
     let mut expected = EnvConfig { name: "mine".to_owned(), ..EnvConfig::default() };
     expected.crane.payload_mass = 5.0e4;
     expected.task.time_limit = 30.0;
