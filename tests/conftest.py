@@ -1,5 +1,7 @@
 """Shared fixtures."""
 
+import os
+
 import pytest
 
 # The core-install suite runs in a venv of its own, without the extras
@@ -16,6 +18,14 @@ def pytest_collection_modifyitems(items):
     for item in items:
         if item.path.name in RAY_TEST_FILES:
             item.add_marker(pytest.mark.xdist_group("ray"))
+
+
+@pytest.fixture(autouse=True, scope="session")
+def sb3_log_folder(tmp_path_factory):
+    """SB3 makes a log folder for every model that learns without a TensorBoard
+    folder (``$SB3_LOGDIR``, else a new ``/tmp/SB3-<date>``): the session's
+    temporary directory gets them, so that no test leaves one behind."""
+    os.environ["SB3_LOGDIR"] = str(tmp_path_factory.mktemp("sb3"))
 
 
 # Episodes that end quickly: the start is the target (success after the 3 s
