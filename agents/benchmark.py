@@ -69,9 +69,12 @@ class Entry:
         judged = {agent.preset: agent.suites for agent in demo.AGENTS.values()}
         task = preset.get("controller", {}).get("task", {})
         shaper = task["residual"]["shaper"] if task.get("action_mode") == "residual" else None
-        if name not in judged and (preset["env"], preset.get("training_suites", ["nominal"])) != ("polar_crane", ["nominal"]):
-            raise ValueError(f"preset {name!r}: not a default agent, so judged on the polar crane's suites, but it trains elsewhere")
-        suites = judged.get(name, demo.AGENTS["polar_crane"].suites)
+        polar = demo.AGENTS["polar_crane"].suites
+        training = preset.get("training_suites")
+        trains_on_polar = set(training) <= set(polar) if training else preset["env"] == "polar_crane"
+        if name not in judged and not trains_on_polar:
+            raise ValueError(f"preset {name!r}: not a default agent, so judged on the polar crane's suites {polar}, but trains elsewhere")
+        suites = judged.get(name, polar)
         return cls(name, preset["algorithm"], shaper, suites, preset["selection"]["suites"][0])
 
 

@@ -6,7 +6,7 @@ import math
 import numpy as np
 import pytest
 
-from agents import benchmark, curves
+from agents import benchmark, curves, demo
 from cranegym import evaluation
 
 PRESETS = ["polar_residual", "td3"]
@@ -92,8 +92,17 @@ def test_bad_arguments_are_refused_before_any_training(argv, message, capsys):
     assert exit_.value.code == 2 and message in capsys.readouterr().err
 
 
-def test_a_preset_that_is_no_default_agent_must_train_on_the_polar_cranes_nominal_moves(tmp_path):
-    path = tmp_path / "pure_tower.toml"
-    path.write_text((benchmark.ROOT / "configs" / "train" / "td3.toml").read_text().replace('env = "polar_crane"', 'env = "tower_crane"'))
-    with pytest.raises(ValueError, match="not a default agent, so judged on the polar crane's suites, but it trains elsewhere"):
-        benchmark.Entry.of(str(path))
+def test_a_preset_that_is_no_default_agent_must_train_on_the_polar_cranes_suites(tmp_path):
+    td3 = (benchmark.ROOT / "configs" / "train" / "td3.toml").read_text()
+    elsewhere = {
+        "pure_tower.toml": td3.replace('env = "polar_crane"', 'env = "tower_crane"'),
+        "pushed.toml": td3.replace('env = "polar_crane"', 'training_suites = ["nominal", "push"]\nenv = "polar_crane"'),
+    }
+    assert all(text != td3 for text in elsewhere.values())
+    for name, text in elsewhere.items():
+        path = tmp_path / name
+        path.write_text(text)
+        with pytest.raises(ValueError, match=r"not a default agent, so judged on the polar crane's suites \['nominal', .*\], but trains"):
+            benchmark.Entry.of(str(path))
+    # The pure PPO agent trains on two of the polar suites: judged on all five.
+    assert benchmark.Entry.of("ppo").suites == demo.AGENTS["polar_crane"].suites
