@@ -1,6 +1,7 @@
 """Shared fixtures."""
 
 import os
+import signal
 
 import pytest
 
@@ -18,6 +19,16 @@ def pytest_collection_modifyitems(items):
     for item in items:
         if item.path.name in RAY_TEST_FILES:
             item.add_marker(pytest.mark.xdist_group("ray"))
+
+
+def pytest_configure(config):
+    """A shell that runs a job in the background (``make test &``) starts it
+    with SIGINT ignored, Python then keeps it ignored (no KeyboardInterrupt),
+    and the servers the tests start inherit it: the Ctrl-C tests get what an
+    interactive run has, Python's own handler (which a child resets to the
+    default at exec)."""
+    if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
+        signal.signal(signal.SIGINT, signal.default_int_handler)
 
 
 @pytest.fixture(autouse=True, scope="session")
