@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 import ray
 from conftest import tiny_preset
+from ray import tune
 from stable_baselines3 import PPO, SAC
 from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
 
@@ -252,9 +253,21 @@ def test_a_malformed_curriculum_stage_is_refused_by_name(tmp_path, stage):
 
 
 def recorded_checkpoint(experiment: Path) -> int:
-    """The index of the newest trial checkpoint that Tune's experiment state names (-1: none)."""
-    names = [re.findall(r"checkpoint_(\d{6})", path.read_text()) for path in experiment.glob("experiment_state-*.json")]
-    return max((int(n) for found in names for n in found), default=-1)
+    """The index of the trial's newest checkpoint that Tune's experiment state has registered (-1: none yet).
+
+    Registered, not only named: the state names a checkpoint in the trial's
+    last result as soon as the result arrives, and registers it when the
+    save task that follows is processed, a moment later (longer on a loaded
+    machine); a restore starts from the registered one.
+    """
+    if not any(experiment.glob("experiment_state-*.json")):
+        return -1
+    try:
+        trials = tune.ExperimentAnalysis(str(experiment)).trials
+    except ValueError:  # the state file half written (Tune rewrites it in place)
+        return -1
+    checkpoint = trials[0].checkpoint if trials else None
+    return -1 if checkpoint is None else int(re.findall(r"checkpoint_(\d{6})", checkpoint.path)[-1])
 
 
 def test_a_killed_sweep_resumes_its_trial_from_its_last_checkpoint(tmp_path, capsys):
