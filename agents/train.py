@@ -449,13 +449,30 @@ def hyperparameters(preset: dict[str, Any], n_actions: int) -> dict[str, Any]:
     return hyper
 
 
-def build_model(preset: dict[str, Any], seed: int, tensorboard_log: Path | None = None) -> tuple[Any, VecNormalize]:
-    """The untrained model of a preset on its training envs (seeded ``seed``), and those envs."""
+def build_model(
+    preset: dict[str, Any],
+    seed: int,
+    tensorboard_log: Path | None = None,
+    algorithm: type[Any] | None = None,
+    policy: str = "MlpPolicy",
+    extra_policy_kwargs: dict[str, Any] | None = None,
+) -> tuple[Any, VecNormalize]:
+    """The untrained model of a preset on its training envs (seeded ``seed``), and those envs.
+
+    ``algorithm``, ``policy`` and ``extra_policy_kwargs`` replace the
+    preset's algorithm class, SB3's policy name and add to its network
+    (``agents.memory``: sb3-contrib's RecurrentPPO with an LSTM policy).
+    """
     venv = make_env(preset, preset["num_envs"], TRAIN_SEED + 1000 * seed, training=True)
-    policy = dict(preset["policy"])
-    policy_kwargs = {"net_arch": list(policy.pop("net_arch")), "activation_fn": ACTIVATIONS[policy.pop("activation")], **policy}
-    model = ALGORITHMS[preset["algorithm"]](
-        "MlpPolicy",
+    network = dict(preset["policy"])
+    policy_kwargs = {
+        "net_arch": list(network.pop("net_arch")),
+        "activation_fn": ACTIVATIONS[network.pop("activation")],
+        **network,
+        **(extra_policy_kwargs or {}),
+    }
+    model = (algorithm or ALGORITHMS[preset["algorithm"]])(
+        policy,
         venv,
         seed=seed,
         device="cpu",
