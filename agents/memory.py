@@ -6,7 +6,7 @@ training envs, hyperparameters, schedules and network, for ``--timesteps``
 agent steps each, then evaluates both, paired on ``--episodes`` held-out
 scenarios per suite from ``--eval-seed``, through the same step loop of the
 native evaluation (``cranegym.evaluation.running.run_controller`` with a
-Python policy), the LSTM state carried from step to step of each scenario.
+Python policy), the LSTM state carried from decision to decision.
 The preset's controller settings (a residual agent's shaper, the decision
 interval) apply to both.
 
@@ -16,7 +16,7 @@ whether an agent with memory settles more of the suites where the model is
 not what the controllers are told (``length_error``) or the payload is
 disturbed (``push``), at the same number of samples.
 
-Run: ``python -m agents.memory [--preset push_residual] [--timesteps 1000000] [--seed 0]
+Run: ``python -m agents.memory [--preset push_residual] [--timesteps 2000000] [--seed 0]
 [--suites push length_error] [--algorithms ppo recurrent_ppo]``.
 """
 
@@ -92,7 +92,7 @@ def evaluate(model: Any, normalization: VecNormalize, preset: dict[str, Any], su
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--preset", default="push_residual", help="training preset (configs/train/)")
-    parser.add_argument("--timesteps", type=int, default=1_000_000, help="agent steps per algorithm")
+    parser.add_argument("--timesteps", type=int, default=2_000_000, help="agent steps per algorithm")
     parser.add_argument("--seed", type=int, default=0, help="training seed")
     parser.add_argument("--suites", nargs="+", default=["push", "length_error"])
     parser.add_argument("--episodes", type=int, default=500)
