@@ -21,7 +21,7 @@ use std::sync::Arc;
 use nalgebra::Vector3;
 
 use crate::config::{EnvConfig, ValidConfig};
-use crate::env::CraneEnv;
+use crate::env::{CraneEnv, SharedConfig};
 use crate::error::{CraneError, Result, check_finite};
 use crate::limits::{MAX_ENVS, MAX_THREADS, check_count, try_filled, try_vec};
 use crate::snapshot;
@@ -432,7 +432,8 @@ impl Batch {
         let pool = worker_pool(num_threads)?;
         let config = Arc::new(config.into_inner());
         let mut envs = try_vec("num_envs", num_envs)?;
-        envs.extend((0..num_envs).map(|i| CraneEnv::new(config.clone(), seed + i as u64)));
+        let shared = SharedConfig::new(config.clone());
+        envs.extend((0..num_envs).map(|i| CraneEnv::sharing(shared.clone(), seed + i as u64)));
         let ended = try_filled("num_envs", num_envs, false)?;
         Ok(Self { config, envs, ended, autoreset, pool, num_threads })
     }
@@ -460,8 +461,8 @@ impl Batch {
         let pool = worker_pool(num_threads)?;
         let config = Arc::new(config.into_inner());
         // Envs that share a changed config share its text: one validation each.
-        let mut changed: Vec<(String, Arc<EnvConfig>)> = Vec::new();
-        let mut resolve = |task: Option<(String, u32)>| -> Result<Option<(Arc<EnvConfig>, u32)>> {
+        let mut changed: Vec<(String, SharedConfig)> = Vec::new();
+        let mut resolve = |task: Option<(String, u32)>| -> Result<Option<(SharedConfig, u32)>> {
             let Some((text, version)) = task else { return Ok(None) };
             if let Some((_, known)) = changed.iter().find(|(t, _)| *t == text) {
                 return Ok(Some((known.clone(), version)));
@@ -469,13 +470,14 @@ impl Batch {
             let change = text.parse::<toml::Table>().map_err(|e| {
                 CraneError::invalid("snapshot", format!("a task change that is not TOML ({e})"), "the bytes of a batch's snapshot()")
             })?;
-            let new = Arc::new(changed_config(&config, &config, &change)?);
+            let new = SharedConfig::new(Arc::new(changed_config(&config, &config, &change)?));
             changed.push((text, new.clone()));
             Ok(Some((new, version)))
         };
+        let own = SharedConfig::new(config.clone());
         let mut envs = try_vec("snapshot", records.len())?;
         for mut record in records {
-            let current = resolve(record.task.current.take())?.unwrap_or_else(|| (config.clone(), 0));
+            let current = resolve(record.task.current.take())?.unwrap_or_else(|| (own.clone(), 0));
             let pending = resolve(record.task.pending.take())?;
             envs.push(CraneEnv::from_record(record, current, pending));
         }
@@ -590,14 +592,15 @@ impl Batch {
             None => (0..n).collect(),
         };
         // Envs that share a config share its changed one: one validation each.
-        let mut changed: Vec<(Arc<EnvConfig>, Arc<EnvConfig>)> = Vec::new();
+        let mut changed: Vec<(Arc<EnvConfig>, SharedConfig)> = Vec::new();
         let mut queued = Vec::with_capacity(selected.len());
         for &i in &selected {
-            let (config, version) = self.envs[i].next_task();
+            let (shared, version) = self.envs[i].next_task();
+            let config = shared.config();
             let new = match changed.iter().find(|(old, _)| Arc::ptr_eq(old, config)) {
                 Some((_, new)) => new.clone(),
                 None => {
-                    let new = Arc::new(changed_config(&self.config, config, change)?);
+                    let new = SharedConfig::new(Arc::new(changed_config(&self.config, config, change)?));
                     changed.push((config.clone(), new.clone()));
                     new
                 }

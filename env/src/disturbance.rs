@@ -192,7 +192,8 @@ pub struct Period {
 pub struct Disturbances {
     wind_rng: Pcg64,
     push_rng: Pcg64,
-    wind: Option<Wind>,
+    /// Boxed, as only windy configs have one (an env of a batch stays small).
+    wind: Option<Box<Wind>>,
     /// Arrival time of the next push, from the episode's start [s].
     next_push: f64,
     /// Control periods since the episode started.
@@ -216,7 +217,7 @@ impl Disturbances {
     /// first push's time (nothing when off).
     pub fn start_episode(&mut self, config: &DisturbanceConfig, dt: f64) {
         self.periods = 0;
-        self.wind = config.wind.enabled().then(|| Wind::start(&config.wind, dt, &mut self.wind_rng));
+        self.wind = config.wind.enabled().then(|| Box::new(Wind::start(&config.wind, dt, &mut self.wind_rng)));
         self.next_push = if config.push.rate > 0.0 { exponential(&mut self.push_rng, config.push.rate) } else { f64::INFINITY };
     }
 
@@ -231,8 +232,8 @@ impl Disturbances {
             self.periods += 1;
             return Period::default();
         }
-        let wind = self.wind.as_ref().map_or(Vector3::zeros(), Wind::velocity);
-        let mean_wind = self.wind.as_ref().map_or(Vector3::zeros(), Wind::mean_velocity);
+        let wind = self.wind.as_deref().map_or(Vector3::zeros(), Wind::velocity);
+        let mean_wind = self.wind.as_deref().map_or(Vector3::zeros(), Wind::mean_velocity);
         if let Some(w) = self.wind.as_mut() {
             w.advance(&mut self.wind_rng);
         }
@@ -306,7 +307,7 @@ pub fn hook_wind_forces(config: &WindConfig, params: &CraneParams, state: &HookS
 /// components [N]): a torque about the slew axis, forces along `r` and `l`,
 /// moments about the swing axes.
 pub fn generalised_force(state: &CraneState, force: Vector3<f64>) -> Vec5 {
-    payload_kinematics(state).jacobian.transpose() * force
+    payload_kinematics(state, &state.swing_trig()).jacobian.transpose() * force
 }
 
 /// The axes a push cannot move: the kinematic ones, which hold their speed

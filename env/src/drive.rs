@@ -72,12 +72,11 @@ impl DriveState {
 /// `Speed`: `clamp((v_ref − x) / τ, ±max_accel)` with `command = v_ref`
 /// already limited to `±max_speed`. `Acceleration`: the command is an
 /// acceleration in `±max_accel`, limited so that `x` approaches `±max_speed`
-/// along the same first-order lag instead of crossing it.
+/// along the same first-order lag instead of crossing it. `rate` is
+/// `1 / τ`: the caller computes it once per step, as a product with it
+/// costs far less than a division in every RK4 stage.
 #[inline]
-pub(crate) fn shaped_rate(drive: &DriveParams, mode: ActionMode, command: f64, x: f64) -> f64 {
-    // A product with the reciprocal, which the compiler hoists out of the
-    // RK4 stages, instead of a division per evaluation.
-    let rate = drive.time_constant.recip();
+pub(crate) fn shaped_rate(drive: &DriveParams, rate: f64, mode: ActionMode, command: f64, x: f64) -> f64 {
     match mode {
         ActionMode::Speed | ActionMode::Residual => ((command - x) * rate).clamp(-drive.max_accel, drive.max_accel),
         ActionMode::Acceleration => command.clamp((-drive.max_speed - x) * rate, (drive.max_speed - x) * rate),
@@ -96,7 +95,8 @@ pub(crate) struct AxisOutput {
 }
 
 /// Evaluates the drive of axis `axis` at axis speed `speed`. Always
-/// inlined into the integrator's stage, which calls it for each axis.
+/// inlined into the integrator's stage, which calls it for each axis, so
+/// that the lag's reciprocal is hoisted out of the stages.
 #[inline(always)]
 pub(crate) fn axis_output(
     drive: &DriveParams,
@@ -107,8 +107,11 @@ pub(crate) fn axis_output(
     speed: f64,
     state: &DriveState,
 ) -> AxisOutput {
+    let rate = drive.time_constant.recip();
     match drive.kind {
-        DriveKind::Kinematic => AxisOutput { input: shaped_rate(drive, mode, command, speed), setpoint_rate: 0.0, integral_rate: 0.0 },
+        DriveKind::Kinematic => {
+            AxisOutput { input: shaped_rate(drive, rate, mode, command, speed), setpoint_rate: 0.0, integral_rate: 0.0 }
+        }
         DriveKind::Force => {
             let i = axis.index();
             let (kp, ki) = (gains.kp[i], gains.ki[i]);
@@ -118,7 +121,7 @@ pub(crate) fn axis_output(
             let force = demand.clamp(-drive.max_force, drive.max_force);
             AxisOutput {
                 input: force,
-                setpoint_rate: shaped_rate(drive, mode, command, setpoint),
+                setpoint_rate: shaped_rate(drive, rate, mode, command, setpoint),
                 integral_rate: ki * error + (force - demand) * (ki / kp),
             }
         }

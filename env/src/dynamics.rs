@@ -100,7 +100,7 @@ impl CraneState {
     /// Inertial velocity of the payload in bridge components [m/s], `J q̇`
     /// (the velocity a drag force is computed from).
     pub fn payload_velocity(&self) -> Vector3<f64> {
-        payload_kinematics(self).jacobian * self.qd
+        payload_kinematics(self, &self.swing_trig()).jacobian * self.qd
     }
 }
 
@@ -116,6 +116,44 @@ pub(crate) struct SwingTrig {
     pub sb: f64,
     /// `cos β`.
     pub cb: f64,
+}
+
+/// A [`SwingTrig`] remembered with the swing angles it is of, so that a
+/// step's first RK4 stage reuses the one the scoring of the step before
+/// computed at the same state (two of a kinematic step's eleven `sin_cos`).
+/// It is keyed by the angles' bits: a state whose angles changed (a reset,
+/// a restored snapshot, a caller's edit) gets its own, never a stale one.
+/// Derived data, so it is neither compared nor serialised.
+#[derive(Debug, Clone, Copy, Default)]
+pub(crate) struct KnownTrig(Option<([u64; 2], SwingTrig)>);
+
+impl KnownTrig {
+    /// `trig`, the [`SwingTrig`] of `state`, remembered.
+    pub(crate) fn of(state: &CraneState, trig: SwingTrig) -> Self {
+        Self(Some((Self::key(state), trig)))
+    }
+
+    /// The [`SwingTrig`] of `state`: the remembered one if it is of the same
+    /// angles, else computed.
+    #[inline]
+    pub(crate) fn get(&self, state: &CraneState) -> SwingTrig {
+        match self.0 {
+            Some((key, trig)) if key == Self::key(state) => trig,
+            _ => state.swing_trig(),
+        }
+    }
+
+    fn key(state: &CraneState) -> [u64; 2] {
+        [state.q[ALPHA].to_bits(), state.q[BETA].to_bits()]
+    }
+}
+
+impl PartialEq for KnownTrig {
+    /// Always equal: whatever either remembers, [`KnownTrig::get`] gives
+    /// the same bits for the same state.
+    fn eq(&self, _: &Self) -> bool {
+        true
+    }
 }
 
 /// `x` wrapped to `[−π, π]` (by the nearest whole turn, which is cheaper
@@ -136,11 +174,12 @@ pub(crate) struct PointKinematics {
     pub bias: Vector3<f64>,
 }
 
-/// Payload Jacobian and bias acceleration at `(q, q̇)`.
-pub(crate) fn payload_kinematics(state: &CraneState) -> PointKinematics {
+/// Payload Jacobian and bias acceleration at `(q, q̇)`, with `trig` its
+/// [`SwingTrig`].
+#[inline]
+pub(crate) fn payload_kinematics(state: &CraneState, trig: &SwingTrig) -> PointKinematics {
     let (q, qd) = (&state.q, &state.qd);
-    let (sa, ca) = q[ALPHA].sin_cos();
-    let (sb, cb) = q[BETA].sin_cos();
+    let SwingTrig { sa, ca, sb, cb } = *trig;
     let (r, l) = (q[R], q[L]);
     let (om, rd, ld, ad, bd) = (qd[PHI], qd[R], qd[L], qd[ALPHA], qd[BETA]);
 
@@ -169,7 +208,13 @@ pub(crate) fn payload_kinematics(state: &CraneState) -> PointKinematics {
 /// Mass matrix `M(q)` and bias `h(q, q̇)` (Coriolis, centrifugal, gravity) of
 /// `M q̈ + h = Q`.
 pub fn mass_matrix_and_bias(params: &CraneParams, state: &CraneState) -> (Mat5, Vec5) {
-    let payload = payload_kinematics(state);
+    mass_matrix_and_bias_with(params, state, &state.swing_trig())
+}
+
+/// [`mass_matrix_and_bias`] with the state's [`SwingTrig`] at hand.
+#[inline]
+pub(crate) fn mass_matrix_and_bias_with(params: &CraneParams, state: &CraneState, trig: &SwingTrig) -> (Mat5, Vec5) {
+    let payload = payload_kinematics(state, trig);
     let m2 = params.suspended_mass();
     let mut mass = payload.jacobian.transpose() * payload.jacobian * m2;
     let gravity = Vector3::new(0.0, 0.0, params.gravity);
@@ -256,11 +301,17 @@ pub fn solve_partitioned<const N: usize>(
 /// full system.
 #[inline(always)]
 pub fn accelerations(params: &CraneParams, kinds: [DriveKind; 3], state: &CraneState, u: [f64; 3]) -> Vec5 {
+    accelerations_with(params, kinds, state, &state.swing_trig(), u)
+}
+
+/// [`accelerations`] with the state's [`SwingTrig`] at hand.
+#[inline(always)]
+fn accelerations_with(params: &CraneParams, kinds: [DriveKind; 3], state: &CraneState, trig: &SwingTrig, u: [f64; 3]) -> Vec5 {
     if kinds == [DriveKind::Kinematic; 3] {
-        let (add, bdd) = kinematic_swing(params, state, u);
+        let (add, bdd) = kinematic_swing_with(params, state, trig, u);
         return Vec5::new(u[0], u[1], u[2], add, bdd);
     }
-    let (mass, bias) = mass_matrix_and_bias(params, state);
+    let (mass, bias) = mass_matrix_and_bias_with(params, state, trig);
     partitioned(kinds, &mass, damping_forces(params, &state.qd) - bias, u)
 }
 
@@ -291,17 +342,30 @@ pub fn accelerations_under(
     u: [f64; 3],
     forces: Option<&BodyForces>,
 ) -> Vec5 {
-    let Some(forces) = forces else { return accelerations(params, kinds, state, u) };
-    let external = payload_kinematics(state).jacobian.transpose() * (forces.payload + forces.hook);
+    accelerations_under_with(params, kinds, state, &state.swing_trig(), u, forces)
+}
+
+/// [`accelerations_under`] with the state's [`SwingTrig`] at hand.
+#[inline(always)]
+pub(crate) fn accelerations_under_with(
+    params: &CraneParams,
+    kinds: [DriveKind; 3],
+    state: &CraneState,
+    trig: &SwingTrig,
+    u: [f64; 3],
+    forces: Option<&BodyForces>,
+) -> Vec5 {
+    let Some(forces) = forces else { return accelerations_with(params, kinds, state, trig, u) };
+    let external = payload_kinematics(state, trig).jacobian.transpose() * (forces.payload + forces.hook);
     if kinds == [DriveKind::Kinematic; 3] {
-        let (add, bdd) = kinematic_swing(params, state, u);
+        let (add, bdd) = kinematic_swing_with(params, state, trig, u);
         // The swing rows are diagonal: M_αα = m2 l² cos²β, M_ββ = m2 l²,
         // M_αβ = 0 (`docs/model.md`, "Equations of motion").
         let (l, cb) = (state.q[L], state.q[BETA].cos());
         let m_l2 = params.suspended_mass() * l * l;
         return Vec5::new(u[0], u[1], u[2], add + external[ALPHA] / (m_l2 * cb * cb), bdd + external[BETA] / m_l2);
     }
-    let (mass, bias) = mass_matrix_and_bias(params, state);
+    let (mass, bias) = mass_matrix_and_bias_with(params, state, trig);
     partitioned(kinds, &mass, damping_forces(params, &state.qd) - bias + external, u)
 }
 
@@ -311,9 +375,14 @@ pub fn accelerations_under(
 /// enter: it acts along the rope.
 #[inline(always)]
 pub fn kinematic_swing(params: &CraneParams, state: &CraneState, u: [f64; 3]) -> (f64, f64) {
+    kinematic_swing_with(params, state, &state.swing_trig(), u)
+}
+
+/// [`kinematic_swing`] with the state's [`SwingTrig`] at hand.
+#[inline(always)]
+fn kinematic_swing_with(params: &CraneParams, state: &CraneState, trig: &SwingTrig, u: [f64; 3]) -> (f64, f64) {
     let (q, qd) = (&state.q, &state.qd);
-    let (sa, ca) = q[ALPHA].sin_cos();
-    let (sb, cb) = q[BETA].sin_cos();
+    let SwingTrig { sa, ca, sb, cb } = *trig;
     let (r, l) = (q[R], q[L]);
     let (om, rd, ld, ad, bd) = (qd[PHI], qd[R], qd[L], qd[ALPHA], qd[BETA]);
     let (omd, rdd) = (u[0], u[1]);

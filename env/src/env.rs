@@ -20,7 +20,7 @@ use crate::config::{ActionAxes, ActionMode, EnvConfig};
 use crate::disturbance::{Disturbances, Disturbed, Period};
 use crate::drive::{DriveGains, DriveState, axis_output, shaped_rate};
 use crate::dynamics::hook::{BodyForces, HookState, Rigging};
-use crate::dynamics::{CraneState, L, Vec5};
+use crate::dynamics::{CraneState, KnownTrig, L, Vec5};
 use crate::episode::{Episode, Target};
 use crate::error::Fault;
 use crate::integrator::{Advance, StopEvents, advance_mechanics};
@@ -87,6 +87,7 @@ pub fn sample_episode(config: &EnvConfig, rng: &mut Pcg64) -> (Episode, EnvState
     let crane = CraneState { q: Vec5::new(slew, radius, rope, alpha, beta), qd: Vec5::zeros() };
     // The payload starts in line with the hoist rope, at rest.
     let rigging = params.has_rigging().then_some(Rigging { angles: [alpha, beta], rates: [0.0; 2] });
+    let trig = crane.swing_trig();
     let state = EnvState {
         crane,
         rigging,
@@ -98,21 +99,22 @@ pub fn sample_episode(config: &EnvConfig, rng: &mut Pcg64) -> (Episode, EnvState
         hold: 0.0,
         episode_return: 0.0,
         peak_swing: task::swing_angle(&crane, rigging.as_ref()),
-        payload_error: task::payload_error(&params, &crane, rigging.as_ref(), &episode.target, &crane.swing_trig()),
+        payload_error: task::payload_error(&params, &crane, rigging.as_ref(), &episode.target, &trig),
         operator: residual_operator(config, &episode, &crane),
+        trig: KnownTrig::of(&crane, trig),
     };
     (episode, state)
 }
 
 /// The shaped operator of a residual config, planned for the episode.
-fn residual_operator(config: &EnvConfig, episode: &Episode, crane: &CraneState) -> Option<Operator> {
+fn residual_operator(config: &EnvConfig, episode: &Episode, crane: &CraneState) -> Option<Box<Operator>> {
     if config.task.action_mode != ActionMode::Residual {
         return None;
     }
     // The shaper name was checked by `EnvConfig::validate`.
     let mut operator = Operator::embedded(config, config.task.residual.shaper_spec().unwrap_or(None));
     operator.start(config, episode, crane);
-    Some(operator)
+    Some(Box::new(operator))
 }
 
 /// The speed references of a residual step: the operator's command plus
@@ -197,6 +199,7 @@ pub fn step_disturbed(config: &EnvConfig, episode: &Episode, state: &mut EnvStat
     let reward = reward(config, state, cause, assessment.as_ref());
     state.episode_return += reward;
     state.payload_error = assessment.map_or((f64::NAN, f64::NAN), |a| a.payload_error);
+    state.trig = assessment.map_or_else(KnownTrig::default, |a| KnownTrig::of(&state.crane, a.trig));
     Transition {
         reward,
         cause,
@@ -232,10 +235,13 @@ fn delay(config: &EnvConfig, episode: &Episode, state: &mut EnvState, action: &[
 fn integrate(config: &EnvConfig, episode: &Episode, state: &mut EnvState, applied: &[f64; 3], period: &Period) -> Cause {
     let (command, modes) = commands(config, episode, state, applied);
     let stepped = match state.rigging {
-        None => integrate_mechanics(config, episode, &mut state.crane, &mut state.drives, (&command, &modes), period),
+        None => {
+            let start = state.trig.get(&state.crane);
+            integrate_mechanics(config, episode, &mut state.crane, &mut state.drives, (&command, &modes), period, Some(&start))
+        }
         Some(rigging) => {
             let mut hook = HookState::new(&state.crane, &rigging);
-            let stepped = integrate_mechanics(config, episode, &mut hook, &mut state.drives, (&command, &modes), period);
+            let stepped = integrate_mechanics(config, episode, &mut hook, &mut state.drives, (&command, &modes), period, None);
             let (crane, rigging) = hook.split();
             (state.crane, state.rigging) = (crane, Some(rigging));
             stepped
@@ -251,7 +257,9 @@ fn integrate(config: &EnvConfig, episode: &Episode, state: &mut EnvState, applie
 /// [`integrate`] of one mechanical model: the single pendulum or the hook
 /// model, with the period's pushes applied at its start and its wind's drag
 /// evaluated at every RK4 stage (none without wind, so that the step is
-/// then the undisturbed one bit for bit).
+/// then the undisturbed one bit for bit). `start` is the start state's
+/// trigonometry, if known; a push changes velocities only, so it holds
+/// after the push too.
 #[inline]
 fn integrate_mechanics<M: Advance + Disturbed>(
     config: &EnvConfig,
@@ -260,6 +268,7 @@ fn integrate_mechanics<M: Advance + Disturbed>(
     drive_states: &mut DriveState,
     drive: (&[f64; 3], &[ActionMode; 3]),
     period: &Period,
+    start: Option<&M::Trig>,
 ) -> Result<StopEvents, Fault> {
     let params = &episode.params;
     if period.pushes.count > 0 {
@@ -269,9 +278,9 @@ fn integrate_mechanics<M: Advance + Disturbed>(
     if air == Vector3::zeros() {
         // Without wind the stages get no drag at all: a path of its own,
         // so that the drag's test and code leave the RK4 stages.
-        integrate_under(config, episode, crane, drive_states, drive, |_: &M| None)
+        integrate_under(config, episode, crane, drive_states, drive, start, |_: &M| None)
     } else {
-        integrate_under(config, episode, crane, drive_states, drive, |crane: &M| Some(crane.drag(params, wind, air)))
+        integrate_under(config, episode, crane, drive_states, drive, start, |crane: &M| Some(crane.drag(params, wind, air)))
     }
 }
 
@@ -285,6 +294,7 @@ fn integrate_under<M: Advance>(
     crane: &mut M,
     drive_states: &mut DriveState,
     (command, modes): (&[f64; 3], &[ActionMode; 3]),
+    start: Option<&M::Trig>,
     forces: impl Fn(&M) -> Option<BodyForces>,
 ) -> Result<StopEvents, Fault> {
     let params = &episode.params;
@@ -292,11 +302,16 @@ fn integrate_under<M: Advance>(
     let drives = &config.drives;
     let step = (config.sim.dt, config.sim.substeps);
     if kinds == [DriveKind::Kinematic; 3] {
-        // The drives' accelerations follow the axis speeds.
+        // The drives' accelerations follow the axis speeds, each along its
+        // lag (whose reciprocal is computed once for the step's stages).
+        let rates = Axis::ALL.map(|axis| drives[axis].time_constant.recip());
         let inputs = |crane: &M| {
-            Axis::ALL.map(|axis| shaped_rate(&drives[axis], modes[axis.index()], command[axis.index()], crane.axis_rate(axis.index())))
+            Axis::ALL.map(|axis| {
+                let i = axis.index();
+                shaped_rate(&drives[axis], rates[i], modes[i], command[i], crane.axis_rate(i))
+            })
         };
-        advance_mechanics(params, kinds, crane, step, inputs, forces)
+        advance_mechanics(params, kinds, crane, step, start, inputs, forces)
     } else {
         let outputs = |crane: &M, drive_state: &DriveState| {
             Axis::ALL.map(|axis| {
@@ -304,7 +319,7 @@ fn integrate_under<M: Advance>(
                 axis_output(&drives[axis], modes[i], &episode.gains, axis, command[i], crane.axis_rate(i), drive_state)
             })
         };
-        crane.advance_with_drives(drive_states, params, kinds, step, outputs, forces)
+        crane.advance_with_drives(drive_states, params, kinds, step, start, outputs, forces)
     }
 }
 
@@ -351,11 +366,32 @@ fn steps_left(config: &EnvConfig, state: &EnvState) -> f64 {
     task::episode_steps(config) - f64::from(state.steps)
 }
 
+/// A config as the envs drawn from it hold it: shared, with its observation
+/// scales derived once for all of them (a copy in each env was a quarter
+/// of its size, and a batch's envs pass through the caches every step).
+#[derive(Debug, Clone)]
+pub(crate) struct SharedConfig {
+    config: Arc<EnvConfig>,
+    scales: Arc<ObservationScales>,
+}
+
+impl SharedConfig {
+    /// `config` with its scales.
+    pub(crate) fn new(config: Arc<EnvConfig>) -> Self {
+        let scales = Arc::new(ObservationScales::new(&config));
+        Self { config, scales }
+    }
+
+    /// The config.
+    pub(crate) fn config(&self) -> &Arc<EnvConfig> {
+        &self.config
+    }
+}
+
 /// One environment with its own RNG stream.
 #[derive(Debug, Clone)]
 pub struct CraneEnv {
-    config: Arc<EnvConfig>,
-    scales: ObservationScales,
+    shared: SharedConfig,
     rng: Pcg64,
     disturbances: Disturbances,
     episode: Episode,
@@ -366,18 +402,23 @@ pub struct CraneEnv {
     /// A task change waiting for the next reset, with its version: the
     /// running episode keeps the config it was drawn from, since its steps
     /// read the config (the wind's strength, the pushes' rate).
-    pending: Option<(Arc<EnvConfig>, u32)>,
+    pending: Option<(SharedConfig, u32)>,
 }
 
 impl CraneEnv {
     /// An environment seeded with `seed`, already reset.
     pub fn new(config: Arc<EnvConfig>, seed: u64) -> Self {
+        Self::sharing(SharedConfig::new(config), seed)
+    }
+
+    /// [`CraneEnv::new`] of a config shared with other envs.
+    pub(crate) fn sharing(shared: SharedConfig, seed: u64) -> Self {
+        let config = &shared.config;
         let mut rng = Pcg64::seed_from_u64(seed);
-        let (episode, state) = sample_episode(&config, &mut rng);
-        let scales = ObservationScales::new(&config);
+        let (episode, state) = sample_episode(config, &mut rng);
         let mut disturbances = Disturbances::new(seed);
         disturbances.start_episode(&config.disturbance, config.sim.dt);
-        Self { config, scales, rng, disturbances, episode, state, task_version: 0, pending: None }
+        Self { shared, rng, disturbances, episode, state, task_version: 0, pending: None }
     }
 
     /// The env of a snapshot's record, with its derived caches recomputed:
@@ -385,19 +426,18 @@ impl CraneEnv {
     /// (the record's [`crate::snapshot::TaskRecord`], resolved by the batch).
     pub(crate) fn from_record(
         record: EnvRecord,
-        (config, task_version): (Arc<EnvConfig>, u32),
-        pending: Option<(Arc<EnvConfig>, u32)>,
+        (shared, task_version): (SharedConfig, u32),
+        pending: Option<(SharedConfig, u32)>,
     ) -> Self {
-        let scales = ObservationScales::new(&config);
         let EnvRecord { rng, disturbances, episode, state, task: _ } = record;
-        Self { config, scales, rng, disturbances, episode, state, task_version, pending }
+        Self { shared, rng, disturbances, episode, state, task_version, pending }
     }
 
     /// What a snapshot stores of this env.
     pub(crate) fn record(&self) -> EnvRecord {
         let task = TaskRecord {
-            current: (self.task_version > 0).then(|| (task_text(&self.config), self.task_version)),
-            pending: self.pending.as_ref().map(|(config, version)| (task_text(config), *version)),
+            current: (self.task_version > 0).then(|| (task_text(&self.shared.config), self.task_version)),
+            pending: self.pending.as_ref().map(|(shared, version)| (task_text(&shared.config), *version)),
         };
         EnvRecord { rng: self.rng.clone(), disturbances: self.disturbances.clone(), episode: self.episode, state: self.state.clone(), task }
     }
@@ -409,12 +449,12 @@ impl CraneEnv {
             self.rng = Pcg64::seed_from_u64(seed);
             self.disturbances = Disturbances::new(seed);
         }
-        if let Some((config, version)) = self.pending.take() {
-            self.scales = ObservationScales::new(&config);
-            (self.config, self.task_version) = (config, version);
+        if let Some((shared, version)) = self.pending.take() {
+            (self.shared, self.task_version) = (shared, version);
         }
-        self.disturbances.start_episode(&self.config.disturbance, self.config.sim.dt);
-        let (episode, state) = sample_episode(&self.config, &mut self.rng);
+        let config = &self.shared.config;
+        self.disturbances.start_episode(&config.disturbance, config.sim.dt);
+        let (episode, state) = sample_episode(config, &mut self.rng);
         self.episode = episode;
         self.state = state;
     }
@@ -424,7 +464,7 @@ impl CraneEnv {
     pub fn step(&mut self, action: &[f32]) -> Transition {
         let mut transition = self.step_period(action);
         let mut reward = transition.reward;
-        for _ in 1..self.config.task.action_repeat {
+        for _ in 1..self.shared.config.task.action_repeat {
             if transition.cause != Cause::Running {
                 break;
             }
@@ -436,14 +476,16 @@ impl CraneEnv {
 
     /// Advances one control period.
     pub fn step_period(&mut self, action: &[f32]) -> Transition {
-        let period = self.disturbances.period(&self.config.disturbance, self.config.sim.dt);
-        step_disturbed(&self.config, &self.episode, &mut self.state, &period, action)
+        let config = &self.shared.config;
+        let period = self.disturbances.period(&config.disturbance, config.sim.dt);
+        step_disturbed(config, &self.episode, &mut self.state, &period, action)
     }
 
     /// Writes the current observation (with the configured noise).
     pub fn observe(&mut self, out: &mut [f32]) {
-        task::observe(&self.config, &self.scales, &self.episode, &self.state, out);
-        let noise = self.config.task.observation_noise;
+        let SharedConfig { config, scales } = &self.shared;
+        task::observe(config, scales, &self.episode, &self.state, out);
+        let noise = config.task.observation_noise;
         if noise > 0.0 {
             for value in out.iter_mut() {
                 let z: f64 = StandardNormal.sample(&mut self.rng);
@@ -454,7 +496,7 @@ impl CraneEnv {
 
     /// The configuration of the running episode.
     pub fn config(&self) -> &EnvConfig {
-        &self.config
+        &self.shared.config
     }
 
     /// How many task changes the running episode's config has had.
@@ -464,13 +506,13 @@ impl CraneEnv {
 
     /// The config the next episode will be drawn from, and its version:
     /// the pending task change's, else the running episode's.
-    pub(crate) fn next_task(&self) -> (&Arc<EnvConfig>, u32) {
-        self.pending.as_ref().map_or((&self.config, self.task_version), |(config, version)| (config, *version))
+    pub(crate) fn next_task(&self) -> (&SharedConfig, u32) {
+        self.pending.as_ref().map_or((&self.shared, self.task_version), |(shared, version)| (shared, *version))
     }
 
     /// Queues a task change for the next reset (replacing a queued one).
-    pub(crate) fn queue_task(&mut self, config: Arc<EnvConfig>, version: u32) {
-        self.pending = Some((config, version));
+    pub(crate) fn queue_task(&mut self, shared: SharedConfig, version: u32) {
+        self.pending = Some((shared, version));
     }
 
     /// This episode's constants.

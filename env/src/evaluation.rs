@@ -14,7 +14,7 @@ use crate::batch::check_seed;
 use crate::config::{EnvConfig, ValidConfig};
 use crate::controller::Controller;
 use crate::dynamics::{ALPHA, BETA, L, PHI, R};
-use crate::env::{CraneEnv, Transition};
+use crate::env::{CraneEnv, SharedConfig, Transition};
 use crate::episode::Episode;
 use crate::error::{CraneError, Result};
 use crate::limits::{MAX_EPISODES, MAX_THREADS, MAX_TRACE_ROWS, check_count, try_vec};
@@ -49,8 +49,9 @@ struct Run {
 }
 
 impl Run {
-    fn new(config: &Arc<EnvConfig>, seed: u64, trace_rows: usize) -> Result<Self> {
-        let mut env = CraneEnv::new(config.clone(), seed);
+    fn new(shared: &SharedConfig, seed: u64, trace_rows: usize) -> Result<Self> {
+        let config = shared.config();
+        let mut env = CraneEnv::sharing(shared.clone(), seed);
         let d = &config.drives;
         let recorder_scale =
             [d.slew.max_speed / d.slew.max_accel, d.trolley.max_speed / d.trolley.max_accel, d.hoist.max_speed / d.hoist.max_accel];
@@ -161,10 +162,10 @@ impl Evaluation {
                 format!("at most {MAX_TRACE_ROWS} trace rows in all ({trace_rows} per traced episode of this config)"),
             ));
         }
-        let config = Arc::new(config.into_inner());
+        let shared = SharedConfig::new(Arc::new(config.into_inner()));
         let mut runs = try_vec("episodes", episodes)?;
         for i in 0..episodes {
-            runs.push(Run::new(&config, seed + i as u64, if i < traced { trace_rows } else { 0 })?);
+            runs.push(Run::new(&shared, seed + i as u64, if i < traced { trace_rows } else { 0 })?);
         }
         let available = std::thread::available_parallelism().map_or(1, |n| n.get());
         let threads = num_threads.unwrap_or(available).min(episodes);
@@ -172,7 +173,7 @@ impl Evaluation {
             .num_threads(threads)
             .build()
             .map_err(|e| CraneError::State(format!("cannot start {threads} threads: {e}")))?;
-        Ok(Self { config, runs, pool })
+        Ok(Self { config: shared.config().clone(), runs, pool })
     }
 
     /// Number of scenarios.

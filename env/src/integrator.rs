@@ -11,18 +11,42 @@ use nalgebra::{SMatrix, SVector};
 
 use crate::drive::{AxisOutput, DriveState};
 use crate::dynamics::hook::{self, BETA2, BodyForces, HookState};
-use crate::dynamics::{self, BETA, BETA_LIMIT, CraneState, L, R};
+use crate::dynamics::{self, BETA, BETA_LIMIT, CraneState, L, R, SwingTrig};
 use crate::error::Fault;
 use crate::params::{CraneParams, DriveKind};
 
-/// One classical fourth-order Runge–Kutta step of `ẏ = f(y)` with step `h`.
+/// A state RK4 integrates: sums and multiples, entry by entry, so that
+/// the same numbers give the same bits whether they are held as one vector
+/// or as a mechanical state's `(q, q̇)`.
+pub(crate) trait Linear: Copy {
+    /// `self + other`.
+    fn plus(&self, other: &Self) -> Self;
+    /// `c self`.
+    fn times(&self, c: f64) -> Self;
+}
+
+impl<const N: usize> Linear for SVector<f64, N> {
+    #[inline(always)]
+    fn plus(&self, other: &Self) -> Self {
+        self + other
+    }
+
+    #[inline(always)]
+    fn times(&self, c: f64) -> Self {
+        self * c
+    }
+}
+
+/// One classical fourth-order Runge–Kutta step of `ẏ = f(y, known)` with
+/// step `h`: `known` is what the caller knows of the state `f` is
+/// evaluated at (`start`, of `y`, at the first stage; nothing after).
 #[inline(always)]
-pub(crate) fn rk4<const N: usize>(y: &SVector<f64, N>, h: f64, f: impl Fn(&SVector<f64, N>) -> SVector<f64, N>) -> SVector<f64, N> {
-    let k1 = f(y);
-    let k2 = f(&(y + k1 * (0.5 * h)));
-    let k3 = f(&(y + k2 * (0.5 * h)));
-    let k4 = f(&(y + k3 * h));
-    y + (k1 + (k2 + k3) * 2.0 + k4) * (h / 6.0)
+pub(crate) fn rk4<Y: Linear, T>(y: &Y, start: Option<&T>, h: f64, f: impl Fn(&Y, Option<&T>) -> Y) -> Y {
+    let k1 = f(y, start);
+    let k2 = f(&y.plus(&k1.times(0.5 * h)), None);
+    let k3 = f(&y.plus(&k2.times(0.5 * h)), None);
+    let k4 = f(&y.plus(&k3.times(h)), None);
+    y.plus(&k1.plus(&k2.plus(&k3).times(2.0)).plus(&k4).times(h / 6.0))
 }
 
 /// A mechanical state the integrator advances: the single pendulum's
@@ -53,26 +77,37 @@ pub trait Mechanics: Copy + std::fmt::Debug {
     fn row(&self) -> Self::Row;
 }
 
-/// The integration loops of a [`Mechanics`] type, which knows its length
-/// `LEN` (stable Rust cannot size a vector by an associated constant).
-pub(crate) trait Advance: Mechanics {
-    /// [`advance_mechanics`] of this state type (which knows its `LEN`).
-    fn advance_alone(
-        &mut self,
+/// What the env's integration needs of a [`Mechanics`] type beyond its
+/// public face: RK4's arithmetic, the derivative with the swing's
+/// trigonometry given, and the loop with the force drives' states, which
+/// knows the type's length `LEN` (stable Rust cannot size a vector by an
+/// associated constant).
+pub(crate) trait Advance: Mechanics + Linear {
+    /// Trigonometry of the state that a caller may have at hand: the single
+    /// pendulum's [`SwingTrig`]; nothing for the hook model, which computes
+    /// its own.
+    type Trig: Copy;
+    /// The state's [`Advance::Trig`].
+    fn trig(&self) -> Self::Trig;
+    /// [`Mechanics::derivative`] with the state's `trig` at hand, if the
+    /// caller has it (bit for bit the same either way).
+    fn derivative_with(
+        &self,
+        trig: Option<&Self::Trig>,
         params: &CraneParams,
         kinds: [DriveKind; 3],
-        dt: f64,
-        substeps: usize,
-        inputs: impl Fn(&Self) -> [f64; 3],
-        forces: impl Fn(&Self) -> Option<BodyForces>,
-    ) -> Result<StopEvents, Fault>;
+        u: [f64; 3],
+        forces: Option<&BodyForces>,
+    ) -> Self;
     /// [`advance_driven`] of this state type.
+    #[allow(clippy::too_many_arguments)]
     fn advance_with_drives(
         &mut self,
         drives: &mut DriveState,
         params: &CraneParams,
         kinds: [DriveKind; 3],
         period: (f64, usize),
+        start: Option<&Self::Trig>,
         outputs: impl Fn(&Self, &DriveState) -> [AxisOutput; 3],
         forces: impl Fn(&Self) -> Option<BodyForces>,
     ) -> Result<StopEvents, Fault>;
@@ -80,13 +115,15 @@ pub(crate) trait Advance: Mechanics {
 
 /// Implements [`Mechanics`] and [`Advance`] for a state `$state { q, qd }` of
 /// `$c` generalised coordinates: `LEN` = 2`$c` entries, `$driven` = `LEN` + 6
-/// with the force drives' states, `$accelerations` its `q̈`, `$mass` its mass
-/// matrix and bias, `$swing` the swing angles bounded by [`BETA_LIMIT`]. One
-/// definition serves both models, so they share the stops and the domain
-/// (only the numbers and the equations of motion differ).
+/// with the force drives' states, `$accelerations` its `q̈` (`$with` the same
+/// with the state's `$trig`, computed by `$trig_of`, at hand), `$mass` its
+/// mass matrix and bias, `$swing` the swing angles bounded by
+/// [`BETA_LIMIT`]. One definition serves both models, so they share the
+/// stops and the domain (only the numbers and the equations of motion
+/// differ).
 macro_rules! mechanics {
     ($state:ident, coords: $c:literal, len: $len:literal, driven: $driven:literal, accelerations: $accelerations:path,
-     mass: $mass:path, swing: [$($swing:expr),+]) => {
+     trig: $trig:ty = $trig_of:expr, with: $with:path, mass: $mass:path, swing: [$($swing:expr),+]) => {
         impl Mechanics for $state {
             const LEN: usize = $len;
             type Row = [f64; $len];
@@ -128,18 +165,37 @@ macro_rules! mechanics {
             }
         }
 
-        impl Advance for $state {
+        impl Linear for $state {
             #[inline(always)]
-            fn advance_alone(
-                &mut self,
+            fn plus(&self, other: &Self) -> Self {
+                $state { q: self.q + other.q, qd: self.qd + other.qd }
+            }
+
+            #[inline(always)]
+            fn times(&self, c: f64) -> Self {
+                $state { q: self.q * c, qd: self.qd * c }
+            }
+        }
+
+        impl Advance for $state {
+            type Trig = $trig;
+
+            #[inline(always)]
+            fn trig(&self) -> $trig {
+                $trig_of(self)
+            }
+
+            #[inline(always)]
+            fn derivative_with(
+                &self,
+                trig: Option<&$trig>,
                 params: &CraneParams,
                 kinds: [DriveKind; 3],
-                dt: f64,
-                substeps: usize,
-                inputs: impl Fn(&Self) -> [f64; 3],
-                forces: impl Fn(&Self) -> Option<BodyForces>,
-            ) -> Result<StopEvents, Fault> {
-                advance_alone::<Self, $len>(params, kinds, self, dt, substeps, inputs, forces)
+                u: [f64; 3],
+                forces: Option<&BodyForces>,
+            ) -> Self {
+                let trig = trig.copied().unwrap_or_else(|| self.trig());
+                $state { q: self.qd, qd: $with(params, kinds, self, &trig, u, forces) }
             }
 
             #[inline(always)]
@@ -149,45 +205,49 @@ macro_rules! mechanics {
                 params: &CraneParams,
                 kinds: [DriveKind; 3],
                 period: (f64, usize),
+                start: Option<&$trig>,
                 outputs: impl Fn(&Self, &DriveState) -> [AxisOutput; 3],
                 forces: impl Fn(&Self) -> Option<BodyForces>,
             ) -> Result<StopEvents, Fault> {
-                advance_driven::<Self, $driven>(self, drives, params, kinds, period, outputs, forces)
+                advance_driven::<Self, $driven>(self, drives, params, kinds, period, start, outputs, forces)
             }
         }
     };
 }
 
 mechanics!(CraneState, coords: 5, len: 10, driven: 16, accelerations: dynamics::accelerations_under,
-    mass: dynamics::mass_matrix_and_bias, swing: [BETA]);
+    trig: SwingTrig = CraneState::swing_trig, with: dynamics::accelerations_under_with, mass: dynamics::mass_matrix_and_bias, swing: [BETA]);
 mechanics!(HookState, coords: 7, len: 14, driven: 20, accelerations: hook::accelerations,
-    mass: hook::mass_matrix_and_bias, swing: [BETA, BETA2]);
+    trig: () = |_: &HookState| (), with: hook::accelerations_with, mass: hook::mass_matrix_and_bias, swing: [BETA, BETA2]);
 
 /// Integrates one control period `dt` in `substeps` RK4 substeps of
 /// `ẏ = rates(y)` and applies the stops and the domain check after each
 /// substep: the one substep loop of the open-loop simulation, the kinematic
 /// env step and the closed loop of force drives.
 ///
-/// `y` holds the mechanical state `M` (`(q, q̇)`) in its first
-/// [`Mechanics::LEN`] entries; any entries after them (drive states) are
-/// integrated alongside and left to `rates`. Returns the stops hit in any
-/// substep; on a fault `y` holds the substep that left the domain.
+/// `y` is the mechanical state `M` itself, or a vector holding it in its
+/// first [`Mechanics::LEN`] entries and the drive states after them
+/// (integrated alongside and left to `rates`); `(read, write)` get and set
+/// its `M`; `rates` is told `start`, what the caller knows of the start
+/// state (see [`rk4`]). Returns the stops hit in any substep; on a fault
+/// `y` holds the substep that left the domain.
 #[inline]
-pub(crate) fn advance<M: Mechanics, const N: usize>(
+pub(crate) fn advance<M: Mechanics, Y: Linear, T>(
     params: &CraneParams,
     kinds: [DriveKind; 3],
-    y: &mut SVector<f64, N>,
-    dt: f64,
-    substeps: usize,
-    rates: impl Fn(&SVector<f64, N>) -> SVector<f64, N>,
+    y: &mut Y,
+    (dt, substeps): (f64, usize),
+    mut start: Option<&T>,
+    rates: impl Fn(&Y, Option<&T>) -> Y,
+    (read, write): (impl Fn(&Y) -> M, impl Fn(&M, &mut Y)),
 ) -> Result<StopEvents, Fault> {
     let h = dt / substeps as f64;
     let mut events = StopEvents::default();
     for _ in 0..substeps {
-        *y = rk4(y, h, &rates);
-        let mut crane = M::read(y);
+        *y = rk4(y, start.take(), h, &rates);
+        let mut crane = read(y);
         let stops = crane.stops(params, kinds);
-        crane.write(y);
+        write(&crane, y);
         events.trolley |= stops.trolley;
         events.hoist |= stops.hoist;
         crane.check_domain()?;
@@ -197,54 +257,42 @@ pub(crate) fn advance<M: Mechanics, const N: usize>(
 
 /// [`advance`] of the mechanics alone, under axis inputs and external forces
 /// that may depend on the state (a kinematic drive's acceleration depends on
-/// the axis speed, the drag on the bodies' velocities).
+/// the axis speed, the drag on the bodies' velocities); `start` is the
+/// start state's trigonometry, if the caller has it.
 #[inline]
 pub(crate) fn advance_mechanics<M: Advance>(
     params: &CraneParams,
     kinds: [DriveKind; 3],
     state: &mut M,
     (dt, substeps): (f64, usize),
+    start: Option<&M::Trig>,
     inputs: impl Fn(&M) -> [f64; 3],
     forces: impl Fn(&M) -> Option<BodyForces>,
 ) -> Result<StopEvents, Fault> {
-    state.advance_alone(params, kinds, dt, substeps, inputs, forces)
-}
-
-/// [`advance_mechanics`] with the state's length `N` = [`Mechanics::LEN`].
-#[inline(always)]
-fn advance_alone<M: Mechanics, const N: usize>(
-    params: &CraneParams,
-    kinds: [DriveKind; 3],
-    state: &mut M,
-    dt: f64,
-    substeps: usize,
-    inputs: impl Fn(&M) -> [f64; 3],
-    forces: impl Fn(&M) -> Option<BodyForces>,
-) -> Result<StopEvents, Fault> {
-    debug_assert_eq!(N, M::LEN);
-    let mut y = SVector::<f64, N>::zeros();
-    state.write(&mut y);
-    let stepped = advance::<M, N>(params, kinds, &mut y, dt, substeps, |y| {
-        let s = M::read(y);
-        let mut rates = SVector::<f64, N>::zeros();
-        s.derivative(params, kinds, inputs(&s), forces(&s).as_ref()).write(&mut rates);
-        rates
-    });
-    *state = M::read(&y);
-    stepped
+    // RK4 on `M` itself: no vector to pack and unpack at every stage,
+    // whose mixed-width copies stalled the loads of the next stage
+    // (store-to-load forwarding fails across them). One stage function
+    // serves all four stages, the first told `start`: a copy of the stage
+    // for it was more code than the instruction cache holds (cachegrind:
+    // 22 misses per step of the kinematic preset, none without it).
+    let rates = |s: &M, trig: Option<&M::Trig>| s.derivative_with(trig, params, kinds, inputs(s), forces(s).as_ref());
+    advance(params, kinds, state, (dt, substeps), start, rates, (|s: &M| *s, |crane: &M, s: &mut M| *s = *crane))
 }
 
 /// Integrates the mechanics and the force drives' states together: `y` is
 /// `(q, q̇)`, then the setpoints `w` and the PI integrators `z` of the three
 /// axes (`N` = [`Mechanics::LEN`] + 6). `outputs` gives each axis' input and
-/// drive-state rates at a state.
+/// drive-state rates at a state; `start` is the start state's
+/// trigonometry, if the caller has it.
 #[inline(always)]
-fn advance_driven<M: Mechanics, const N: usize>(
+#[allow(clippy::too_many_arguments)]
+fn advance_driven<M: Advance, const N: usize>(
     state: &mut M,
     drives: &mut DriveState,
     params: &CraneParams,
     kinds: [DriveKind; 3],
     (dt, substeps): (f64, usize),
+    start: Option<&M::Trig>,
     outputs: impl Fn(&M, &DriveState) -> [AxisOutput; 3],
     forces: impl Fn(&M) -> Option<BodyForces>,
 ) -> Result<StopEvents, Fault> {
@@ -257,7 +305,7 @@ fn advance_driven<M: Mechanics, const N: usize>(
     }
     let drive_state =
         |y: &SVector<f64, N>| DriveState { setpoint: [y[at], y[at + 1], y[at + 2]], integral: [y[at + 3], y[at + 4], y[at + 5]] };
-    let stepped = advance::<M, N>(params, kinds, &mut y, dt, substeps, |y| {
+    let rates = |y: &SVector<f64, N>, trig: Option<&M::Trig>| {
         let crane = M::read(y);
         let out = outputs(&crane, &drive_state(y));
         let mut rates = SVector::<f64, N>::zeros();
@@ -265,9 +313,11 @@ fn advance_driven<M: Mechanics, const N: usize>(
             rates[at + i] = axis.setpoint_rate;
             rates[at + 3 + i] = axis.integral_rate;
         }
-        crane.derivative(params, kinds, out.map(|axis| axis.input), forces(&crane).as_ref()).write(&mut rates);
+        crane.derivative_with(trig, params, kinds, out.map(|axis| axis.input), forces(&crane).as_ref()).write(&mut rates);
         rates
-    });
+    };
+    let stepped =
+        advance(params, kinds, &mut y, (dt, substeps), start, rates, (M::read, |crane: &M, y: &mut SVector<f64, N>| crane.write(y)));
     *state = M::read(&y);
     *drives = drive_state(&y);
     stepped

@@ -6,8 +6,8 @@
 use serde::{Deserialize, Serialize};
 
 use crate::drive::DriveState;
-use crate::dynamics::CraneState;
 use crate::dynamics::hook::Rigging;
+use crate::dynamics::{CraneState, KnownTrig};
 use crate::operator::Operator;
 
 /// Everything a step advances.
@@ -40,6 +40,13 @@ pub struct EnvState {
     /// last step (computed once for reward and observation).
     pub payload_error: (f64, f64),
     /// The shaped operator whose command a residual action corrects
-    /// (`action_mode = "residual"`; `None` otherwise).
-    pub operator: Option<Operator>,
+    /// (`action_mode = "residual"`; `None` otherwise). Boxed: only residual
+    /// episodes have one, and held inline its 272 bytes were a fifth of
+    /// every env of a batch, residual or not.
+    pub operator: Option<Box<Operator>>,
+    /// The swing trigonometry of `crane` as the last step scored it, for
+    /// the next step's first RK4 stage (not serialised: a restored state
+    /// computes its own).
+    #[serde(skip)]
+    pub(crate) trig: KnownTrig,
 }

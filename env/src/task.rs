@@ -535,6 +535,9 @@ pub(crate) struct Assessment {
     /// Whether the success conditions are met now: both tolerances, and
     /// every drive at rest.
     pub in_tolerance: bool,
+    /// The swing trigonometry of the scored state (the next step's first
+    /// RK4 stage needs it again).
+    pub trig: SwingTrig,
 }
 
 /// Scores a state after an action change `action_change = a_t − a_{t−1}`;
@@ -569,6 +572,7 @@ pub(crate) fn assess(
         swing_amplitude,
         payload_error: (ex, ey),
         in_tolerance: position_error <= t.position_tolerance && swing_amplitude <= t.swing_tolerance && at_rest(config, state),
+        trig,
     }
 }
 

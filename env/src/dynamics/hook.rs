@@ -280,6 +280,20 @@ pub fn accelerations(params: &CraneParams, kinds: [DriveKind; 3], state: &HookSt
     solve_partitioned(&mass, &rhs, prescribed)
 }
 
+/// [`accelerations`] in the integrator's form with the state's
+/// trigonometry at hand: none, as the hook model's stages compute their own.
+#[inline(always)]
+pub(crate) fn accelerations_with(
+    params: &CraneParams,
+    kinds: [DriveKind; 3],
+    state: &HookState,
+    _trig: &(),
+    u: [f64; 3],
+    forces: Option<&BodyForces>,
+) -> Vec7 {
+    accelerations(params, kinds, state, u, forces)
+}
+
 /// Swing accelerations `(α̈1, β̈1, α̈2, β̈2)` for prescribed `(φ̈, r̈, l̈)`:
 /// the four swing rows `Σ_i m_i J_iSᵀ (J_iS q̈_S + a_i) = Q_S` (S the swing
 /// columns, `a_i = J_iA u + J̇_i q̇ + g e_z` the body's acceleration with

@@ -2,7 +2,10 @@
 //! not a snapshot of a batch of the restoring config are refused by name.
 
 use crate::batch::StepChecked;
-use cranegym_env::{AutoReset, Batch, CraneError, EnvConfig, StepBuffers, ValidConfig};
+use cranegym_env::physics::{ALPHA, BETA};
+use cranegym_env::{AutoReset, Batch, CraneError, EnvConfig, EnvState, StepBuffers, ValidConfig, sample_episode, step as step_env};
+use rand::SeedableRng;
+use rand_pcg::Pcg64;
 
 /// Residual actions (an embedded operator with plans and shaper filters),
 /// observation noise (the RNG stream moves every observation), a delay line,
@@ -123,6 +126,28 @@ fn a_restored_batch_keeps_the_ended_flags() {
 }
 
 /// The message of a refused snapshot, which must name the argument.
+/// A step reuses the swing's trigonometry that the step before computed,
+/// for the same angles only: a state whose angles a caller changed steps
+/// exactly as its serialised copy, which remembers nothing.
+#[test]
+fn an_edited_state_steps_as_its_serialised_copy() {
+    let config = EnvConfig::load("polar_crane_kinematic", None).expect("config").into_inner();
+    let (episode, mut state) = sample_episode(&config, &mut Pcg64::seed_from_u64(4));
+    for _ in 0..20 {
+        step_env(&config, &episode, &mut state, &[0.6, -0.4]);
+    }
+    state.crane.q[ALPHA] += 0.01;
+    state.crane.q[BETA] -= 0.02;
+    let bytes = postcard::to_allocvec(&state).expect("serialise");
+    let mut copy: EnvState = postcard::from_bytes(&bytes).expect("deserialise");
+    for _ in 0..30 {
+        let edited = step_env(&config, &episode, &mut state, &[0.2, 0.5]);
+        let copied = step_env(&config, &episode, &mut copy, &[0.2, 0.5]);
+        assert_eq!(edited, copied);
+        assert_eq!(state.crane.to_array().map(f64::to_bits), copy.crane.to_array().map(f64::to_bits));
+    }
+}
+
 fn refusal(config: ValidConfig, bytes: &[u8]) -> String {
     match Batch::restore(config, Some(1), AutoReset::NextStep, bytes) {
         Err(CraneError::InvalidValue { field, value, expected }) => {
