@@ -10,7 +10,7 @@ export PYO3_PYTHON := $(abspath $(PY))
 export VIRTUAL_ENV := $(abspath $(VENV))
 export PATH := $(abspath $(BIN)):$(PATH)
 
-.PHONY: all install demo curves benchmark test test-rust lint-python test-python test-core bench bench-remote bench-ray tune soak reproduce clean
+.PHONY: all install demo curves benchmark test test-rust lint-python test-python test-core bench bench-baseline bench-remote bench-ray tune soak reproduce clean
 
 all: demo
 
@@ -97,6 +97,11 @@ bench: install
 
 bench-remote: install
 	$(PY) -m agents.bench.remote
+
+# The raw batch against 5044b1f (issue 15's reference, before the hook model,
+# wind and pushes), built from git archive; COMMIT= another.
+bench-baseline: install
+	$(PY) -m agents.bench.baseline $(if $(COMMIT),--commit $(COMMIT))
 
 # RLlib sampling on the native batch vs a SyncVectorEnv of single envs, at 1
 # and 2 env runners; a Tune sweep vs the same trials in a row; an RLlib PPO

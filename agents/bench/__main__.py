@@ -21,21 +21,17 @@ from __future__ import annotations
 import argparse
 import os
 import platform
-import re
 import statistics
-import subprocess
 import time
-from pathlib import Path
 
 import numpy as np
 from gymnasium.envs.classic_control.cartpole import CartPoleVectorEnv
 
 import cranegym
 from agents.bench.numpy_crane import NumpyCraneBatch
+from agents.bench.raw import build, fmt, steps_per_second
 from cranegym import CraneVecEnv, CraneVectorEnv
 
-ROOT = Path(__file__).resolve().parents[2]
-THROUGHPUT = Path(os.environ.get("CARGO_TARGET_DIR", ROOT / "target")) / "release" / "examples" / "throughput"
 # The hook option of issue 15's speed target: a 10 t hook block on 4 m of
 # rigging, with the 3 RK4 substeps per 0.1 s step that the config requires to
 # resolve the hook block's fast swing (0.49 s at the shortest rope).
@@ -62,13 +58,7 @@ def timed(step, batch: int, seconds: float) -> float:
 
 
 def raw_rust(preset: str, n: int, threads: int, seconds: float, overrides: str | None = None, kinematic_rate: float = 4e6) -> float:
-    steps = max(20, int(seconds * kinematic_rate / n))
-    command = [str(THROUGHPUT), preset, str(n), str(threads), str(steps)] + ([overrides] if overrides else [])
-    out = subprocess.run(command, check=True, capture_output=True, text=True).stdout
-    rate = re.search(r"([0-9.]+) M steps/s", out)
-    if rate is None:
-        raise RuntimeError(f"{THROUGHPUT.name} printed no rate: {out!r}")
-    return float(rate.group(1)) * 1e6
+    return steps_per_second(preset, n, threads, max(20, int(seconds * kinematic_rate / n)), overrides)
 
 
 def side_by_side(sizes: list[int], threads: list[int], seconds: float, repeats: int) -> None:
@@ -136,10 +126,6 @@ def memory_per_env(preset: str, n: int = 65536) -> float:
     return (after - before) / n
 
 
-def fmt(rate: float) -> str:
-    return f"{rate / 1e6:.3f} M" if rate >= 1e5 else f"{rate / 1e3:.1f} k"
-
-
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--sizes", type=int, nargs="+", default=[1, 16, 256, 1024, 4096])
@@ -151,7 +137,7 @@ def main() -> None:
     parser.add_argument("--raw-only", action="store_true", help="print the side-by-side raw table only")
     args = parser.parse_args()
 
-    subprocess.run(["cargo", "build", "--release", "--quiet", "-p", "cranegym-env", "--example", "throughput"], check=True, cwd=ROOT)
+    build()
     print(f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, {platform.system()} {platform.release()}")
     print(f"python {platform.python_version()}, numpy {np.__version__}, cranegym {cranegym.__version__}\n")
     side_by_side(args.raw_sizes, args.threads, args.seconds, args.repeats)

@@ -1,0 +1,37 @@
+"""The raw Rust batch's throughput example (``env/examples/throughput.rs``), run from Python."""
+
+from __future__ import annotations
+
+import os
+import re
+import subprocess
+from pathlib import Path
+
+__all__ = ["ROOT", "THROUGHPUT", "build", "fmt", "steps_per_second"]
+
+ROOT = Path(__file__).resolve().parents[2]
+THROUGHPUT = Path(os.environ.get("CARGO_TARGET_DIR", ROOT / "target")) / "release" / "examples" / "throughput"
+
+
+def build(checkout: Path = ROOT, target: Path | None = None) -> Path:
+    """Builds the throughput example of ``checkout`` (into ``target``, default the usual one); its path."""
+    command = ["cargo", "build", "--release", "--quiet", "-p", "cranegym-env", "--example", "throughput"]
+    if target is not None:
+        command += ["--target-dir", str(target)]
+    subprocess.run(command, check=True, cwd=checkout)
+    return THROUGHPUT if target is None else target / "release" / "examples" / "throughput"
+
+
+def steps_per_second(preset: str, n: int, threads: int, steps: int, overrides: str | None = None, binary: Path = THROUGHPUT) -> float:
+    """Env-steps per second of one run of ``binary``: ``steps`` steps of ``n`` envs on ``threads`` threads."""
+    command = [str(binary), preset, str(n), str(threads), str(steps)] + ([overrides] if overrides else [])
+    out = subprocess.run(command, check=True, capture_output=True, text=True).stdout
+    rate = re.search(r"([0-9.]+) M steps/s", out)
+    if rate is None:
+        raise RuntimeError(f"{binary.name} printed no rate: {out!r}")
+    return float(rate.group(1)) * 1e6
+
+
+def fmt(rate: float) -> str:
+    """A rate in steps/s, as ``1.234 M`` or ``56.7 k``."""
+    return f"{rate / 1e6:.3f} M" if rate >= 1e5 else f"{rate / 1e3:.1f} k"
