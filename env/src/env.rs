@@ -304,11 +304,11 @@ fn integrate_under<M: Advance>(
     if kinds == [DriveKind::Kinematic; 3] {
         // The drives' accelerations follow the axis speeds, each along its
         // lag (whose reciprocal is computed once for the step's stages).
-        let rates = Axis::ALL.map(|axis| drives[axis].time_constant.recip());
+        let inverse_lags = Axis::ALL.map(|axis| drives[axis].time_constant.recip());
         let inputs = |crane: &M| {
             Axis::ALL.map(|axis| {
                 let i = axis.index();
-                shaped_rate(&drives[axis], rates[i], modes[i], command[i], crane.axis_rate(i))
+                shaped_rate(&drives[axis], inverse_lags[i], modes[i], command[i], crane.axis_rate(i))
             })
         };
         advance_mechanics(params, kinds, crane, step, start, inputs, forces)
