@@ -73,8 +73,9 @@ impl DriveState {
 /// already limited to `±max_speed`. `Acceleration`: the command is an
 /// acceleration in `±max_accel`, limited so that `x` approaches `±max_speed`
 /// along the same first-order lag instead of crossing it. `rate` is
-/// `1 / τ`: the caller computes it once per step, as a product with it
-/// costs far less than a division in every RK4 stage.
+/// `1 / τ`, which the callers keep out of the RK4 stages (the kinematic
+/// step computes it once per step): a product with it costs far less than
+/// a division in every stage.
 #[inline]
 pub(crate) fn shaped_rate(drive: &DriveParams, rate: f64, mode: ActionMode, command: f64, x: f64) -> f64 {
     match mode {
