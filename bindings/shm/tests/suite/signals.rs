@@ -36,8 +36,16 @@ fn start(service: &str) -> Running {
         .spawn()
         .expect("spawn cranegym-server");
     let mut lines = BufReader::new(child.stderr.take().expect("stderr")).lines();
-    let first = lines.next().expect("a first line").expect("text");
-    assert!(first.contains("serving"), "{first}");
+    // iceoryx2's own warnings (at the server's default level `warn`, e.g.
+    // on looking up its config files) may come before the server's line.
+    let mut before = Vec::new();
+    loop {
+        let line = lines.next().unwrap_or_else(|| panic!("no `serving` line; the server wrote {before:?}")).expect("text");
+        if line.contains("serving") {
+            break;
+        }
+        before.push(line);
+    }
     let log = std::thread::spawn(move || lines.map_while(Result::ok).collect());
     let mut client = Client::connect(service, HANG_GUARD).expect("connect");
     let (header, payload) = Request::Status.encode();
