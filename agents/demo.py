@@ -4,20 +4,24 @@
 2. train the default agents — one per crane, one for the hook block and
    one under pushes, presets ``configs/train/`` named in ``AGENTS`` — into the run folders
    ``runs/demo/<name>/``
-   (folders ``cranegym evaluate --controllers`` accepts);
+   (folders ``cranegym evaluate --controllers`` accepts), as many at a time
+   as there are cores;
 3. evaluate them with the unshaped operator, every input shaper (and its
    two-mode design where a suite has a hook block) and the LQR on every
    scenario suite, paired, on seeds no training or selection used;
 4. print the per-suite verdict against the best classical controller and write the report
    and the plots into ``results/evaluation/``.
 
-Run: ``python -m agents.demo [--timesteps N] [--episodes N] [--seed S]``.
+Run: ``python -m agents.demo [--timesteps N] [--episodes N] [--seed S] [--jobs N]``.
 """
 
 from __future__ import annotations
 
 import argparse
+import multiprocessing
+import os
 import time
+from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -107,6 +111,28 @@ def evaluate_agents(runs: dict[str, Path], episodes: int, seed: int) -> evaluati
     return results
 
 
+def train_agents(timesteps: int | None, jobs: int) -> dict[str, Path]:
+    """Trains every default agent into ``runs/demo/<name>/``, ``jobs`` at a time, and prints each one's curve in order.
+
+    Each training is one process with torch on one thread, and its envs'
+    trajectories do not depend on the number of threads stepping them, so
+    the agents are the same whatever ``jobs`` is; on 2 cores two trainings
+    at a time take about half the time of one after the other (torch's
+    update, most of a training's time, runs on one core).
+    """
+    runs = {name: ROOT / "runs" / "demo" / name for name in AGENTS}
+    context = multiprocessing.get_context("spawn")  # torch and the Rust pools do not survive a fork
+    with ProcessPoolExecutor(max_workers=jobs, mp_context=context) as pool:
+        futures = {
+            name: pool.submit(train.train, train.load_preset(agent.preset), runs[name], timesteps, progress=False)
+            for name, agent in AGENTS.items()
+        }
+        for name, future in futures.items():
+            print(f"\n## 2. Training the {name} agent ({AGENTS[name].preset})\n")
+            train.print_curve(future.result())
+    return runs
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--timesteps", type=int, default=None, help="training steps per agent (default: the presets')")
@@ -114,18 +140,18 @@ def main() -> None:
     parser.add_argument(
         "--seed", type=int, default=0, help="evaluation seed: scenarios seed..seed+episodes-1 (training uses none below 10000)"
     )
+    parser.add_argument(
+        "--jobs", type=int, default=min(len(AGENTS), os.cpu_count() or 1), help="trainings at a time (default: one per core)"
+    )
     args = parser.parse_args()
+    if args.jobs < 1:
+        parser.error(f"argument --jobs: {args.jobs} trainings at a time; allowed: an integer >= 1")
     start = time.perf_counter()
 
     print("## 1. The study, reproduced\n")
     reproduce_paper.run_and_report(ROOT / "results" / "paper")
 
-    runs = {}
-    for name, agent in AGENTS.items():
-        print(f"\n## 2. Training the {name} agent ({agent.preset})\n")
-        runs[name] = ROOT / "runs" / "demo" / name
-        result = train.train(train.load_preset(agent.preset), runs[name], args.timesteps, progress=False)
-        train.print_curve(result)
+    runs = train_agents(args.timesteps, args.jobs)
 
     print("\n## 3. Evaluation against input shaping and LQR\n")
     results = evaluate_agents(runs, args.episodes, args.seed)
