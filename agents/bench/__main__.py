@@ -2,9 +2,12 @@
 
 First the raw Rust batch of the three models side by side
 (``env/examples/throughput.rs``): ``polar_crane`` (force drives),
-``polar_crane_kinematic`` and the kinematic preset with the hook option
-(a 10 t hook block on 4 m of rigging at 3 substeps, ``HOOK``), in alternating runs whose
-medians are printed with their ratios to the kinematic single pendulum.
+``polar_crane_kinematic``, the kinematic preset with the hook option
+(a 10 t hook block on 4 m of rigging at 3 substeps, ``HOOK``) and the
+kinematic single pendulum at those 3 substeps, in alternating runs whose
+medians are printed with their ratios to the kinematic single pendulum (the
+hook option's also to the single pendulum at its substeps: the cost of the
+model apart from that of the finer step it needs).
 Then, per preset, rows: batch sizes 1, 16, 256, 1024, 4096 and 1 or 2 threads. Columns: the raw
 Rust batch (``env/examples/throughput.rs``: the loop in Rust, no Python),
 ``CraneVecEnv`` (SB3) and ``CraneVectorEnv`` (gymnasium) through Python, the
@@ -35,12 +38,14 @@ from cranegym import CraneVecEnv, CraneVectorEnv
 # The hook option of issue 15's speed target: a 10 t hook block on 4 m of
 # rigging, with the 3 RK4 substeps per 0.1 s step that the config requires to
 # resolve the hook block's fast swing (0.49 s at the shortest rope).
-HOOK = "crane.hook_mass = 1.0e4\ncrane.rigging_length = 4.0\nsim.substeps = 3"
+HOOK_SUBSTEPS = "sim.substeps = 3"
+HOOK = f"crane.hook_mass = 1.0e4\ncrane.rigging_length = 4.0\n{HOOK_SUBSTEPS}"
 # The side-by-side models: label, preset, overrides.
 MODELS = [
     ("polar_crane", "polar_crane", None),
     ("polar_crane_kinematic", "polar_crane_kinematic", None),
     ("kinematic + hook", "polar_crane_kinematic", HOOK),
+    ("kinematic, 3 substeps", "polar_crane_kinematic", HOOK_SUBSTEPS),
 ]
 
 
@@ -64,11 +69,12 @@ def raw_rust(preset: str, n: int, threads: int, seconds: float, overrides: str |
 def side_by_side(sizes: list[int], threads: list[int], seconds: float, repeats: int) -> None:
     """The raw batch of every model in ``MODELS``, the models taking turns in
     each of ``repeats`` rounds (so that the machine's load drifts over all of
-    them alike); medians, and ratios to the kinematic single pendulum."""
+    them alike); medians, and ratios to the kinematic single pendulum (the
+    hook option's also at its substeps)."""
     print(f"### raw Rust batch, side by side (medians of {repeats} alternating runs of {seconds} s)\n")
     labels = [label for label, _, _ in MODELS]
-    print("| n | threads | " + " | ".join(labels) + " | force / kinematic | hook / kinematic |")
-    print("|---:|---:|" + "---:|" * (len(labels) + 2))
+    print("| n | threads | " + " | ".join(labels) + " | force / kinematic | hook / kinematic | hook / kinematic at 3 substeps |")
+    print("|---:|---:|" + "---:|" * (len(labels) + 3))
     for n in sizes:
         for t in threads:
             runs: dict[str, list[float]] = {label: [] for label in labels}
@@ -76,9 +82,10 @@ def side_by_side(sizes: list[int], threads: list[int], seconds: float, repeats: 
                 for label, preset, overrides in MODELS:
                     runs[label].append(raw_rust(preset, n, t, seconds, overrides))
             median = {label: statistics.median(rates) for label, rates in runs.items()}
-            single = median["polar_crane_kinematic"]
+            single, hook = median["polar_crane_kinematic"], median["kinematic + hook"]
             cells = " | ".join(fmt(median[label]) for label in labels)
-            print(f"| {n} | {t} | {cells} | {median['polar_crane'] / single:.2f} | {median['kinematic + hook'] / single:.2f} |", flush=True)
+            ratios = f"{median['polar_crane'] / single:.2f} | {hook / single:.2f} | {hook / median['kinematic, 3 substeps']:.2f}"
+            print(f"| {n} | {t} | {cells} | {ratios} |", flush=True)
     print()
 
 

@@ -25,7 +25,8 @@ use serde::{Deserialize, Serialize};
 
 use crate::config::{DisturbanceConfig, PushConfig, Spectrum, WindConfig};
 use crate::dynamics::hook::{self, BodyForces, HookState, Vec7};
-use crate::dynamics::{CraneState, PHI, Vec5, mass_matrix_and_bias, payload_kinematics, solve_partitioned};
+use crate::dynamics::{CraneState, PHI, SwingTrig, Vec5, mass_matrix_and_bias, payload_kinematics, solve_partitioned};
+use crate::integrator::Advance;
 use crate::params::{CraneParams, DriveKind};
 
 /// Draws by which the wind's stream is ahead of the env's (2⁹⁶).
@@ -293,7 +294,13 @@ pub fn drag_forces(config: &WindConfig, air: Vector3<f64>, payload: Vector3<f64>
 /// [`drag_forces`] on the single pendulum, where the hook rides with the
 /// payload: both see the payload's velocity.
 pub fn wind_forces(config: &WindConfig, state: &CraneState, air: Vector3<f64>) -> BodyForces {
-    let v = state.payload_velocity();
+    wind_forces_with(config, state, &state.swing_trig(), air)
+}
+
+/// [`wind_forces`] with the state's swing trigonometry at hand.
+#[inline]
+fn wind_forces_with(config: &WindConfig, state: &CraneState, trig: &SwingTrig, air: Vector3<f64>) -> BodyForces {
+    let v = state.payload_velocity_with(trig);
     drag_forces(config, air, v, v)
 }
 
@@ -356,18 +363,18 @@ pub fn apply_hook_push(params: &CraneParams, kinds: [DriveKind; 3], state: &mut 
 
 /// What a mechanical model needs to be disturbed: the drag on its bodies
 /// and the jump of a push (for [`crate::env::step_disturbed`]).
-pub(crate) trait Disturbed {
+pub(crate) trait Disturbed: Advance {
     /// The drag of `wind` in the building-frame wind `air` [m/s], at this
-    /// state's velocities and slew.
-    fn drag(&self, params: &CraneParams, wind: &WindConfig, air: Vector3<f64>) -> BodyForces;
+    /// state's velocities and slew (`trig` its [`Advance::Trig`]).
+    fn drag(&self, params: &CraneParams, trig: &Self::Trig, wind: &WindConfig, air: Vector3<f64>) -> BodyForces;
     /// Applies a building-frame impulse on the payload [N·s].
     fn push(&mut self, params: &CraneParams, kinds: [DriveKind; 3], impulse: Vector3<f64>);
 }
 
 impl Disturbed for CraneState {
     #[inline]
-    fn drag(&self, _params: &CraneParams, wind: &WindConfig, air: Vector3<f64>) -> BodyForces {
-        wind_forces(wind, self, to_bridge(air, self.q[PHI]))
+    fn drag(&self, _params: &CraneParams, trig: &SwingTrig, wind: &WindConfig, air: Vector3<f64>) -> BodyForces {
+        wind_forces_with(wind, self, trig, to_bridge(air, self.q[PHI]))
     }
 
     fn push(&mut self, params: &CraneParams, kinds: [DriveKind; 3], impulse: Vector3<f64>) {
@@ -377,7 +384,7 @@ impl Disturbed for CraneState {
 
 impl Disturbed for HookState {
     #[inline]
-    fn drag(&self, params: &CraneParams, wind: &WindConfig, air: Vector3<f64>) -> BodyForces {
+    fn drag(&self, params: &CraneParams, _trig: &(), wind: &WindConfig, air: Vector3<f64>) -> BodyForces {
         hook_wind_forces(wind, params, self, to_bridge(air, self.q[PHI]))
     }
 

@@ -100,7 +100,13 @@ impl CraneState {
     /// Inertial velocity of the payload in bridge components [m/s], `J q̇`
     /// (the velocity a drag force is computed from).
     pub fn payload_velocity(&self) -> Vector3<f64> {
-        payload_kinematics(self, &self.swing_trig()).jacobian * self.qd
+        self.payload_velocity_with(&self.swing_trig())
+    }
+
+    /// [`CraneState::payload_velocity`] with the swing trigonometry at hand.
+    #[inline]
+    pub(crate) fn payload_velocity_with(&self, trig: &SwingTrig) -> Vector3<f64> {
+        payload_kinematics(self, trig).jacobian * self.qd
     }
 }
 

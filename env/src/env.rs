@@ -23,7 +23,7 @@ use crate::dynamics::hook::{BodyForces, HookState, Rigging};
 use crate::dynamics::{CraneState, KnownTrig, L, Vec5};
 use crate::episode::{Episode, Target};
 use crate::error::Fault;
-use crate::integrator::{Advance, StopEvents, advance_mechanics};
+use crate::integrator::{Advance, StopEvents, advance_driven, advance_mechanics};
 use crate::operator::Operator;
 use crate::params::{Axis, DriveKind, DriveParams};
 use crate::snapshot::{EnvRecord, TaskRecord, task_text};
@@ -278,9 +278,10 @@ fn integrate_mechanics<M: Advance + Disturbed>(
     if air == Vector3::zeros() {
         // Without wind the stages get no drag at all: a path of its own,
         // so that the drag's test and code leave the RK4 stages.
-        integrate_under(config, episode, crane, drive_states, drive, start, |_: &M| None)
+        integrate_under(config, episode, crane, drive_states, drive, start, |_: &M, _: &M::Trig| None)
     } else {
-        integrate_under(config, episode, crane, drive_states, drive, start, |crane: &M| Some(crane.drag(params, wind, air)))
+        let drag = |crane: &M, trig: &M::Trig| Some(crane.drag(params, trig, wind, air));
+        integrate_under(config, episode, crane, drive_states, drive, start, drag)
     }
 }
 
@@ -295,7 +296,7 @@ fn integrate_under<M: Advance>(
     drive_states: &mut DriveState,
     (command, modes): (&[f64; 3], &[ActionMode; 3]),
     start: Option<&M::Trig>,
-    forces: impl Fn(&M) -> Option<BodyForces>,
+    forces: impl Fn(&M, &M::Trig) -> Option<BodyForces>,
 ) -> Result<StopEvents, Fault> {
     let params = &episode.params;
     let kinds = config.drives.kinds();
@@ -319,7 +320,7 @@ fn integrate_under<M: Advance>(
                 axis_output(&drives[axis], modes[i], &episode.gains, axis, command[i], crane.axis_rate(i), drive_state)
             })
         };
-        crane.advance_with_drives(drive_states, params, kinds, step, start, outputs, forces)
+        advance_driven(crane, drive_states, params, kinds, step, start, outputs, forces)
     }
 }
 

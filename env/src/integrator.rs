@@ -16,8 +16,7 @@ use crate::error::Fault;
 use crate::params::{CraneParams, DriveKind};
 
 /// A state RK4 integrates: sums and multiples, entry by entry, so that
-/// the same numbers give the same bits whether they are held as one vector
-/// or as a mechanical state's `(q, q̇)`.
+/// the same numbers give the same bits however the state's parts are held.
 pub(crate) trait Linear: Copy {
     /// `self + other`.
     fn plus(&self, other: &Self) -> Self;
@@ -25,15 +24,36 @@ pub(crate) trait Linear: Copy {
     fn times(&self, c: f64) -> Self;
 }
 
-impl<const N: usize> Linear for SVector<f64, N> {
+impl Linear for DriveState {
     #[inline(always)]
     fn plus(&self, other: &Self) -> Self {
-        self + other
+        let sum = |a: [f64; 3], b: [f64; 3]| [a[0] + b[0], a[1] + b[1], a[2] + b[2]];
+        DriveState { setpoint: sum(self.setpoint, other.setpoint), integral: sum(self.integral, other.integral) }
     }
 
     #[inline(always)]
     fn times(&self, c: f64) -> Self {
-        self * c
+        DriveState { setpoint: self.setpoint.map(|v| v * c), integral: self.integral.map(|v| v * c) }
+    }
+}
+
+/// The mechanics and the force drives' states (setpoints `w` and PI
+/// integrators `z`), integrated together.
+#[derive(Debug, Clone, Copy)]
+struct Driven<M> {
+    crane: M,
+    drives: DriveState,
+}
+
+impl<M: Linear> Linear for Driven<M> {
+    #[inline(always)]
+    fn plus(&self, other: &Self) -> Self {
+        Driven { crane: self.crane.plus(&other.crane), drives: self.drives.plus(&other.drives) }
+    }
+
+    #[inline(always)]
+    fn times(&self, c: f64) -> Self {
+        Driven { crane: self.crane.times(c), drives: self.drives.times(c) }
     }
 }
 
@@ -60,10 +80,6 @@ pub trait Mechanics: Copy + std::fmt::Debug {
     /// A row of `simulate`'s output, `(q, q̇)`.
     type Row: Copy;
 
-    /// The state from the first [`Mechanics::LEN`] entries of `y`.
-    fn read<const N: usize>(y: &SVector<f64, N>) -> Self;
-    /// Writes the state into the first [`Mechanics::LEN`] entries of `y`.
-    fn write<const N: usize>(&self, y: &mut SVector<f64, N>);
     /// `(q̇, q̈)` under axis inputs `u` and external forces on the bodies (see
     /// [`dynamics::accelerations_under`]).
     fn derivative(&self, params: &CraneParams, kinds: [DriveKind; 3], u: [f64; 3], forces: Option<&BodyForces>) -> Self;
@@ -78,10 +94,8 @@ pub trait Mechanics: Copy + std::fmt::Debug {
 }
 
 /// What the env's integration needs of a [`Mechanics`] type beyond its
-/// public face: RK4's arithmetic, the derivative with the swing's
-/// trigonometry given, and the loop with the force drives' states, which
-/// knows the type's length `LEN` (stable Rust cannot size a vector by an
-/// associated constant).
+/// public face: RK4's arithmetic and the derivative with the swing's
+/// trigonometry given.
 pub(crate) trait Advance: Mechanics + Linear {
     /// Trigonometry of the state that a caller may have at hand: the single
     /// pendulum's [`SwingTrig`]; nothing for the hook model, which computes
@@ -89,55 +103,32 @@ pub(crate) trait Advance: Mechanics + Linear {
     type Trig: Copy;
     /// The state's [`Advance::Trig`].
     fn trig(&self) -> Self::Trig;
-    /// [`Mechanics::derivative`] with the state's `trig` at hand, if the
-    /// caller has it (bit for bit the same either way).
+    /// [`Mechanics::derivative`] with the state's `trig` at hand (bit for
+    /// bit the same).
     fn derivative_with(
         &self,
-        trig: Option<&Self::Trig>,
+        trig: &Self::Trig,
         params: &CraneParams,
         kinds: [DriveKind; 3],
         u: [f64; 3],
         forces: Option<&BodyForces>,
     ) -> Self;
-    /// [`advance_driven`] of this state type.
-    #[allow(clippy::too_many_arguments)]
-    fn advance_with_drives(
-        &mut self,
-        drives: &mut DriveState,
-        params: &CraneParams,
-        kinds: [DriveKind; 3],
-        period: (f64, usize),
-        start: Option<&Self::Trig>,
-        outputs: impl Fn(&Self, &DriveState) -> [AxisOutput; 3],
-        forces: impl Fn(&Self) -> Option<BodyForces>,
-    ) -> Result<StopEvents, Fault>;
 }
 
 /// Implements [`Mechanics`] and [`Advance`] for a state `$state { q, qd }` of
-/// `$c` generalised coordinates: `LEN` = 2`$c` entries, `$driven` = `LEN` + 6
-/// with the force drives' states, `$accelerations` its `q̈` (`$with` the same
+/// `$c` generalised coordinates: `LEN` = 2`$c` entries, `$accelerations`
+/// its `q̈` (`$with` the same
 /// with the state's `$trig`, computed by `$trig_of`, at hand), `$mass` its
 /// mass matrix and bias, `$swing` the swing angles bounded by
 /// [`BETA_LIMIT`]. One definition serves both models, so they share the
 /// stops and the domain (only the numbers and the equations of motion
 /// differ).
 macro_rules! mechanics {
-    ($state:ident, coords: $c:literal, len: $len:literal, driven: $driven:literal, accelerations: $accelerations:path,
+    ($state:ident, len: $len:literal, accelerations: $accelerations:path,
      trig: $trig:ty = $trig_of:expr, with: $with:path, mass: $mass:path, swing: [$($swing:expr),+]) => {
         impl Mechanics for $state {
             const LEN: usize = $len;
             type Row = [f64; $len];
-
-            #[inline(always)]
-            fn read<const N: usize>(y: &SVector<f64, N>) -> Self {
-                $state { q: y.fixed_rows::<$c>(0).into_owned(), qd: y.fixed_rows::<$c>($c).into_owned() }
-            }
-
-            #[inline(always)]
-            fn write<const N: usize>(&self, y: &mut SVector<f64, N>) {
-                y.fixed_rows_mut::<$c>(0).copy_from(&self.q);
-                y.fixed_rows_mut::<$c>($c).copy_from(&self.qd);
-            }
 
             #[inline(always)]
             fn derivative(&self, params: &CraneParams, kinds: [DriveKind; 3], u: [f64; 3], forces: Option<&BodyForces>) -> Self {
@@ -188,36 +179,21 @@ macro_rules! mechanics {
             #[inline(always)]
             fn derivative_with(
                 &self,
-                trig: Option<&$trig>,
+                trig: &$trig,
                 params: &CraneParams,
                 kinds: [DriveKind; 3],
                 u: [f64; 3],
                 forces: Option<&BodyForces>,
             ) -> Self {
-                let trig = trig.copied().unwrap_or_else(|| self.trig());
-                $state { q: self.qd, qd: $with(params, kinds, self, &trig, u, forces) }
-            }
-
-            #[inline(always)]
-            fn advance_with_drives(
-                &mut self,
-                drives: &mut DriveState,
-                params: &CraneParams,
-                kinds: [DriveKind; 3],
-                period: (f64, usize),
-                start: Option<&$trig>,
-                outputs: impl Fn(&Self, &DriveState) -> [AxisOutput; 3],
-                forces: impl Fn(&Self) -> Option<BodyForces>,
-            ) -> Result<StopEvents, Fault> {
-                advance_driven::<Self, $driven>(self, drives, params, kinds, period, start, outputs, forces)
+                $state { q: self.qd, qd: $with(params, kinds, self, trig, u, forces) }
             }
         }
     };
 }
 
-mechanics!(CraneState, coords: 5, len: 10, driven: 16, accelerations: dynamics::accelerations_under,
+mechanics!(CraneState, len: 10, accelerations: dynamics::accelerations_under,
     trig: SwingTrig = CraneState::swing_trig, with: dynamics::accelerations_under_with, mass: dynamics::mass_matrix_and_bias, swing: [BETA]);
-mechanics!(HookState, coords: 7, len: 14, driven: 20, accelerations: hook::accelerations,
+mechanics!(HookState, len: 14, accelerations: hook::accelerations,
     trig: () = |_: &HookState| (), with: hook::accelerations_with, mass: hook::mass_matrix_and_bias, swing: [BETA, BETA2]);
 
 /// Integrates one control period `dt` in `substeps` RK4 substeps of
@@ -225,10 +201,9 @@ mechanics!(HookState, coords: 7, len: 14, driven: 20, accelerations: hook::accel
 /// substep: the one substep loop of the open-loop simulation, the kinematic
 /// env step and the closed loop of force drives.
 ///
-/// `y` is the mechanical state `M` itself, or a vector holding it in its
-/// first [`Mechanics::LEN`] entries and the drive states after them
-/// (integrated alongside and left to `rates`); `(read, write)` get and set
-/// its `M`; `rates` is told `start`, what the caller knows of the start
+/// `y` is the mechanical state `M` itself, or `M` with the force drives'
+/// states (integrated alongside and left to `rates`); `(read, write)` get
+/// and set its `M`; `rates` is told `start`, what the caller knows of the start
 /// state (see [`rk4`]). Returns the stops hit in any substep; on a fault
 /// `y` holds the substep that left the domain.
 #[inline]
@@ -257,8 +232,9 @@ pub(crate) fn advance<M: Mechanics, Y: Linear, T>(
 
 /// [`advance`] of the mechanics alone, under axis inputs and external forces
 /// that may depend on the state (a kinematic drive's acceleration depends on
-/// the axis speed, the drag on the bodies' velocities); `start` is the
-/// start state's trigonometry, if the caller has it.
+/// the axis speed, the drag on the bodies' velocities; `forces` is told the
+/// state's trigonometry, which the stage computes once for both); `start`
+/// is the start state's trigonometry, if the caller has it.
 #[inline]
 pub(crate) fn advance_mechanics<M: Advance>(
     params: &CraneParams,
@@ -267,59 +243,49 @@ pub(crate) fn advance_mechanics<M: Advance>(
     (dt, substeps): (f64, usize),
     start: Option<&M::Trig>,
     inputs: impl Fn(&M) -> [f64; 3],
-    forces: impl Fn(&M) -> Option<BodyForces>,
+    forces: impl Fn(&M, &M::Trig) -> Option<BodyForces>,
 ) -> Result<StopEvents, Fault> {
-    // RK4 on `M` itself: no vector to pack and unpack at every stage,
+    // RK4 on `M` itself (and on `M` beside the drive states in
+    // `advance_driven`): no vector to pack and unpack at every stage,
     // whose mixed-width copies stalled the loads of the next stage
     // (store-to-load forwarding fails across them). One stage function
     // serves all four stages, the first told `start`: a copy of the stage
     // for it was more code than the instruction cache holds (cachegrind:
     // 22 misses per step of the kinematic preset, none without it).
-    let rates = |s: &M, trig: Option<&M::Trig>| s.derivative_with(trig, params, kinds, inputs(s), forces(s).as_ref());
+    let rates = |s: &M, known: Option<&M::Trig>| {
+        let trig = known.copied().unwrap_or_else(|| s.trig());
+        s.derivative_with(&trig, params, kinds, inputs(s), forces(s, &trig).as_ref())
+    };
     advance(params, kinds, state, (dt, substeps), start, rates, (|s: &M| *s, |crane: &M, s: &mut M| *s = *crane))
 }
 
-/// Integrates the mechanics and the force drives' states together: `y` is
-/// `(q, q̇)`, then the setpoints `w` and the PI integrators `z` of the three
-/// axes (`N` = [`Mechanics::LEN`] + 6). `outputs` gives each axis' input and
-/// drive-state rates at a state; `start` is the start state's
-/// trigonometry, if the caller has it.
+/// Integrates the mechanics and the force drives' states `drives` together
+/// ([`Driven`]). `outputs` gives each axis' input and drive-state rates at
+/// a state; `forces` and `start` are as in [`advance_mechanics`].
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-fn advance_driven<M: Advance, const N: usize>(
+pub(crate) fn advance_driven<M: Advance>(
     state: &mut M,
     drives: &mut DriveState,
     params: &CraneParams,
     kinds: [DriveKind; 3],
-    (dt, substeps): (f64, usize),
+    period: (f64, usize),
     start: Option<&M::Trig>,
     outputs: impl Fn(&M, &DriveState) -> [AxisOutput; 3],
-    forces: impl Fn(&M) -> Option<BodyForces>,
+    forces: impl Fn(&M, &M::Trig) -> Option<BodyForces>,
 ) -> Result<StopEvents, Fault> {
-    let at = M::LEN;
-    let mut y = SVector::<f64, N>::zeros();
-    state.write(&mut y);
-    for i in 0..3 {
-        y[at + i] = drives.setpoint[i];
-        y[at + 3 + i] = drives.integral[i];
-    }
-    let drive_state =
-        |y: &SVector<f64, N>| DriveState { setpoint: [y[at], y[at + 1], y[at + 2]], integral: [y[at + 3], y[at + 4], y[at + 5]] };
-    let rates = |y: &SVector<f64, N>, trig: Option<&M::Trig>| {
-        let crane = M::read(y);
-        let out = outputs(&crane, &drive_state(y));
-        let mut rates = SVector::<f64, N>::zeros();
-        for (i, axis) in out.iter().enumerate() {
-            rates[at + i] = axis.setpoint_rate;
-            rates[at + 3 + i] = axis.integral_rate;
+    let mut y = Driven { crane: *state, drives: *drives };
+    let rates = |y: &Driven<M>, known: Option<&M::Trig>| {
+        let out = outputs(&y.crane, &y.drives);
+        let trig = known.copied().unwrap_or_else(|| y.crane.trig());
+        Driven {
+            crane: y.crane.derivative_with(&trig, params, kinds, out.map(|axis| axis.input), forces(&y.crane, &trig).as_ref()),
+            drives: DriveState { setpoint: out.map(|axis| axis.setpoint_rate), integral: out.map(|axis| axis.integral_rate) },
         }
-        crane.derivative_with(trig, params, kinds, out.map(|axis| axis.input), forces(&crane).as_ref()).write(&mut rates);
-        rates
     };
     let stepped =
-        advance(params, kinds, &mut y, (dt, substeps), start, rates, (M::read, |crane: &M, y: &mut SVector<f64, N>| crane.write(y)));
-    *state = M::read(&y);
-    *drives = drive_state(&y);
+        advance(params, kinds, &mut y, period, start, rates, (|y: &Driven<M>| y.crane, |crane: &M, y: &mut Driven<M>| y.crane = *crane));
+    (*state, *drives) = (y.crane, y.drives);
     stepped
 }
 

@@ -63,7 +63,7 @@ impl<M: Initial> Simulation<M> {
         out.try_reserve(inputs.len())
             .map_err(|e| CraneError::invalid("inputs", inputs.len(), format!("a length whose states this machine can allocate ({e})")))?;
         for u in inputs {
-            advance_mechanics(&self.params, self.kinds, &mut self.state, (self.dt, self.substeps), None, |_| *u, |_| None)
+            advance_mechanics(&self.params, self.kinds, &mut self.state, (self.dt, self.substeps), None, |_| *u, |_, _| None)
                 .map_err(|fault| CraneError::Simulation { time: self.steps as f64 * self.dt, fault })?;
             self.steps += 1;
             out.push(self.state.row());
