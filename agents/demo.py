@@ -24,6 +24,7 @@ import time
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -111,26 +112,19 @@ def evaluate_agents(runs: dict[str, Path], episodes: int, seed: int) -> evaluati
     return results
 
 
-def train_agents(timesteps: int | None, jobs: int) -> dict[str, Path]:
-    """Trains every default agent into ``runs/demo/<name>/``, ``jobs`` at a time, and prints each one's curve in order.
+def train_agents(presets: dict[str, dict[str, Any]], out: Path, timesteps: int | None, jobs: int) -> dict[str, dict[str, Any]]:
+    """Trains each preset into ``out/<name>/``, ``jobs`` at a time, each in its own process; the runs' summaries, by name.
 
-    Each training is one process with torch on one thread, and its envs'
-    trajectories do not depend on the number of threads stepping them, so
-    the agents are the same whatever ``jobs`` is; on 2 cores two trainings
-    at a time take about half the time of one after the other (torch's
-    update, most of a training's time, runs on one core).
+    Each training runs torch on one thread, and its envs' trajectories do
+    not depend on the threads stepping them, so the agents are the same
+    whatever ``jobs`` is (``tests/test_agents.py``); on 2 cores two
+    trainings at a time take about two thirds of the time of one after the
+    other.
     """
-    runs = {name: ROOT / "runs" / "demo" / name for name in AGENTS}
     context = multiprocessing.get_context("spawn")  # torch and the Rust pools do not survive a fork
     with ProcessPoolExecutor(max_workers=jobs, mp_context=context) as pool:
-        futures = {
-            name: pool.submit(train.train, train.load_preset(agent.preset), runs[name], timesteps, progress=False)
-            for name, agent in AGENTS.items()
-        }
-        for name, future in futures.items():
-            print(f"\n## 2. Training the {name} agent ({AGENTS[name].preset})\n")
-            train.print_curve(future.result())
-    return runs
+        futures = {name: pool.submit(train.train, preset, out / name, timesteps, progress=False) for name, preset in presets.items()}
+        return {name: future.result() for name, future in futures.items()}
 
 
 def main() -> None:
@@ -151,7 +145,13 @@ def main() -> None:
     print("## 1. The study, reproduced\n")
     reproduce_paper.run_and_report(ROOT / "results" / "paper")
 
-    runs = train_agents(args.timesteps, args.jobs)
+    folder = ROOT / "runs" / "demo"
+    print(f"\n## 2. Training the default agents, {args.jobs} at a time\n")
+    presets = {name: train.load_preset(agent.preset) for name, agent in AGENTS.items()}
+    for name, result in train_agents(presets, folder, args.timesteps, args.jobs).items():
+        print(f"\n### The {name} agent ({AGENTS[name].preset})")
+        train.print_curve(result)
+    runs = {name: folder / name for name in AGENTS}
 
     print("\n## 3. Evaluation against input shaping and LQR\n")
     results = evaluate_agents(runs, args.episodes, args.seed)

@@ -101,6 +101,24 @@ def test_selection_keeps_the_best_evaluated_policy(tmp_path):
     assert (tmp_path / "last" / "policy.json").is_file() and (tmp_path / "selection.csv").is_file()
 
 
+def test_the_demos_trainings_side_by_side_train_the_agents_of_one_after_the_other(tmp_path):
+    from agents import demo
+
+    presets = {}
+    for name in ("polar_residual", "hook_residual"):
+        preset = train.load_preset(name)
+        preset.update(num_envs=8, total_timesteps=2 * 512)
+        preset["hyperparameters"].update(n_steps=64, batch_size=256, n_epochs=2)
+        preset["selection"].update(every=512, episodes=8)
+        presets[name] = preset
+    side_by_side = demo.train_agents(presets, tmp_path / "jobs2", None, jobs=2)
+    assert set(side_by_side) == set(presets)
+    for name, preset in presets.items():
+        train.train(preset, tmp_path / "alone" / name, progress=False)
+        for file in ("policy.json", "last/policy.json"):
+            assert (tmp_path / "jobs2" / name / file).read_bytes() == (tmp_path / "alone" / name / file).read_bytes()
+
+
 def test_exported_policy_holds_its_action_for_the_repeat_it_was_trained_with(tmp_path):
     from stable_baselines3 import PPO
     from stable_baselines3.common.vec_env import VecNormalize
