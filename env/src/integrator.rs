@@ -116,10 +116,9 @@ pub(crate) trait Advance: Mechanics + Linear {
 }
 
 /// Implements [`Mechanics`] and [`Advance`] for a state `$state { q, qd }` of
-/// `$c` generalised coordinates: `LEN` = 2`$c` entries, `$accelerations`
-/// its `q̈` (`$with` the same
-/// with the state's `$trig`, computed by `$trig_of`, at hand), `$mass` its
-/// mass matrix and bias, `$swing` the swing angles bounded by
+/// `LEN` = `$len` entries: `$accelerations` its `q̈` (`$with` the same with
+/// the state's `$trig`, computed by `$trig_of`, at hand), `$mass` its mass
+/// matrix and bias, `$swing` the swing angles bounded by
 /// [`BETA_LIMIT`]. One definition serves both models, so they share the
 /// stops and the domain (only the numbers and the equations of motion
 /// differ).
@@ -203,8 +202,8 @@ mechanics!(HookState, len: 14, accelerations: hook::accelerations,
 ///
 /// `y` is the mechanical state `M` itself, or `M` with the force drives'
 /// states (integrated alongside and left to `rates`); `(read, write)` get
-/// and set its `M`; `rates` is told `start`, what the caller knows of the start
-/// state (see [`rk4`]). Returns the stops hit in any substep; on a fault
+/// and set its `M`; `rates` is told `start`, what the caller knows of the
+/// start state (see [`rk4`]). Returns the stops hit in any substep; on a fault
 /// `y` holds the substep that left the domain.
 #[inline]
 pub(crate) fn advance<M: Mechanics, Y: Linear, T>(
