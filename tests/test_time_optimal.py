@@ -163,6 +163,8 @@ def test_the_report_gives_each_controllers_excess_over_time_optimal(tmp_path):
     assert "time_optimal |" not in section.split("\n", 4)[-1]
     paths = evaluation.write_report(results, tmp_path)
     assert tmp_path / "settle_excess_nominal.png" in paths and (tmp_path / "settle_excess_nominal.png").stat().st_size > 0
+    # No trace was recorded: no (empty) swing plot.
+    assert not any(p.name.startswith("swing_") for p in paths)
     # Without time_optimal there is no such section or plot.
     results.outcomes = results.outcomes[1:]
     assert "in excess of" not in evaluation.markdown(results)

@@ -106,10 +106,12 @@ def sensitivity(curves: dict[str, np.ndarray], path: Path) -> Path:
 
 
 def write_all(results: Results, out: Path, curves: dict[str, np.ndarray] | None = None) -> list[Path]:
-    """Every plot of a report into ``out``."""
+    """Every plot of a report into ``out``: per suite the swing of its first scenario (if a trace of it was
+    recorded), the settle times and, with ``time_optimal``, their excess over it."""
     paths = []
     for suite in results.suites:
-        paths.append(swing_vs_time(results, suite, out / f"swing_{suite}.png"))
+        if any(o.suite == suite and o.trace is not None for o in results.outcomes):
+            paths.append(swing_vs_time(results, suite, out / f"swing_{suite}.png"))
         paths.append(settle_times(results, suite, out / f"settle_times_{suite}.png"))
         if excess(results, suite):
             paths.append(excess_settle_times(results, suite, out / f"settle_excess_{suite}.png"))
