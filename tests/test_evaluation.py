@@ -194,10 +194,11 @@ def test_render_rollout_writes_a_gif(tmp_path):
 def test_record_video_wrapper_accepts_the_env(tmp_path):
     import gymnasium as gym
 
-    env = gym.wrappers.RecordVideo(gym.make("cranegym/PolarCrane-v0", render_mode="rgb_array"), str(tmp_path), video_length=20)
+    folder = tmp_path / "videos"  # a folder of its own: RecordVideo warns of overwriting one that exists
+    env = gym.wrappers.RecordVideo(gym.make("cranegym/PolarCrane-v0", render_mode="rgb_array"), str(folder), video_length=20)
     env.reset(seed=0)
     for _ in range(25):
         env.step(env.action_space.sample())
     env.close()
-    videos = list(tmp_path.glob("*.mp4"))
+    videos = list(folder.glob("*.mp4"))
     assert videos and videos[0].stat().st_size > 1_000
