@@ -306,8 +306,8 @@ fn wind_forces_with(config: &WindConfig, state: &CraneState, trig: &SwingTrig, a
 
 /// [`drag_forces`] on the hook model (rigging length `params.rigging_length`).
 pub fn hook_wind_forces(config: &WindConfig, params: &CraneParams, state: &HookState, air: Vector3<f64>) -> BodyForces {
-    let d = params.rigging_length;
-    drag_forces(config, air, state.payload_velocity(d), state.hook_velocity(d))
+    let (payload, hook) = state.body_velocities(params.rigging_length);
+    drag_forces(config, air, payload, hook)
 }
 
 /// The generalised force `Jᵀ F` of a force `F` on the payload (bridge
@@ -342,8 +342,8 @@ pub fn push_velocity_jump(params: &CraneParams, kinds: [DriveKind; 3], state: &C
 /// [`push_velocity_jump`] of the hook model: `M Δq̇ = J_pᵀ P` over its seven
 /// coordinates, the impulse on the payload.
 pub fn hook_push_velocity_jump(params: &CraneParams, kinds: [DriveKind; 3], state: &HookState, impulse: Vector3<f64>) -> Vec7 {
-    let (mass, _) = hook::mass_matrix_and_bias(params, state);
     let bodies = hook::kinematics(state, params.rigging_length);
+    let (mass, _) = hook::mass_matrix_and_bias_of(params, state, &bodies);
     let load = hook::generalised_forces(&bodies, &BodyForces { payload: impulse, hook: Vector3::zeros() });
     solve_partitioned(&mass, &load, held(kinds))
 }

@@ -117,6 +117,14 @@ impl HookState {
     pub fn hook_velocity(&self, d: f64) -> Vector3<f64> {
         kinematics(self, d).hook.jacobian * self.qd
     }
+
+    /// [`HookState::payload_velocity`] and [`HookState::hook_velocity`]
+    /// from one evaluation of the kinematics.
+    #[inline]
+    pub(crate) fn body_velocities(&self, d: f64) -> (Vector3<f64>, Vector3<f64>) {
+        let bodies = kinematics(self, d);
+        (bodies.payload.jacobian * self.qd, bodies.hook.jacobian * self.qd)
+    }
 }
 
 /// `u(α, β) = (sα cβ, sβ, −cα cβ)`: the unit vector along a rope segment.
@@ -221,7 +229,12 @@ pub(crate) fn kinematics(state: &HookState, d: f64) -> Bodies {
 
 /// Mass matrix `M(q)` and bias `h(q, q̇)` of the hook model.
 pub fn mass_matrix_and_bias(params: &CraneParams, state: &HookState) -> (Mat7, Vec7) {
-    let bodies = kinematics(state, params.rigging_length);
+    mass_matrix_and_bias_of(params, state, &kinematics(state, params.rigging_length))
+}
+
+/// [`mass_matrix_and_bias`] from the bodies' kinematics at the state.
+#[inline]
+pub(crate) fn mass_matrix_and_bias_of(params: &CraneParams, state: &HookState, bodies: &Bodies) -> (Mat7, Vec7) {
     let gravity = Vector3::new(0.0, 0.0, params.gravity);
     let (m_h, m_p) = (params.hook_mass, params.payload_mass);
     let (jh, jp) = (&bodies.hook.jacobian, &bodies.payload.jacobian);
@@ -265,10 +278,11 @@ pub fn accelerations(params: &CraneParams, kinds: [DriveKind; 3], state: &HookSt
         let swing = kinematic_swing(params, state, u, forces);
         return Vec7::from([u[0], u[1], u[2], swing[0], swing[1], swing[2], swing[3]]);
     }
-    let (mass, bias) = mass_matrix_and_bias(params, state);
+    let bodies = kinematics(state, params.rigging_length);
+    let (mass, bias) = mass_matrix_and_bias_of(params, state, &bodies);
     let mut rhs = damping_forces(params, &state.qd) - bias;
     if let Some(forces) = forces {
-        rhs += generalised_forces(&kinematics(state, params.rigging_length), forces);
+        rhs += generalised_forces(&bodies, forces);
     }
     let mut prescribed = [None; 7];
     for axis in 0..3 {
