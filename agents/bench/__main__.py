@@ -4,10 +4,13 @@ First the raw Rust batch of the three models side by side
 (``env/examples/throughput.rs``): ``polar_crane`` (force drives),
 ``polar_crane_kinematic``, the kinematic preset with the hook option
 (a 10 t hook block on 4 m of rigging at 3 substeps, ``HOOK``) and the
-kinematic single pendulum at those 3 substeps, in alternating runs whose
-medians are printed with their ratios to the kinematic single pendulum (the
-hook option's also to the single pendulum at its substeps: the cost of the
-model apart from that of the finer step it needs).
+kinematic single pendulum at those 3 substeps, and the ``hook`` suite's
+config as the evaluation runs it (``polar_crane`` with the suite's hook
+block, rigging and payload ranges at its 2 substeps), in alternating runs
+whose medians are printed with their ratios to the kinematic single pendulum
+(the hook option's also to the single pendulum at its substeps: the cost of
+the model apart from that of the finer step it needs; the hook suite's to
+``polar_crane``).
 Then, per preset, rows: batch sizes 1, 16, 256, 1024, 4096 and 1 or 2 threads. Columns: the raw
 Rust batch (``env/examples/throughput.rs``: the loop in Rust, no Python),
 ``CraneVecEnv`` (SB3) and ``CraneVectorEnv`` (gymnasium) through Python, the
@@ -22,10 +25,12 @@ Usage: ``python -m agents.bench [--sizes 1 16 ...] [--seconds 0.5] [--raw-only]`
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import platform
 import statistics
 import time
+from typing import Any
 
 import numpy as np
 from gymnasium.envs.classic_control.cartpole import CartPoleVectorEnv
@@ -34,18 +39,36 @@ import cranegym
 from agents.bench.numpy_crane import NumpyCraneBatch
 from agents.bench.raw import build, fmt, steps_per_second
 from cranegym import CraneVecEnv, CraneVectorEnv
+from cranegym.evaluation.scenarios import suite_definition
 
 # The hook option of issue 15's speed target: a 10 t hook block on 4 m of
 # rigging, with the 3 RK4 substeps per 0.1 s step that the config requires to
 # resolve the hook block's fast swing (0.49 s at the shortest rope).
 HOOK_SUBSTEPS = "sim.substeps = 3"
 HOOK = f"crane.hook_mass = 1.0e4\ncrane.rigging_length = 4.0\n{HOOK_SUBSTEPS}"
-# The side-by-side models: label, preset, overrides.
+
+
+def toml_text(table: dict[str, Any], prefix: str = "") -> str:
+    """``table`` as TOML dotted keys, the form the throughput example's
+    overrides take (numbers, strings and lists of them are all a suite holds)."""
+    lines = []
+    for key, value in table.items():
+        if isinstance(value, dict):
+            lines.append(toml_text(value, f"{prefix}{key}."))
+        else:
+            lines.append(f"{prefix}{key} = {json.dumps(value)}")
+    return "\n".join(lines)
+
+
+HOOK_SUITE = suite_definition("hook")
+# The side-by-side models: label, preset, overrides, and a rough rate
+# [steps/s, one thread] that sizes each run to about its share of time.
 MODELS = [
-    ("polar_crane", "polar_crane", None),
-    ("polar_crane_kinematic", "polar_crane_kinematic", None),
-    ("kinematic + hook", "polar_crane_kinematic", HOOK),
-    ("kinematic, 3 substeps", "polar_crane_kinematic", HOOK_SUBSTEPS),
+    ("polar_crane", "polar_crane", None, 1.5e6),
+    ("polar_crane_kinematic", "polar_crane_kinematic", None, 4e6),
+    ("kinematic + hook", "polar_crane_kinematic", HOOK, 1e6),
+    ("kinematic, 3 substeps", "polar_crane_kinematic", HOOK_SUBSTEPS, 2e6),
+    ("hook suite", HOOK_SUITE["config"], toml_text(HOOK_SUITE["overrides"]), 4e5),
 ]
 
 
@@ -62,8 +85,9 @@ def timed(step, batch: int, seconds: float) -> float:
             return calls * batch / elapsed
 
 
-def raw_rust(preset: str, n: int, threads: int, seconds: float, overrides: str | None = None, kinematic_rate: float = 4e6) -> float:
-    return steps_per_second(preset, n, threads, max(20, int(seconds * kinematic_rate / n)), overrides)
+def raw_rust(preset: str, n: int, threads: int, seconds: float, overrides: str | None = None, rate: float = 4e6) -> float:
+    """The raw batch's steps/s over a run of about ``seconds`` at ``rate`` steps/s."""
+    return steps_per_second(preset, n, threads, max(20, int(seconds * rate / n)), overrides)
 
 
 def side_by_side(sizes: list[int], threads: list[int], seconds: float, repeats: int) -> None:
@@ -72,19 +96,26 @@ def side_by_side(sizes: list[int], threads: list[int], seconds: float, repeats: 
     them alike); medians, and ratios to the kinematic single pendulum (the
     hook option's also at its substeps)."""
     print(f"### raw Rust batch, side by side (medians of {repeats} alternating runs of {seconds} s)\n")
-    labels = [label for label, _, _ in MODELS]
-    print("| n | threads | " + " | ".join(labels) + " | force / kinematic | hook / kinematic | hook / kinematic at 3 substeps |")
-    print("|---:|---:|" + "---:|" * (len(labels) + 3))
+    labels = [label for label, *_ in MODELS]
+    print(
+        "| n | threads | "
+        + " | ".join(labels)
+        + " | force / kinematic | hook / kinematic | hook / kinematic at 3 substeps | hook suite / polar_crane |"
+    )
+    print("|---:|---:|" + "---:|" * (len(labels) + 4))
     for n in sizes:
         for t in threads:
             runs: dict[str, list[float]] = {label: [] for label in labels}
             for _ in range(repeats):
-                for label, preset, overrides in MODELS:
-                    runs[label].append(raw_rust(preset, n, t, seconds, overrides))
+                for label, preset, overrides, rate in MODELS:
+                    runs[label].append(raw_rust(preset, n, t, seconds, overrides, rate))
             median = {label: statistics.median(rates) for label, rates in runs.items()}
             single, hook = median["polar_crane_kinematic"], median["kinematic + hook"]
             cells = " | ".join(fmt(median[label]) for label in labels)
-            ratios = f"{median['polar_crane'] / single:.2f} | {hook / single:.2f} | {hook / median['kinematic, 3 substeps']:.2f}"
+            ratios = (
+                f"{median['polar_crane'] / single:.2f} | {hook / single:.2f} | {hook / median['kinematic, 3 substeps']:.2f} | "
+                f"{median['hook suite'] / median['polar_crane']:.2f}"
+            )
             print(f"| {n} | {t} | {cells} | {ratios} |", flush=True)
     print()
 
