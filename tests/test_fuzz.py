@@ -135,7 +135,7 @@ def hook_sections(masses, lengths):
                 optional={
                     "hook_mass": hook_distributions(masses),
                     "rigging_length": hook_distributions(lengths),
-                    # The hook suite's payloads, light enough for a hook block's fast swing at 2-10 substeps.
+                    # The hook suite's payloads, and a fixed one.
                     "payload_mass": st.sampled_from([{"uniform": [5.0e3, 3.0e4]}, 1.0e4]),
                 },
             ),

@@ -93,7 +93,7 @@ KAIMAL = {"mean_speed": 5.0, "spectrum": "kaimal"}
         ),
         ({"randomize": {"hook_mass": {"uniform": [-5.0, 1.0e3]}}}, "randomize.hook_mass (as crane.hook_mass)", "-5", "a mass >= 0 kg"),
         (
-            {"crane": {"hook_mass": 1.0e3, "rigging_length": 1.0}},
+            {"crane": {"hook_mass": 1.0e3, "rigging_length": 1.0e-7}},
             "sim.dt",
             "0.1",
             "RK4 needs 10 substeps per period of the hook block's fast swing",

@@ -39,20 +39,23 @@ def test_numpy_reference_matches_the_rust_batch(preset):
     assert alive.sum() >= n // 2
 
 
+@pytest.mark.parametrize("substeps", [1, 5])
 @pytest.mark.parametrize(
     "drive",
     [["kinematic"] * 3, ["force", "force", "kinematic"], ["kinematic", "force", "force"]],
     ids=["kinematic", "force", "mixed"],
 )
-def test_numpy_hook_model_matches_the_rust_simulation(drive):
+def test_numpy_hook_model_matches_the_rust_simulation(drive, substeps):
     # The double pendulum (hook block and rigging) from Lagrange's equations in
-    # numpy against the Rust Jacobian construction, to 1e-9 rad.
+    # numpy against the Rust Jacobian construction, to 1e-9 rad, at the
+    # substeps of the fast swing's rule (each side its own: numpy's from the
+    # eigenvalues of the linearised model, Rust's from the closed form).
     from agents.bench.numpy_crane import simulate_hook
 
     params = {**cranegym.load_config("polar_crane")["crane"], "hook_mass": 1.2e4, "rigging_length": 3.5, "swing_damping": 2.0e3}
-    q0 = np.array([0.2, 6.0, 12.0, 0.08, -0.05, 0.15, 0.03])
+    q0 = np.array([0.2, 6.0, 6.0, 0.08, -0.05, 0.15, 0.03])
     qd0 = np.array([0.004, 0.05, -0.02, 0.01, 0.02, -0.03, 0.05])
-    steps, dt, substeps = 300, 0.1, 5
+    steps, dt = 300, 0.1
     inputs = np.zeros((steps, 3))
     weight = (params["payload_mass"] + params["hook_mass"]) * params["gravity"]
     for axis, kind in enumerate(drive):
@@ -63,7 +66,10 @@ def test_numpy_hook_model_matches_the_rust_simulation(drive):
     if drive[2] == "force":
         inputs[:, 2] -= weight  # the hoist holds the payload and the hook block
     rust = cranegym.simulate(params, list(q0), list(qd0), inputs, dt, drive, substeps)
-    reference = simulate_hook(params, drive, q0, qd0, inputs, dt, substeps)
+    reference, counts = simulate_hook(params, drive, q0, qd0, inputs, dt, substeps)
+    # One substep asked: the rule takes 2 below a 6.39 m rope (the fast
+    # swing's period under 1 s) and 1 above, where the hoist takes the rope.
+    assert set(counts) == ({1, 2} if substeps == 1 else {5})
     assert rust.shape == (steps + 1, 14)
     np.testing.assert_allclose(rust[:, 3:7], reference[:, 3:7], rtol=0, atol=1e-9)
     np.testing.assert_allclose(rust, reference, rtol=1e-9, atol=1e-9)

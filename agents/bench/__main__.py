@@ -1,16 +1,15 @@
 """Env-steps per second, side by side in one run (``make bench``).
 
-First the raw Rust batch of the three models side by side
+First the raw Rust batch of the models side by side
 (``env/examples/throughput.rs``): ``polar_crane`` (force drives),
 ``polar_crane_kinematic``, the kinematic preset with the hook option
-(a 10 t hook block on 4 m of rigging at 3 substeps, ``HOOK``) and the
-kinematic single pendulum at those 3 substeps, and the ``hook`` suite's
+(a 10 t hook block on 4 m of rigging, ``HOOK``), and the ``hook`` suite's
 config as the evaluation runs it (``polar_crane`` with the suite's hook
-block, rigging and payload ranges at its 2 substeps), in alternating runs
-whose medians are printed with their ratios to the kinematic single pendulum
-(the hook option's also to the single pendulum at its substeps: the cost of
-the model apart from that of the finer step it needs; the hook suite's to
-``polar_crane``).
+block, rigging and payload ranges), in alternating runs whose medians are
+printed with their ratios: the force preset's and the hook option's to the
+kinematic single pendulum, the hook suite's to ``polar_crane``. The hook
+model takes the RK4 substeps its fast swing needs at each step's rope
+(``docs/model.md``, "Hook block and rigging").
 Then, per preset, rows: batch sizes 1, 16, 256, 1024, 4096 and 1 or 2 threads. Columns: the raw
 Rust batch (``env/examples/throughput.rs``: the loop in Rust, no Python),
 ``CraneVecEnv`` (SB3) and ``CraneVectorEnv`` (gymnasium) through Python, the
@@ -42,10 +41,10 @@ from cranegym import CraneVecEnv, CraneVectorEnv
 from cranegym.evaluation.scenarios import suite_definition
 
 # The hook option of issue 15's speed target: a 10 t hook block on 4 m of
-# rigging, with the 3 RK4 substeps per 0.1 s step that the config requires to
-# resolve the hook block's fast swing (0.49 s at the shortest rope).
-HOOK_SUBSTEPS = "sim.substeps = 3"
-HOOK = f"crane.hook_mass = 1.0e4\ncrane.rigging_length = 4.0\n{HOOK_SUBSTEPS}"
+# rigging under the preset's 20-217 t payloads (a fast swing of 0.49 s at
+# the shortest rope under 217 t: 3 RK4 substeps per 0.1 s step there, 1-2
+# on most ropes and payloads).
+HOOK = "crane.hook_mass = 1.0e4\ncrane.rigging_length = 4.0"
 
 
 def toml_text(table: dict[str, Any], prefix: str = "") -> str:
@@ -66,9 +65,8 @@ HOOK_SUITE = suite_definition("hook")
 MODELS = [
     ("polar_crane", "polar_crane", None, 1.5e6),
     ("polar_crane_kinematic", "polar_crane_kinematic", None, 4e6),
-    ("kinematic + hook", "polar_crane_kinematic", HOOK, 1e6),
-    ("kinematic, 3 substeps", "polar_crane_kinematic", HOOK_SUBSTEPS, 2e6),
-    ("hook suite", HOOK_SUITE["config"], toml_text(HOOK_SUITE["overrides"]), 4e5),
+    ("kinematic + hook", "polar_crane_kinematic", HOOK, 1.5e6),
+    ("hook suite", HOOK_SUITE["config"], toml_text(HOOK_SUITE["overrides"]), 8e5),
 ]
 
 
@@ -93,16 +91,11 @@ def raw_rust(preset: str, n: int, threads: int, seconds: float, overrides: str |
 def side_by_side(sizes: list[int], threads: list[int], seconds: float, repeats: int) -> None:
     """The raw batch of every model in ``MODELS``, the models taking turns in
     each of ``repeats`` rounds (so that the machine's load drifts over all of
-    them alike); medians, and ratios to the kinematic single pendulum (the
-    hook option's also at its substeps)."""
+    them alike); medians, and their ratios."""
     print(f"### raw Rust batch, side by side (medians of {repeats} alternating runs of {seconds} s)\n")
     labels = [label for label, *_ in MODELS]
-    print(
-        "| n | threads | "
-        + " | ".join(labels)
-        + " | force / kinematic | hook / kinematic | hook / kinematic at 3 substeps | hook suite / polar_crane |"
-    )
-    print("|---:|---:|" + "---:|" * (len(labels) + 4))
+    print("| n | threads | " + " | ".join(labels) + " | force / kinematic | hook / kinematic | hook suite / polar_crane |")
+    print("|---:|---:|" + "---:|" * (len(labels) + 3))
     for n in sizes:
         for t in threads:
             runs: dict[str, list[float]] = {label: [] for label in labels}
@@ -112,10 +105,7 @@ def side_by_side(sizes: list[int], threads: list[int], seconds: float, repeats: 
             median = {label: statistics.median(rates) for label, rates in runs.items()}
             single, hook = median["polar_crane_kinematic"], median["kinematic + hook"]
             cells = " | ".join(fmt(median[label]) for label in labels)
-            ratios = (
-                f"{median['polar_crane'] / single:.2f} | {hook / single:.2f} | {hook / median['kinematic, 3 substeps']:.2f} | "
-                f"{median['hook suite'] / median['polar_crane']:.2f}"
-            )
+            ratios = f"{median['polar_crane'] / single:.2f} | {hook / single:.2f} | {median['hook suite'] / median['polar_crane']:.2f}"
             print(f"| {n} | {t} | {cells} | {ratios} |", flush=True)
     print()
 

@@ -452,23 +452,40 @@ def hook_accelerations(p: dict[str, float], kinds: list[str], q: np.ndarray, qd:
     return qdd
 
 
+def hook_substeps(p: dict[str, float], rope: float, dt: float, fewest: int) -> int:
+    """RK4 substeps of a control period ``dt`` that give the hook block's fast
+    swing at ``rope`` 10 per period, at least ``fewest`` (``docs/model.md``):
+    its frequency from the eigenvalues of ``M⁻¹ K``, the double pendulum's
+    mass and stiffness matrices on a fixed support."""
+    mh, mp, d, g = p["hook_mass"], p["payload_mass"], p["rigging_length"], p["gravity"]
+    m = mh + mp
+    mass = np.array([[m * rope**2, mp * rope * d], [mp * rope * d, mp * d**2]])
+    stiffness = np.diag([m * g * rope, mp * g * d])
+    fast = np.sqrt(np.linalg.eigvals(np.linalg.solve(mass, stiffness)).real.max())
+    return max(fewest, int(np.ceil(dt * fast * 10 / (2 * np.pi))))
+
+
 def simulate_hook(
     p: dict[str, float], kinds: list[str], q0: np.ndarray, qd0: np.ndarray, inputs: np.ndarray, dt: float, substeps: int
-) -> np.ndarray:
-    """Open-loop RK4 of the hook model with inputs held per interval, rows ``(q, q̇)`` (T + 1, 14), no end stops."""
+) -> tuple[np.ndarray, list[int]]:
+    """Open-loop RK4 of the hook model with inputs held per interval: rows
+    ``(q, q̇)`` (T + 1, 14), no end stops, and each interval's substeps (at
+    least ``substeps``, :func:`hook_substeps` at the interval's shortest rope)."""
     y = np.concatenate([q0, qd0]).astype(float)
-    rows = [y.copy()]
-    h = dt / substeps
+    rows, counts = [y.copy()], []
 
     def f(y, u):
         return np.concatenate([y[7:], hook_accelerations(p, kinds, y[:7], y[7:], u)])
 
     for u in np.asarray(inputs, dtype=float):
-        for _ in range(substeps):
+        rope = max(y[2] + min(y[9], 0.0) * dt, p["rope_min"])
+        counts.append(hook_substeps(p, rope, dt, substeps))
+        h = dt / counts[-1]
+        for _ in range(counts[-1]):
             k1 = f(y, u)
             k2 = f(y + 0.5 * h * k1, u)
             k3 = f(y + 0.5 * h * k2, u)
             k4 = f(y + h * k3, u)
             y = y + (k1 + 2 * (k2 + k3) + k4) * (h / 6)
         rows.append(y.copy())
-    return np.array(rows)
+    return np.array(rows), counts

@@ -1,7 +1,7 @@
 //! Raw batch throughput: `cargo run --release -p cranegym-env --example
 //! throughput -- [preset] [num_envs] [threads] [steps] [overrides]`, the
 //! overrides a TOML text, e.g. the hook option of `make bench`:
-//! `$'crane.hook_mass = 1.0e4\ncrane.rigging_length = 4.0\nsim.substeps = 3'`.
+//! `$'crane.hook_mass = 1.0e4\ncrane.rigging_length = 4.0'`.
 
 use std::time::Instant;
 

@@ -1,7 +1,10 @@
 //! Fixed-step RK4 and the guards applied after every substep.
 //!
-//! The step is fixed (not adaptive) so that every controller sees the same
-//! discretisation (`docs/model.md`, "Integration and guards"). End stops and rope limits are applied after
+//! The substep is not error-adaptive: its count per control period is a
+//! function of the config and the step's start state alone (`sim.substeps`,
+//! raised where the hook block's fast swing needs more, [`Mechanics::substeps`]),
+//! so that every controller sees the same discretisation of the same states
+//! (`docs/model.md`, "Integration and guards"). End stops and rope limits are applied after
 //! each substep as perfectly inelastic stops of the driven axis; the impulse
 //! acts on that axis only, so the generalised momentum of every free
 //! coordinate (the swing, and force-driven axes) is conserved through the
@@ -89,6 +92,11 @@ pub trait Mechanics: Copy + std::fmt::Debug {
     fn stops(&mut self, params: &CraneParams, kinds: [DriveKind; 3]) -> StopEvents;
     /// Checks that the state is finite and inside the model's domain.
     fn check_domain(&self) -> Result<(), Fault>;
+    /// RK4 substeps for a control period `dt` from this state: `fewest` (the
+    /// config's `sim.substeps`) for the single pendulum, whose swing the
+    /// config's validation resolves at the shortest rope; for the hook model
+    /// as many more as its fast swing needs ([`hook::substeps`]).
+    fn substeps(&self, params: &CraneParams, dt: f64, fewest: usize) -> usize;
     /// The state as a row of `simulate`'s output.
     fn row(&self) -> Self::Row;
 }
@@ -124,7 +132,8 @@ pub(crate) trait Advance: Mechanics + Linear {
 /// differ).
 macro_rules! mechanics {
     ($state:ident, len: $len:literal, accelerations: $accelerations:path,
-     trig: $trig:ty = $trig_of:expr, with: $with:path, mass: $mass:path, swing: [$($swing:expr),+]) => {
+     trig: $trig:ty = $trig_of:expr, with: $with:path, mass: $mass:path, swing: [$($swing:expr),+],
+     substeps: $substeps:expr) => {
         impl Mechanics for $state {
             const LEN: usize = $len;
             type Row = [f64; $len];
@@ -148,6 +157,11 @@ macro_rules! mechanics {
             #[inline(always)]
             fn check_domain(&self) -> Result<(), Fault> {
                 check_coordinates(&self.q, &self.qd, &[$($swing),+])
+            }
+
+            #[inline(always)]
+            fn substeps(&self, params: &CraneParams, dt: f64, fewest: usize) -> usize {
+                $substeps(params, self, dt, fewest)
             }
 
             fn row(&self) -> [f64; $len] {
@@ -191,14 +205,17 @@ macro_rules! mechanics {
 }
 
 mechanics!(CraneState, len: 10, accelerations: dynamics::accelerations_under,
-    trig: SwingTrig = CraneState::swing_trig, with: dynamics::accelerations_under_with, mass: dynamics::mass_matrix_and_bias, swing: [BETA]);
+    trig: SwingTrig = CraneState::swing_trig, with: dynamics::accelerations_under_with, mass: dynamics::mass_matrix_and_bias, swing: [BETA],
+    substeps: |_: &CraneParams, _: &CraneState, _: f64, fewest: usize| fewest);
 mechanics!(HookState, len: 14, accelerations: hook::accelerations,
-    trig: () = |_: &HookState| (), with: hook::accelerations_with, mass: hook::mass_matrix_and_bias, swing: [BETA, BETA2]);
+    trig: () = |_: &HookState| (), with: hook::accelerations_with, mass: hook::mass_matrix_and_bias, swing: [BETA, BETA2],
+    substeps: hook::substeps);
 
-/// Integrates one control period `dt` in `substeps` RK4 substeps of
-/// `ẏ = rates(y)` and applies the stops and the domain check after each
-/// substep: the one substep loop of the open-loop simulation, the kinematic
-/// env step and the closed loop of force drives.
+/// Integrates one control period `dt` in RK4 substeps of `ẏ = rates(y)`,
+/// at least `fewest` and as many as the start state needs
+/// ([`Mechanics::substeps`]), and applies the stops and the domain check
+/// after each substep: the one substep loop of the open-loop simulation,
+/// the kinematic env step and the closed loop of force drives.
 ///
 /// `y` is the mechanical state `M` itself, or `M` with the force drives'
 /// states (integrated alongside and left to `rates`); `(read, write)` get
@@ -210,11 +227,12 @@ pub(crate) fn advance<M: Mechanics, Y: Linear, T>(
     params: &CraneParams,
     kinds: [DriveKind; 3],
     y: &mut Y,
-    (dt, substeps): (f64, usize),
+    (dt, fewest): (f64, usize),
     mut start: Option<&T>,
     rates: impl Fn(&Y, Option<&T>) -> Y,
     (read, write): (impl Fn(&Y) -> M, impl Fn(&M, &mut Y)),
 ) -> Result<StopEvents, Fault> {
+    let substeps = read(y).substeps(params, dt, fewest);
     let h = dt / substeps as f64;
     let mut events = StopEvents::default();
     for _ in 0..substeps {
@@ -233,13 +251,14 @@ pub(crate) fn advance<M: Mechanics, Y: Linear, T>(
 /// that may depend on the state (a kinematic drive's acceleration depends on
 /// the axis speed, the drag on the bodies' velocities; `forces` is told the
 /// state's trigonometry, which the stage computes once for both); `start`
-/// is the start state's trigonometry, if the caller has it.
+/// is the start state's trigonometry, if the caller has it; `period` is
+/// `(dt, fewest substeps)`, as in [`advance`].
 #[inline]
 pub(crate) fn advance_mechanics<M: Advance>(
     params: &CraneParams,
     kinds: [DriveKind; 3],
     state: &mut M,
-    (dt, substeps): (f64, usize),
+    period: (f64, usize),
     start: Option<&M::Trig>,
     inputs: impl Fn(&M) -> [f64; 3],
     forces: impl Fn(&M, &M::Trig) -> Option<BodyForces>,
@@ -255,7 +274,7 @@ pub(crate) fn advance_mechanics<M: Advance>(
         let trig = known.copied().unwrap_or_else(|| s.trig());
         s.derivative_with(&trig, params, kinds, inputs(s), forces(s, &trig).as_ref())
     };
-    advance(params, kinds, state, (dt, substeps), start, rates, (|s: &M| *s, |crane: &M, s: &mut M| *s = *crane))
+    advance(params, kinds, state, period, start, rates, (|s: &M| *s, |crane: &M, s: &mut M| *s = *crane))
 }
 
 /// Integrates the mechanics and the force drives' states `drives` together

@@ -31,9 +31,13 @@ pub const MAX_SUBSTEPS: usize = 1000;
 /// dynamics the agent is meant to control.
 pub const MAX_DT: f64 = 1.0;
 
-/// Fewest RK4 substeps per swing period of the shortest rope: below this RK4
-/// leaves the pendulum's domain of accuracy (its phase error per period
-/// grows past 1e-3 rad) and returns finite but wrong states.
+/// Fewest RK4 substeps per period of the fastest swing (the pendulum's at
+/// the shortest rope; the hook block's fast swing at the step's rope). At
+/// 10, RK4 loses 7e-3 rad of phase and 0.4 % of amplitude per period of
+/// that swing (`arg R(iθ) − θ` and `1 − |R(iθ)|` of its stability function
+/// `R` over a period, `θ = 2π/10`), growing as `θ⁴` and `θ⁵` below: finite
+/// but wrong states. The swings the task reads are slower, and stay within
+/// 1e-4 rad of a converged solution (`env/tests/suite/convergence.rs`).
 pub const MIN_SUBSTEPS_PER_SWING: f64 = 10.0;
 
 /// Most control steps of one episode (`task.time_limit / sim.dt`): 10^7
@@ -85,22 +89,24 @@ pub(crate) fn validate_step(dt: f64, substeps: usize) -> Result<()> {
 /// period); the error blames `dt`, the value to change.
 pub(crate) fn validate_resolution(dt: f64, substeps: usize, rope_min: f64, gravity: f64) -> Result<()> {
     let period = 2.0 * std::f64::consts::PI * (rope_min / gravity).sqrt();
-    check_resolves(dt, substeps, period, || format!("swing period ({period:.3} s at rope_min = {rope_min} m)"))
+    check_resolves(dt, substeps, period, "raise substeps or lower dt", || {
+        format!("swing period ({period:.3} s at rope_min = {rope_min} m)")
+    })
 }
 
 /// Checks that `substeps` RK4 substeps per control period `dt` resolve a
 /// motion of period `period` [s] ([`MIN_SUBSTEPS_PER_SWING`] substeps per
 /// period); `motion()` names it and its period in the error, which blames
-/// `dt`. Shared by the single pendulum's swing and the hook model's fast mode.
-pub(crate) fn check_resolves(dt: f64, substeps: usize, period: f64, motion: impl FnOnce() -> String) -> Result<()> {
+/// `dt` and ends with `remedy`. Shared by the single pendulum's swing and
+/// the hook model's fast mode.
+pub(crate) fn check_resolves(dt: f64, substeps: usize, period: f64, remedy: &str, motion: impl FnOnce() -> String) -> Result<()> {
     let longest = period / MIN_SUBSTEPS_PER_SWING * substeps as f64;
     if dt > longest {
         return Err(CraneError::invalid(
             "dt",
             dt,
             format!(
-                "a control period <= {longest:.4} s at {substeps} substep(s): RK4 needs {MIN_SUBSTEPS_PER_SWING} substeps per {}; \
-                 raise substeps or lower dt",
+                "a control period <= {longest:.4} s at {substeps} substep(s): RK4 needs {MIN_SUBSTEPS_PER_SWING} substeps per {}; {remedy}",
                 motion()
             ),
         ));

@@ -234,14 +234,17 @@ impl CraneParams {
             .then(|| pendulum_frequencies(self.hook_mass, self.payload_mass, self.rope_min, self.rigging_length, self.gravity).1)
     }
 
-    /// Checks that the RK4 substep resolves the hook model's fast mode at
-    /// the shortest rope, as [`crate::limits::validate_resolution`] does for
-    /// the single pendulum ([`crate::limits::MIN_SUBSTEPS_PER_SWING`] substeps per period);
-    /// the error blames `dt`.
-    pub(crate) fn validate_hook_resolution(&self, dt: f64, substeps: usize) -> Result<()> {
+    /// Checks that the hook model can resolve its fast mode at the shortest
+    /// rope within [`crate::limits::MAX_SUBSTEPS`] substeps per control
+    /// period `dt` (the step takes as many as it needs,
+    /// [`crate::dynamics::hook`]'s `substeps`, with
+    /// [`crate::limits::MIN_SUBSTEPS_PER_SWING`] per period as for the single
+    /// pendulum); the error blames `dt`.
+    pub(crate) fn validate_hook_resolution(&self, dt: f64) -> Result<()> {
         let Some(omega) = self.fastest_hook_mode() else { return Ok(()) };
         let period = std::f64::consts::TAU / omega;
-        crate::limits::check_resolves(dt, substeps, period, || {
+        let remedy = "lower dt (the hook model takes up to limits::MAX_SUBSTEPS substeps where its fast swing needs them)";
+        crate::limits::check_resolves(dt, crate::limits::MAX_SUBSTEPS, period, remedy, || {
             format!(
                 "period of the hook block's fast swing ({period:.3} s at rope_min = {} m, rigging_length = {} m, hook_mass = {} kg, \
                  payload_mass = {} kg)",

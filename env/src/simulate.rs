@@ -51,7 +51,7 @@ impl<M: Initial> Simulation<M> {
         params.validate()?;
         validate_step(dt, substeps)?;
         validate_resolution(dt, substeps, params.rope_min, params.gravity)?;
-        params.validate_hook_resolution(dt, substeps)?;
+        params.validate_hook_resolution(dt)?;
         initial.validate(params)?;
         Ok(Self { params: *params, kinds, state: initial, dt, substeps, steps: 0 })
     }

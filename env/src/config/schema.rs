@@ -31,7 +31,10 @@ pub struct SimConfig {
     pub dt: f64,
     /// RK4 substeps per control period. Default [`DEFAULT_SUBSTEPS`] (1):
     /// the swing error stays below 1e-4 rad over 120 s on the polar crane
-    /// (3.6e-5 rad measured by `env/tests/suite/convergence.rs`).
+    /// (3.6e-5 rad measured by `env/tests/suite/convergence.rs`). With
+    /// rigging the fewest: the hook model takes as many more as its fast
+    /// swing needs at the step's rope (`docs/model.md`, "Hook block and
+    /// rigging").
     pub substeps: usize,
 }
 
@@ -42,7 +45,7 @@ impl Default for SimConfig {
 }
 
 impl SimConfig {
-    /// The RK4 step `dt / substeps` [s].
+    /// The RK4 step `dt / substeps` [s] (the hook model's longest).
     pub fn substep(&self) -> f64 {
         self.dt / self.substeps as f64
     }

@@ -63,7 +63,7 @@ impl EnvConfig {
             (self.support("hook_mass").0, self.support("payload_mass").1, self.support("rigging_length").0);
         if fastest.hook_mass > 0.0 {
             // (A massless hook under rigging is refused by name below.)
-            fastest.validate_hook_resolution(self.sim.dt, self.sim.substeps).map_err(|e| prefix(e, "sim."))?;
+            fastest.validate_hook_resolution(self.sim.dt).map_err(|e| prefix(e, "sim."))?;
         }
         self.validate_drives()?;
         self.validate_task()?;

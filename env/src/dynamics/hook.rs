@@ -370,6 +370,27 @@ pub fn kinematic_swing(params: &CraneParams, state: &HookState, u: [f64; 3], for
     [x1[0], x1[1], x2[0], x2[1]]
 }
 
+/// RK4 substeps for a control period `dt` from `state`: at least `fewest`,
+/// and enough for [`crate::limits::MIN_SUBSTEPS_PER_SWING`] per period of
+/// the hook block's fast swing at the shortest rope of the period (the
+/// start's, less the hoist's travel at its start rate), at most
+/// [`crate::limits::MAX_SUBSTEPS`]. `params` are the episode's own: a
+/// fixed count must resolve the fastest corner of the randomization (the
+/// heaviest payload on the lightest hook and shortest rigging) at
+/// `rope_min` in every step of every episode, while most draws swing
+/// slower, and the fast swing is 1.3–2 times slower at a 30 m rope than at
+/// 2 m; the accuracy rule is the single pendulum's, where it is needed.
+/// Deterministic: a function of the parameters and the start state,
+/// whatever the threads. A state outside the domain (NaN) keeps `fewest`
+/// (its step faults).
+#[inline]
+pub(crate) fn substeps(params: &CraneParams, state: &HookState, dt: f64, fewest: usize) -> usize {
+    let rope = (state.q[L] + state.qd[L].min(0.0) * dt).max(params.rope_min);
+    let (_, fast) = pendulum_frequencies(params.hook_mass, params.payload_mass, rope, params.rigging_length, params.gravity);
+    let needed = (dt * fast * crate::limits::MIN_SUBSTEPS_PER_SWING / std::f64::consts::TAU).ceil();
+    if needed > fewest as f64 { (needed as usize).min(crate::limits::MAX_SUBSTEPS) } else { fewest }
+}
+
 /// Total mechanical energy `T + V` [J], `V = g (m_h Z_h + m_p Z_p)` (zero at
 /// the suspension height).
 pub fn energy(params: &CraneParams, state: &HookState) -> f64 {

@@ -504,9 +504,7 @@ fn single_generalised(state: &CraneState, force: &Vector3<f64>) -> Vec5 {
 
 /// The kinematic polar crane with a 10 t hook block and 3 m of rigging.
 fn hook_config(extra: &str) -> cranegym_env::ValidConfig {
-    // Three substeps: the hook block's fast swing (0.46 s at the 2 m rope
-    // under the heaviest, 217 t payload) needs them at dt = 0.1 s.
-    let text = format!("[sim]\nsubsteps = 3\n[crane]\nhook_mass = 1.0e4\nrigging_length = 3.0\n{extra}");
+    let text = format!("[crane]\nhook_mass = 1.0e4\nrigging_length = 3.0\n{extra}");
     cranegym_env::EnvConfig::load("polar_crane_kinematic", Some(text.parse().expect("toml"))).expect("hook config")
 }
 
@@ -581,7 +579,7 @@ fn rigging_randomized_across_zero_is_refused() {
     let err = cranegym_env::EnvConfig::load("polar_crane_kinematic", Some(text.parse().expect("toml"))).expect_err("refused");
     let message = err.to_string();
     assert!(message.contains("randomize.rigging_length") && message.contains("all > 0"), "{message}");
-    let text = "[sim]\nsubsteps = 3\n[crane]\nhook_mass = 1.0e4\n[randomize]\nrigging_length = { uniform = [1.0, 4.0] }\n";
+    let text = "[crane]\nhook_mass = 1.0e4\n[randomize]\nrigging_length = { uniform = [1.0, 4.0] }\n";
     let config = cranegym_env::EnvConfig::load("polar_crane_kinematic", Some(text.parse().expect("toml"))).expect("randomized rigging");
     let plain = cranegym_env::EnvConfig::load("polar_crane_kinematic", None).expect("config");
     assert_eq!(cranegym_env::observation_size(&config), cranegym_env::observation_size(&plain) + 4);
@@ -615,25 +613,66 @@ fn a_hook_snapshot_restores_the_payloads_swing() {
     }
 }
 
-/// The step must resolve the hook block's fast swing at the shortest rope
-/// (10 RK4 substeps per period, as for the single pendulum): the error
-/// names `dt`, the bound and the parameters that set it.
+/// The hook model takes the RK4 substeps its fast swing needs at the
+/// step's rope (10 per period, the single pendulum's rule), and at least
+/// `sim.substeps`: a step asked for one substep is, bit for bit, the step
+/// at the count the rule gives. A config whose fastest corner would need
+/// more than `limits::MAX_SUBSTEPS` is refused, naming `dt`, the bound and
+/// the parameters that set it.
 #[test]
-fn the_step_must_resolve_the_hook_blocks_fast_swing() {
-    let (_, fast) = hook::pendulum_frequencies(1.0e4, 1.0e5, 2.0, 3.0, 9.81);
-    let period = 2.0 * PI / fast;
-    assert!((period - 0.67).abs() < 0.01, "{period}");
-    let text = "[crane]\nhook_mass = 1.0e4\nrigging_length = 3.0\n";
-    let err = cranegym_env::EnvConfig::load("polar_crane_kinematic", Some(text.parse().expect("toml"))).expect_err("one substep");
-    let message = err.to_string();
-    assert!(message.contains("sim.dt") && message.contains("fast swing") && message.contains("rigging_length = 3"), "{message}");
-    // A lighter hook on randomized rigging: the corner that swings fastest.
-    let text = "[sim]\nsubsteps = 3\n[crane]\nhook_mass = 1.0e4\n[randomize]\nrigging_length = { uniform = [0.5, 4.0] }\n";
-    let err = cranegym_env::EnvConfig::load("polar_crane_kinematic", Some(text.parse().expect("toml"))).expect_err("short rigging");
-    assert!(err.to_string().contains("rigging_length = 0.5"), "{err}");
-    let params = CraneParams { hook_mass: 1.0e4, rigging_length: 3.0, ..CraneParams::default() };
+fn the_hook_model_takes_the_substeps_its_fast_swing_needs() {
+    use cranegym_env::physics::Mechanics;
+    let params = CraneParams { hook_mass: 1.0e4, rigging_length: 5.0, ..CraneParams::default() };
+    // 100 t under a 10 t hook on 5 m of rigging: the fast swing's period is
+    // 0.73 s at the 2 m rope (2 substeps at dt = 0.1 s) and 1.22 s at 20 m (1).
+    for (rope, period, expected) in [(2.0, 0.73, 2), (20.0, 1.22, 1)] {
+        let (_, fast) = hook::pendulum_frequencies(1.0e4, 1.0e5, rope, 5.0, 9.81);
+        assert!((2.0 * PI / fast - period).abs() < 0.01, "{}", 2.0 * PI / fast);
+        let start = hook_state([0.0, 5.0, rope, 0.05, 0.02, -0.03, 0.01], [0.0; 7]);
+        assert_eq!(start.substeps(&params, 0.1, 1), expected);
+        assert_eq!(start.substeps(&params, 0.1, 4), 4, "sim.substeps is the fewest");
+        let inputs = [[0.0; 3]; 50];
+        assert_eq!(simulate(&params, [K; 3], start, &inputs, 0.1, 1), simulate(&params, [K; 3], start, &inputs, 0.1, expected));
+    }
+    // Lowering the rope: the count is the shortest rope's of the step.
+    let at = |rope_rate: f64| hook_state([0.0, 5.0, 6.0, 0.0, 0.0, 0.0, 0.0], [0.0, 0.0, rope_rate, 0.0, 0.0, 0.0, 0.0]);
+    assert_eq!(at(0.0).substeps(&params, 0.1, 1), 1);
+    assert_eq!(at(20.0).substeps(&params, 0.1, 1), 1);
+    assert_eq!(at(-20.0).substeps(&params, 0.1, 1), 2);
+
+    let refused =
+        |text: &str| cranegym_env::EnvConfig::load("polar_crane_kinematic", Some(text.parse().expect("toml"))).expect_err(text).to_string();
+    let message = refused("[crane]\nhook_mass = 1.0e4\nrigging_length = 1.0e-7\n");
+    let parts = ["sim.dt", "fast swing", "rigging_length = 0.0000001", "at 1000 substep(s)", "MAX_SUBSTEPS"];
+    assert!(parts.iter().all(|part| message.contains(part)), "{message}");
+    // Randomized rigging: the corner that swings fastest.
+    let message = refused("[crane]\nhook_mass = 1.0e4\n[randomize]\nrigging_length = { uniform = [1.0e-7, 4.0] }\n");
+    assert!(message.contains("rigging_length = 0.0000001"), "{message}");
+    let tiny = CraneParams { rigging_length: 1.0e-7, ..params };
     let start = hook_state([0.0, 5.0, 10.0, 0.0, 0.0, 0.0, 0.0], [0.0; 7]);
-    let err = simulate(&params, [K; 3], start, &[[0.0; 3]], 0.1, 1).expect_err("simulate at one substep");
+    let err = simulate(&tiny, [K; 3], start, &[[0.0; 3]], 0.1, 1).expect_err("simulate");
     assert!(err.to_string().contains("fast swing"), "{err}");
-    assert!(simulate(&params, [K; 3], start, &[[0.0; 3]], 0.1, 2).is_ok());
+}
+
+/// The rule's accuracy where the task reads it: a 4 m trolley move (0.1
+/// m/s² for 1.7 s each way) and 25 s of swing after it, at corners of the
+/// `hook` suite and under the bench's 217 t payload; the payload's angles
+/// at the rule's substeps stay within 1e-5 rad of 40 substeps per step
+/// (2.4e-6 rad measured; the suite's swing tolerance is about 1e-2 rad).
+#[test]
+fn the_hook_models_substeps_keep_the_payloads_swing_accurate() {
+    for (hook_mass, payload_mass, rigging_length, rope) in
+        [(5.0e3, 3.0e4, 2.0, 3.0), (5.0e3, 3.0e4, 2.0, 10.0), (1.0e4, 1.0e4, 5.0, 20.0), (1.0e4, 2.17e5, 4.0, 15.0)]
+    {
+        let params = CraneParams { hook_mass, payload_mass, rigging_length, ..CraneParams::default() };
+        let start = hook_state([0.0, 5.0, rope, 0.0, 0.0, 0.0, 0.0], [0.0; 7]);
+        let mut inputs = vec![[0.0; 3]; 300];
+        inputs[..17].iter_mut().for_each(|u| u[1] = 0.1);
+        inputs[30..47].iter_mut().for_each(|u| u[1] = -0.1);
+        let rule = simulate(&params, [K; 3], start, &inputs, 0.1, 1).expect("rule");
+        let fine = simulate(&params, [K; 3], start, &inputs, 0.1, 40).expect("fine");
+        let peak = fine.iter().map(|row| row[ALPHA2].abs().max(row[BETA2].abs())).fold(0.0, f64::max);
+        let error = rule.iter().zip(&fine).flat_map(|(a, b)| [ALPHA2, BETA2].map(|i| (a[i] - b[i]).abs())).fold(0.0, f64::max);
+        assert!(peak > 0.01 && error < 1.0e-5, "{params:?} at {rope} m: peak {peak:e}, error {error:e} rad");
+    }
 }

@@ -58,7 +58,9 @@ def simulate(
         dt: control interval [s], in ``(0, 1]`` and at most a tenth of the
             shortest rope's swing period per substep (RK4's resolution).
         drive: ``"kinematic"``, ``"force"``, or one of those per axis.
-        substeps: RK4 substeps per interval, 1 to 1000.
+        substeps: RK4 substeps per interval, 1 to 1000; with rigging the
+            fewest: the hook model takes as many more as its fast swing
+            needs at the interval's rope (``docs/model.md``).
 
     Returns:
         ``float64`` array of shape ``(T + 1, 10)``: the states at the control
