@@ -18,10 +18,10 @@
 //! small-oscillation frequencies, energy conservation and the reduction to the
 //! single pendulum as `d → 0`.
 
-use nalgebra::{SMatrix, SVector, Vector3};
+use nalgebra::{Matrix3, SMatrix, SVector, Vector3};
 use serde::{Deserialize, Serialize};
 
-use super::{ALPHA, BETA, CraneState, L, PHI, R, solve_partitioned};
+use super::{ALPHA, BETA, CraneState, L, PHI, R};
 pub use crate::modes::{pendulum_frequencies, slow_mode_shape};
 use crate::params::{CraneParams, DriveKind};
 
@@ -238,7 +238,16 @@ pub(crate) fn mass_matrix_and_bias_of(params: &CraneParams, state: &HookState, b
     let gravity = Vector3::new(0.0, 0.0, params.gravity);
     let (m_h, m_p) = (params.hook_mass, params.payload_mass);
     let (jh, jp) = (&bodies.hook.jacobian, &bodies.payload.jacobian);
-    let mut mass = jh.transpose() * jh * m_h + jp.transpose() * jp * m_p;
+    // `m_h J_hᵀ J_h + m_p J_pᵀ J_p`, one triangle: the hook's Jacobian has
+    // no payload columns (α2, β2), and the matrix is symmetric.
+    let mut mass = Mat7::zeros();
+    for i in 0..7 {
+        for j in i..7 {
+            let hook = if j < ALPHA2 { m_h * jh.column(i).dot(&jh.column(j)) } else { 0.0 };
+            mass[(i, j)] = hook + m_p * jp.column(i).dot(&jp.column(j));
+            mass[(j, i)] = mass[(i, j)];
+        }
+    }
     let mut bias = jh.transpose() * (bodies.hook.bias + gravity) * m_h + jp.transpose() * (bodies.payload.bias + gravity) * m_p;
     // Trolley at (r, 0, 0), bridge and hoist: as in the single pendulum.
     super::add_frame_and_drives(params, (&state.q, &state.qd), &mut mass, &mut bias);
@@ -284,14 +293,123 @@ pub fn accelerations(params: &CraneParams, kinds: [DriveKind; 3], state: &HookSt
     if let Some(forces) = forces {
         rhs += generalised_forces(&bodies, forces);
     }
-    let mut prescribed = [None; 7];
+    let mut prescribed = [None; 3];
     for axis in 0..3 {
         match kinds[axis] {
             DriveKind::Kinematic => prescribed[axis] = Some(u[axis]),
             DriveKind::Force => rhs[axis] += u[axis],
         }
     }
-    solve_partitioned(&mass, &rhs, prescribed)
+    solve_by_swing_block(&mass, &rhs, prescribed)
+}
+
+/// The swing block `[[D1, C], [Cᵀ, D2]]` of the hook model's mass matrix
+/// (rows and columns α1, β1, α2, β2; see [`kinematic_swing`] for its
+/// structure), factored by eliminating the hook's rows: the 2×2 Schur
+/// complement `S = D2 − Cᵀ D1⁻¹ C` and the reciprocals that solve with it.
+struct SwingBlock {
+    /// `1 / diag(D1)`.
+    inverse_d1: [f64; 2],
+    /// `C` (hook rows, payload columns).
+    coupling: [[f64; 2]; 2],
+    /// `D1⁻¹ C`.
+    w: [[f64; 2]; 2],
+    /// `S⁻¹` (symmetric: `[[a, b], [b, c]]`).
+    inverse_schur: [f64; 3],
+}
+
+impl SwingBlock {
+    /// From `D1`, `D2` (diagonals) and `C`; `None` if the block is not
+    /// positive definite (a degenerate state).
+    #[inline(always)]
+    fn new(d1: [f64; 2], d2: [f64; 2], coupling: [[f64; 2]; 2]) -> Option<Self> {
+        if !(d1[0] > 0.0 && d1[1] > 0.0) {
+            return None;
+        }
+        let inverse_d1 = [1.0 / d1[0], 1.0 / d1[1]];
+        let w = [coupling[0].map(|v| v * inverse_d1[0]), coupling[1].map(|v| v * inverse_d1[1])];
+        let s11 = d2[0] - coupling[0][0] * w[0][0] - coupling[1][0] * w[1][0];
+        let s12 = -coupling[0][0] * w[0][1] - coupling[1][0] * w[1][1];
+        let s22 = d2[1] - coupling[0][1] * w[0][1] - coupling[1][1] * w[1][1];
+        let det = s11 * s22 - s12 * s12;
+        if !(s11 > 0.0 && det > 0.0) {
+            return None;
+        }
+        let inverse_det = 1.0 / det;
+        Some(Self { inverse_d1, coupling, w, inverse_schur: [s22 * inverse_det, -s12 * inverse_det, s11 * inverse_det] })
+    }
+
+    /// The block's swing of a right-hand side `(r1, r2)` (hook rows, payload rows).
+    #[inline(always)]
+    fn solve(&self, r1: [f64; 2], r2: [f64; 2]) -> [f64; 4] {
+        let (w, c, [a, b, d]) = (&self.w, &self.coupling, self.inverse_schur);
+        let rhs = [r2[0] - w[0][0] * r1[0] - w[1][0] * r1[1], r2[1] - w[0][1] * r1[0] - w[1][1] * r1[1]];
+        let x2 = [a * rhs[0] + b * rhs[1], b * rhs[0] + d * rhs[1]];
+        let x1 = [
+            (r1[0] - c[0][0] * x2[0] - c[0][1] * x2[1]) * self.inverse_d1[0],
+            (r1[1] - c[1][0] * x2[0] - c[1][1] * x2[1]) * self.inverse_d1[1],
+        ];
+        [x1[0], x1[1], x2[0], x2[1]]
+    }
+}
+
+/// The swing rows and columns `α1, β1, α2, β2` of the hook model.
+const SWING: [usize; 4] = [ALPHA, BETA, ALPHA2, BETA2];
+
+/// Solves `M q̈ = rhs` with the axes' accelerations in `prescribed` given,
+/// by block elimination of the swing: `M_SS⁻¹` from its structure
+/// ([`SwingBlock`]; its `(α1, β1)` and `(α2, β2)` entries vanish, the
+/// ropes' angle derivatives being orthogonal), then the free axes' 3×3
+/// system `(M_FF − M_FS M_SS⁻¹ M_SF) q̈_F = rhs_F − M_FS M_SS⁻¹ rhs_S` (the
+/// prescribed axes' rows identity), by Cholesky. The same solution as
+/// [`super::solve_partitioned`] of the full 7×7 system (to rounding, tested) at
+/// a fraction of its work. NaNs if the system is not positive definite.
+fn solve_by_swing_block(mass: &Mat7, rhs: &Vec7, prescribed: [Option<f64>; 3]) -> Vec7 {
+    let Some(block) = SwingBlock::new(
+        [mass[(ALPHA, ALPHA)], mass[(BETA, BETA)]],
+        [mass[(ALPHA2, ALPHA2)], mass[(BETA2, BETA2)]],
+        [[mass[(ALPHA, ALPHA2)], mass[(ALPHA, BETA2)]], [mass[(BETA, ALPHA2)], mass[(BETA, BETA2)]]],
+    ) else {
+        return Vec7::repeat(f64::NAN);
+    };
+    let swing = |v: &Vec7| block.solve([v[ALPHA], v[BETA]], [v[ALPHA2], v[BETA2]]);
+    // The prescribed axes' columns moved to the right-hand side.
+    let mut b = *rhs;
+    for (k, value) in prescribed.iter().enumerate() {
+        if let Some(value) = *value {
+            b -= mass.column(k) * value;
+        }
+    }
+    let y = swing(&b);
+    // `M_SS⁻¹ M_Sk` of each free axis k.
+    let columns: [Option<[f64; 4]>; 3] = std::array::from_fn(|k| prescribed[k].is_none().then(|| swing(&mass.column(k).into_owned())));
+    let across = |i: usize, x: &[f64; 4]| (0..4).map(|s| mass[(i, SWING[s])] * x[s]).sum::<f64>();
+    let mut reduced = Matrix3::identity();
+    let mut g = Vector3::zeros();
+    for i in 0..3 {
+        match prescribed[i] {
+            Some(value) => g[i] = value,
+            None => {
+                g[i] = b[i] - across(i, &y);
+                for (j, column) in columns.iter().enumerate() {
+                    if let Some(column) = column {
+                        reduced[(i, j)] = mass[(i, j)] - across(i, column);
+                    }
+                }
+            }
+        }
+    }
+    let Some(axes) = reduced.cholesky().map(|chol| chol.solve(&g)) else {
+        return Vec7::repeat(f64::NAN);
+    };
+    let mut out = Vec7::zeros();
+    for i in 0..3 {
+        out[i] = axes[i];
+    }
+    for (s, &row) in SWING.iter().enumerate() {
+        out[row] = y[s] - (0..3).filter_map(|k| columns[k].map(|column| column[s] * axes[k])).sum::<f64>();
+    }
+    out
 }
 
 /// [`accelerations`] in the integrator's form with the state's
@@ -352,22 +470,10 @@ pub fn kinematic_swing(params: &CraneParams, state: &HookState, u: [f64; 3], for
         [m_p * rope.d_alpha.dot(&sling.d_alpha), m_p * rope.d_alpha.dot(&sling.d_beta)],
         [m_p * rope.d_beta.dot(&sling.d_alpha), m_p * rope.d_beta.dot(&sling.d_beta)],
     ];
-    // Schur complement S = D2 − Cᵀ D1⁻¹ C and its right-hand side.
-    let w = [coupling[0].map(|v| v / d1[0]), coupling[1].map(|v| v / d1[1])];
-    let s11 = d2[0] - coupling[0][0] * w[0][0] - coupling[1][0] * w[1][0];
-    let s12 = -coupling[0][0] * w[0][1] - coupling[1][0] * w[1][1];
-    let s22 = d2[1] - coupling[0][1] * w[0][1] - coupling[1][1] * w[1][1];
-    let b = [r2[0] - w[0][0] * r1[0] - w[1][0] * r1[1], r2[1] - w[0][1] * r1[0] - w[1][1] * r1[1]];
-    let det = s11 * s22 - s12 * s12;
-    if !(d1[0] > 0.0 && d1[1] > 0.0 && s11 > 0.0 && det > 0.0) {
-        return [f64::NAN; 4];
+    match SwingBlock::new(d1, d2, coupling) {
+        Some(block) => block.solve(r1, r2),
+        None => [f64::NAN; 4],
     }
-    let x2 = [(s22 * b[0] - s12 * b[1]) / det, (s11 * b[1] - s12 * b[0]) / det];
-    let x1 = [
-        (r1[0] - coupling[0][0] * x2[0] - coupling[0][1] * x2[1]) / d1[0],
-        (r1[1] - coupling[1][0] * x2[0] - coupling[1][1] * x2[1]) / d1[1],
-    ];
-    [x1[0], x1[1], x2[0], x2[1]]
 }
 
 /// RK4 substeps for a control period `dt` from `state`: at least `fewest`,

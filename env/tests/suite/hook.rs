@@ -168,20 +168,26 @@ fn hook_mass_matrix_and_bias_match_the_lagrangian() {
     }
 }
 
-/// The kinematic path (the four swing rows, solved alone) equals the swing
-/// rows of the full 7×7 partitioned solve, with damping and external forces.
+/// The kinematic path (the four swing rows, solved alone) and the force
+/// and mixed drives' block elimination of the swing equal the full 7×7
+/// partitioned solve, with damping and external forces.
 #[test]
-fn hook_kinematic_rows_match_the_partitioned_solve() {
+fn hook_structured_solves_match_the_partitioned_solve() {
     let mut rng = Pcg64::seed_from_u64(19);
-    for _ in 0..200 {
+    for case in 0..800 {
         let (mut params, state) = random_case(&mut rng);
         params.swing_damping = rng.random_range(0.0..1e5);
-        let u = [rng.random_range(-0.01..0.01), rng.random_range(-0.3..0.3), rng.random_range(-0.3..0.3)];
+        let kinds = [[K; 3], [F, F, K], [K, F, F], [F; 3]][case % 4];
+        // An acceleration for a kinematic axis, a torque or force for a force axis.
+        let u: [f64; 3] = std::array::from_fn(|axis| match kinds[axis] {
+            K => rng.random_range(-1.0..1.0) * [0.01, 0.3, 0.3][axis],
+            F => rng.random_range(-1.0..1.0) * [1e7, 1e5, 1e5][axis] - if axis == L { 1.0e6 } else { 0.0 },
+        });
         let forces = BodyForces {
             payload: Vector3::from_fn(|_, _| rng.random_range(-1e4..1e4)),
             hook: Vector3::from_fn(|_, _| rng.random_range(-1e3..1e3)),
         };
-        let fast = hook::accelerations(&params, [K; 3], &state, u, Some(&forces));
+        let fast = hook::accelerations(&params, kinds, &state, u, Some(&forces));
         let (mass, bias) = hook::mass_matrix_and_bias(&params, &state);
         let bodies_q = {
             // J_hᵀ F_h + J_pᵀ F_p from the velocities' linearity in q̇.
@@ -194,11 +200,18 @@ fn hook_kinematic_rows_match_the_partitioned_solve() {
             }
             q
         };
-        let rhs = hook::damping_forces(&params, &state.qd) - bias + bodies_q;
-        let full = physics::solve_partitioned(&mass, &rhs, [Some(u[0]), Some(u[1]), Some(u[2]), None, None, None, None]);
+        let mut rhs = hook::damping_forces(&params, &state.qd) - bias + bodies_q;
+        let mut prescribed = [None; 7];
+        for axis in 0..3 {
+            match kinds[axis] {
+                K => prescribed[axis] = Some(u[axis]),
+                F => rhs[axis] += u[axis],
+            }
+        }
+        let full = physics::solve_partitioned(&mass, &rhs, prescribed);
         let scale = 1.0 + full.amax();
         for i in 0..7 {
-            assert!((fast[i] - full[i]).abs() < 1e-10 * scale, "row {i}: {} vs {}", fast[i], full[i]);
+            assert!((fast[i] - full[i]).abs() < 1e-10 * scale, "{kinds:?} row {i}: {} vs {}", fast[i], full[i]);
         }
     }
 }
