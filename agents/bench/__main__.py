@@ -2,12 +2,13 @@
 
 First the raw Rust batch of the models side by side
 (``env/examples/throughput.rs``): ``polar_crane`` (force drives),
-``polar_crane_kinematic``, the kinematic preset with the hook option
-(a 10 t hook block on 4 m of rigging, ``HOOK``), and the ``hook`` suite's
+``polar_crane_kinematic``, both with the hook option (a 10 t hook block on
+4 m of rigging, ``HOOK``), and the ``hook`` suite's
 config as the evaluation runs it (``polar_crane`` with the suite's hook
 block, rigging and payload ranges), in alternating runs whose medians are
-printed with their ratios: the force preset's and the hook option's to the
-kinematic single pendulum, the hook suite's to ``polar_crane``. The hook
+printed with their ratios: the force preset's and the kinematic hook
+option's to the kinematic single pendulum, ``polar_crane``'s with the hook
+option and the hook suite's to ``polar_crane``. The hook
 model takes the RK4 substeps its fast swing needs at each step's rope
 (``docs/model.md``, "Hook block and rigging").
 Then, per preset, rows: batch sizes 1, 16, 256, 1024, 4096 and 1 or 2 threads. Columns: the raw
@@ -66,6 +67,7 @@ MODELS = [
     ("polar_crane", "polar_crane", None, 1.5e6),
     ("polar_crane_kinematic", "polar_crane_kinematic", None, 4e6),
     ("kinematic + hook", "polar_crane_kinematic", HOOK, 1.5e6),
+    ("force + hook", "polar_crane", HOOK, 8e5),
     ("hook suite", HOOK_SUITE["config"], toml_text(HOOK_SUITE["overrides"]), 8e5),
 ]
 
@@ -94,8 +96,9 @@ def side_by_side(sizes: list[int], threads: list[int], seconds: float, repeats: 
     them alike); medians, and their ratios."""
     print(f"### raw Rust batch, side by side (medians of {repeats} alternating runs of {seconds} s)\n")
     labels = [label for label, *_ in MODELS]
-    print("| n | threads | " + " | ".join(labels) + " | force / kinematic | hook / kinematic | hook suite / polar_crane |")
-    print("|---:|---:|" + "---:|" * (len(labels) + 3))
+    ratios = ["force / kinematic", "hook / kinematic", "force + hook / polar_crane", "hook suite / polar_crane"]
+    print("| n | threads | " + " | ".join(labels + ratios) + " |")
+    print("|---:|---:|" + "---:|" * (len(labels) + len(ratios)))
     for n in sizes:
         for t in threads:
             runs: dict[str, list[float]] = {label: [] for label in labels}
@@ -103,10 +106,17 @@ def side_by_side(sizes: list[int], threads: list[int], seconds: float, repeats: 
                 for label, preset, overrides, rate in MODELS:
                     runs[label].append(raw_rust(preset, n, t, seconds, overrides, rate))
             median = {label: statistics.median(rates) for label, rates in runs.items()}
-            single, hook = median["polar_crane_kinematic"], median["kinematic + hook"]
-            cells = " | ".join(fmt(median[label]) for label in labels)
-            ratios = f"{median['polar_crane'] / single:.2f} | {hook / single:.2f} | {median['hook suite'] / median['polar_crane']:.2f}"
-            print(f"| {n} | {t} | {cells} | {ratios} |", flush=True)
+            single, force = median["polar_crane_kinematic"], median["polar_crane"]
+            cells = [fmt(median[label]) for label in labels] + [
+                f"{value:.2f}"
+                for value in (
+                    force / single,
+                    median["kinematic + hook"] / single,
+                    median["force + hook"] / force,
+                    median["hook suite"] / force,
+                )
+            ]
+            print(f"| {n} | {t} | " + " | ".join(cells) + " |", flush=True)
     print()
 
 
