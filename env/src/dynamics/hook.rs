@@ -314,7 +314,7 @@ struct SwingBlock {
     coupling: [[f64; 2]; 2],
     /// `D1⁻¹ C`.
     w: [[f64; 2]; 2],
-    /// `S⁻¹` (symmetric: `[[a, b], [b, c]]`).
+    /// `S⁻¹ = [[a, b], [b, d]]` as `(a, b, d)`.
     inverse_schur: [f64; 3],
 }
 
@@ -339,7 +339,8 @@ impl SwingBlock {
         Some(Self { inverse_d1, coupling, w, inverse_schur: [s22 * inverse_det, -s12 * inverse_det, s11 * inverse_det] })
     }
 
-    /// The block's swing of a right-hand side `(r1, r2)` (hook rows, payload rows).
+    /// `(x1, x2)` with `[[D1, C], [Cᵀ, D2]] (x1, x2) = (r1, r2)` (the hook's
+    /// rows, then the payload's).
     #[inline(always)]
     fn solve(&self, r1: [f64; 2], r2: [f64; 2]) -> [f64; 4] {
         let (w, c, [a, b, d]) = (&self.w, &self.coupling, self.inverse_schur);
