@@ -246,7 +246,7 @@ impl CraneParams {
         let remedy = "lower dt (the hook model takes up to limits::MAX_SUBSTEPS substeps where its fast swing needs them)";
         crate::limits::check_resolves(dt, crate::limits::MAX_SUBSTEPS, period, remedy, || {
             format!(
-                "period of the hook block's fast swing ({period:.3} s at rope_min = {} m, rigging_length = {} m, hook_mass = {} kg, \
+                "period of the hook block's fast swing ({period:.4} s at rope_min = {} m, rigging_length = {} m, hook_mass = {} kg, \
                  payload_mass = {} kg)",
                 self.rope_min, self.rigging_length, self.hook_mass, self.payload_mass
             )
