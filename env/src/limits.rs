@@ -36,8 +36,9 @@ pub const MAX_DT: f64 = 1.0;
 /// 10, RK4 loses 7e-3 rad of phase and 0.4 % of amplitude per period of
 /// that swing (`arg R(iθ) − θ` and `1 − |R(iθ)|` of its stability function
 /// `R` over a period, `θ = 2π/10`), growing as `θ⁴` and `θ⁵` below: finite
-/// but wrong states. The swings the task reads are slower, and stay within
-/// 1e-4 rad of a converged solution (`env/tests/suite/convergence.rs`).
+/// but wrong states. On the presets' full-speed moves, with and without a
+/// hook block, the swing the task reads stays within 1e-4 rad of a
+/// converged solution (`env/tests/suite/convergence.rs`).
 pub const MIN_SUBSTEPS_PER_SWING: f64 = 10.0;
 
 /// Most control steps of one episode (`task.time_limit / sim.dt`): 10^7
