@@ -278,8 +278,8 @@ pub(crate) fn generalised_forces(bodies: &Bodies, forces: &BodyForces) -> Vec7 {
 /// [`super::accelerations`]) and optional external forces on the bodies.
 ///
 /// All-kinematic drives solve only the four swing rows
-/// ([`kinematic_swing`]); any force axis takes the partitioned solve of
-/// the full 7×7 system. Always inlined into the integrator's stage (a
+/// ([`kinematic_swing`]); any force axis solves the full system by
+/// eliminating the swing ([`solve_by_swing_block`]). Always inlined into the integrator's stage (a
 /// call and a copy of the state less per evaluation).
 #[inline(always)]
 pub fn accelerations(params: &CraneParams, kinds: [DriveKind; 3], state: &HookState, u: [f64; 3], forces: Option<&BodyForces>) -> Vec7 {
