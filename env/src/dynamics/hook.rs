@@ -110,20 +110,20 @@ impl HookState {
     /// Inertial velocity of the payload in bridge components [m/s], `J_p q̇`
     /// (the velocity a drag force is computed from).
     pub fn payload_velocity(&self, d: f64) -> Vector3<f64> {
-        kinematics(self, d).payload.jacobian * self.qd
+        self.body_velocities(d).0
     }
 
     /// Inertial velocity of the hook in bridge components [m/s], `J_h q̇`.
     pub fn hook_velocity(&self, d: f64) -> Vector3<f64> {
-        kinematics(self, d).hook.jacobian * self.qd
+        self.body_velocities(d).1
     }
 
     /// [`HookState::payload_velocity`] and [`HookState::hook_velocity`]
     /// from one evaluation of the kinematics.
     #[inline]
     pub(crate) fn body_velocities(&self, d: f64) -> (Vector3<f64>, Vector3<f64>) {
-        let bodies = kinematics(self, d);
-        (bodies.payload.jacobian * self.qd, bodies.hook.jacobian * self.qd)
+        let (hook, payload) = kinematics(self, d).velocities(&self.qd);
+        (payload, hook)
     }
 }
 
@@ -176,20 +176,43 @@ fn segment(alpha: f64, beta: f64, len: f64, len_rate: f64, ad: f64, bd: f64) -> 
     }
 }
 
-/// One body's Jacobian (3×7, bridge components) and bias acceleration.
-#[derive(Debug, Clone, Copy)]
-pub(crate) struct Body {
-    /// `∂v/∂q̇`, rows `e_r, e_t, e_z`.
-    pub jacobian: SMatrix<f64, 3, 7>,
-    /// `J̇ q̇` in bridge components [m/s²].
-    pub bias: Vector3<f64>,
-}
-
-/// Both bodies' kinematics.
+/// Both bodies' Jacobians (bridge components `e_r, e_t, e_z`) and bias
+/// accelerations, by column. The payload hangs from the hook, so its
+/// columns `r, l, α1, β1` are the hook's; the bodies differ in the slew
+/// column `e_z × ρ` (each at its own radius), and only the payload has
+/// `α2, β2` columns (the hook's are zero).
 #[derive(Debug, Clone, Copy)]
 pub(crate) struct Bodies {
-    pub hook: Body,
-    pub payload: Body,
+    /// The payload's `∂v/∂q̇`, column by coordinate `(φ, r, l, α1, β1, α2, β2)`.
+    payload: [Vector3<f64>; 7],
+    /// The hook's slew column `e_z × ρ_h` [m].
+    hook_slew: Vector3<f64>,
+    /// The hook's `J̇ q̇` [m/s²].
+    hook_bias: Vector3<f64>,
+    /// The payload's `J̇ q̇` [m/s²].
+    payload_bias: Vector3<f64>,
+}
+
+impl Bodies {
+    /// `(J_hᵀ a, J_pᵀ b)`.
+    #[inline(always)]
+    fn transposed_products(&self, a: &Vector3<f64>, b: &Vector3<f64>) -> (Vec7, Vec7) {
+        let [slew, r, l, alpha, beta, alpha2, beta2] = &self.payload;
+        let shared = |v: &Vector3<f64>| [r.dot(v), l.dot(v), alpha.dot(v), beta.dot(v)];
+        let ([hr, hl, ha, hb], [pr, pl, pa, pb]) = (shared(a), shared(b));
+        (
+            Vec7::from([self.hook_slew.dot(a), hr, hl, ha, hb, 0.0, 0.0]),
+            Vec7::from([slew.dot(b), pr, pl, pa, pb, alpha2.dot(b), beta2.dot(b)]),
+        )
+    }
+
+    /// The hook's and the payload's velocities `J q̇` [m/s].
+    fn velocities(&self, qd: &Vec7) -> (Vector3<f64>, Vector3<f64>) {
+        let [slew, r, l, alpha, beta, alpha2, beta2] = &self.payload;
+        let shared = r * qd[R] + l * qd[L] + alpha * qd[ALPHA] + beta * qd[BETA];
+        let hook = self.hook_slew * qd[PHI] + shared;
+        (hook, slew * qd[PHI] + shared + alpha2 * qd[ALPHA2] + beta2 * qd[BETA2])
+    }
 }
 
 /// Coriolis `2Ω e_z × ρ̇_rel` plus centripetal `−Ω² ρ_⊥` accelerations.
@@ -200,6 +223,7 @@ fn frame_terms(om: f64, rho: &Vector3<f64>, rel: &Vector3<f64>) -> Vector3<f64> 
 
 /// The hook's and the payload's Jacobians and bias accelerations at
 /// `(q, q̇)` for rigging length `d`.
+#[inline(always)]
 pub(crate) fn kinematics(state: &HookState, d: f64) -> Bodies {
     let (q, qd) = (&state.q, &state.qd);
     let om = qd[PHI];
@@ -209,21 +233,11 @@ pub(crate) fn kinematics(state: &HookState, d: f64) -> Bodies {
     let rel_h = Vector3::new(qd[R], 0.0, 0.0) + rope.velocity;
     let rho_p = rho_h + sling.offset;
     let rel_p = rel_h + sling.velocity;
-
-    let mut hook = SMatrix::<f64, 3, 7>::zeros();
-    hook.set_column(PHI, &Vector3::new(-rho_h.y, rho_h.x, 0.0));
-    hook.set_column(R, &Vector3::x());
-    hook.set_column(L, &rope.dir);
-    hook.set_column(ALPHA, &rope.d_alpha);
-    hook.set_column(BETA, &rope.d_beta);
-    let mut payload = hook;
-    payload.set_column(PHI, &Vector3::new(-rho_p.y, rho_p.x, 0.0));
-    payload.set_column(ALPHA2, &sling.d_alpha);
-    payload.set_column(BETA2, &sling.d_beta);
-
     Bodies {
-        hook: Body { jacobian: hook, bias: rope.convective + frame_terms(om, &rho_h, &rel_h) },
-        payload: Body { jacobian: payload, bias: rope.convective + sling.convective + frame_terms(om, &rho_p, &rel_p) },
+        payload: [Vector3::new(-rho_p.y, rho_p.x, 0.0), Vector3::x(), rope.dir, rope.d_alpha, rope.d_beta, sling.d_alpha, sling.d_beta],
+        hook_slew: Vector3::new(-rho_h.y, rho_h.x, 0.0),
+        hook_bias: rope.convective + frame_terms(om, &rho_h, &rel_h),
+        payload_bias: rope.convective + sling.convective + frame_terms(om, &rho_p, &rel_p),
     }
 }
 
@@ -233,22 +247,45 @@ pub fn mass_matrix_and_bias(params: &CraneParams, state: &HookState) -> (Mat7, V
 }
 
 /// [`mass_matrix_and_bias`] from the bodies' kinematics at the state.
-#[inline]
+///
+/// `M = m_h J_hᵀ J_h + m_p J_pᵀ J_p`, entry by entry: the products of the
+/// columns the bodies share ([`Bodies`]) are taken once.
+#[inline(always)]
 pub(crate) fn mass_matrix_and_bias_of(params: &CraneParams, state: &HookState, bodies: &Bodies) -> (Mat7, Vec7) {
-    let gravity = Vector3::new(0.0, 0.0, params.gravity);
     let (m_h, m_p) = (params.hook_mass, params.payload_mass);
-    let (jh, jp) = (&bodies.hook.jacobian, &bodies.payload.jacobian);
-    // `m_h J_hᵀ J_h + m_p J_pᵀ J_p`, one triangle: the hook's Jacobian has
-    // no payload columns (α2, β2), and the matrix is symmetric.
-    let mut mass = Mat7::zeros();
-    for i in 0..7 {
-        for j in i..7 {
-            let hook = if j < ALPHA2 { m_h * jh.column(i).dot(&jh.column(j)) } else { 0.0 };
-            mass[(i, j)] = hook + m_p * jp.column(i).dot(&jp.column(j));
-            mass[(j, i)] = mass[(i, j)];
-        }
-    }
-    let mut bias = jh.transpose() * (bodies.hook.bias + gravity) * m_h + jp.transpose() * (bodies.payload.bias + gravity) * m_p;
+    let [s, r, l, a, b, a2, b2] = &bodies.payload;
+    let h = &bodies.hook_slew;
+    let both = |k: f64| m_h * k + m_p * k;
+    let slew = |hook: f64, payload: f64| m_h * hook + m_p * payload;
+    let own = |k: f64| m_p * k;
+    let (m00, m01, m02, m03, m04, m05, m06) = (
+        slew(h.dot(h), s.dot(s)),
+        slew(h.dot(r), s.dot(r)),
+        slew(h.dot(l), s.dot(l)),
+        slew(h.dot(a), s.dot(a)),
+        slew(h.dot(b), s.dot(b)),
+        own(s.dot(a2)),
+        own(s.dot(b2)),
+    );
+    let (m11, m12, m13, m14, m15, m16) = (both(r.dot(r)), both(r.dot(l)), both(r.dot(a)), both(r.dot(b)), own(r.dot(a2)), own(r.dot(b2)));
+    let (m22, m23, m24, m25, m26) = (both(l.dot(l)), both(l.dot(a)), both(l.dot(b)), own(l.dot(a2)), own(l.dot(b2)));
+    let (m33, m34, m35, m36) = (both(a.dot(a)), both(a.dot(b)), own(a.dot(a2)), own(a.dot(b2)));
+    let (m44, m45, m46) = (both(b.dot(b)), own(b.dot(a2)), own(b.dot(b2)));
+    let (m55, m56, m66) = (own(a2.dot(a2)), own(a2.dot(b2)), own(b2.dot(b2)));
+    // Symmetric: its columns are its rows.
+    #[rustfmt::skip]
+    let mut mass = Mat7::from([
+        [m00, m01, m02, m03, m04, m05, m06],
+        [m01, m11, m12, m13, m14, m15, m16],
+        [m02, m12, m22, m23, m24, m25, m26],
+        [m03, m13, m23, m33, m34, m35, m36],
+        [m04, m14, m24, m34, m44, m45, m46],
+        [m05, m15, m25, m35, m45, m55, m56],
+        [m06, m16, m26, m36, m46, m56, m66],
+    ]);
+    let gravity = Vector3::new(0.0, 0.0, params.gravity);
+    let (hook, payload) = bodies.transposed_products(&(bodies.hook_bias + gravity), &(bodies.payload_bias + gravity));
+    let mut bias = hook * m_h + payload * m_p;
     // Trolley at (r, 0, 0), bridge and hoist: as in the single pendulum.
     super::add_frame_and_drives(params, (&state.q, &state.qd), &mut mass, &mut bias);
     (mass, bias)
@@ -271,7 +308,8 @@ pub fn damping_forces(params: &CraneParams, qd: &Vec7) -> Vec7 {
 
 /// Generalised forces `J_hᵀ F_hook + J_pᵀ F_payload` of external forces.
 pub(crate) fn generalised_forces(bodies: &Bodies, forces: &BodyForces) -> Vec7 {
-    bodies.hook.jacobian.transpose() * forces.hook + bodies.payload.jacobian.transpose() * forces.payload
+    let (hook, payload) = bodies.transposed_products(&forces.hook, &forces.payload);
+    hook + payload
 }
 
 /// Accelerations `q̈` of the hook model for axis inputs `u` (as
@@ -293,14 +331,23 @@ pub fn accelerations(params: &CraneParams, kinds: [DriveKind; 3], state: &HookSt
     if let Some(forces) = forces {
         rhs += generalised_forces(&bodies, forces);
     }
-    let mut prescribed = [None; 3];
+    let mut free = 0;
     for axis in 0..3 {
-        match kinds[axis] {
-            DriveKind::Kinematic => prescribed[axis] = Some(u[axis]),
-            DriveKind::Force => rhs[axis] += u[axis],
+        if kinds[axis] == DriveKind::Force {
+            rhs[axis] += u[axis];
+            free |= 1 << axis;
         }
     }
-    solve_by_swing_block(&mass, &rhs, prescribed)
+    // One solver per mix of free axes, its branches resolved at compile time.
+    match free {
+        0b001 => solve_by_swing_block::<0b001>(&mass, &rhs, u),
+        0b010 => solve_by_swing_block::<0b010>(&mass, &rhs, u),
+        0b011 => solve_by_swing_block::<0b011>(&mass, &rhs, u),
+        0b100 => solve_by_swing_block::<0b100>(&mass, &rhs, u),
+        0b101 => solve_by_swing_block::<0b101>(&mass, &rhs, u),
+        0b110 => solve_by_swing_block::<0b110>(&mass, &rhs, u),
+        _ => solve_by_swing_block::<0b111>(&mass, &rhs, u),
+    }
 }
 
 /// The swing block `[[D1, C], [Cᵀ, D2]]` of the hook model's mass matrix
@@ -357,15 +404,17 @@ impl SwingBlock {
 /// The swing rows and columns `α1, β1, α2, β2` of the hook model.
 const SWING: [usize; 4] = [ALPHA, BETA, ALPHA2, BETA2];
 
-/// Solves `M q̈ = rhs` with the axes' accelerations in `prescribed` given,
-/// by block elimination of the swing: `M_SS⁻¹` from its structure
+/// Solves `M q̈ = rhs` for the axes in the bit mask `FREE` (bit k: axis k
+/// is a force drive) and the others' accelerations given in `u`, by block
+/// elimination of the swing: `M_SS⁻¹` from its structure
 /// ([`SwingBlock`]; its `(α1, β1)` and `(α2, β2)` entries vanish, the
 /// ropes' angle derivatives being orthogonal), then the free axes' 3×3
 /// system `(M_FF − M_FS M_SS⁻¹ M_SF) q̈_F = rhs_F − M_FS M_SS⁻¹ rhs_S` (the
 /// prescribed axes' rows identity), by Cholesky. The same solution as
 /// [`super::solve_partitioned`] of the full 7×7 system (to rounding, tested) at
 /// a fraction of its work. NaNs if the system is not positive definite.
-fn solve_by_swing_block(mass: &Mat7, rhs: &Vec7, prescribed: [Option<f64>; 3]) -> Vec7 {
+fn solve_by_swing_block<const FREE: u8>(mass: &Mat7, rhs: &Vec7, u: [f64; 3]) -> Vec7 {
+    let free = |k: usize| FREE & (1 << k) != 0;
     let Some(block) = SwingBlock::new(
         [mass[(ALPHA, ALPHA)], mass[(BETA, BETA)]],
         [mass[(ALPHA2, ALPHA2)], mass[(BETA2, BETA2)]],
@@ -376,28 +425,27 @@ fn solve_by_swing_block(mass: &Mat7, rhs: &Vec7, prescribed: [Option<f64>; 3]) -
     let swing = |v: &Vec7| block.solve([v[ALPHA], v[BETA]], [v[ALPHA2], v[BETA2]]);
     // The prescribed axes' columns moved to the right-hand side.
     let mut b = *rhs;
-    for (k, value) in prescribed.iter().enumerate() {
-        if let Some(value) = *value {
+    for (k, &value) in u.iter().enumerate() {
+        if !free(k) {
             b -= mass.column(k) * value;
         }
     }
     let y = swing(&b);
     // `M_SS⁻¹ M_Sk` of each free axis k.
-    let columns: [Option<[f64; 4]>; 3] = std::array::from_fn(|k| prescribed[k].is_none().then(|| swing(&mass.column(k).into_owned())));
+    let columns: [[f64; 4]; 3] = std::array::from_fn(|k| if free(k) { swing(&mass.column(k).into_owned()) } else { [0.0; 4] });
     let across = |i: usize, x: &[f64; 4]| (0..4).map(|s| mass[(i, SWING[s])] * x[s]).sum::<f64>();
     let mut reduced = Matrix3::identity();
     let mut g = Vector3::zeros();
     for i in 0..3 {
-        match prescribed[i] {
-            Some(value) => g[i] = value,
-            None => {
-                g[i] = b[i] - across(i, &y);
-                for (j, column) in columns.iter().enumerate() {
-                    if let Some(column) = column {
-                        reduced[(i, j)] = mass[(i, j)] - across(i, column);
-                    }
+        if free(i) {
+            g[i] = b[i] - across(i, &y);
+            for j in 0..3 {
+                if free(j) {
+                    reduced[(i, j)] = mass[(i, j)] - across(i, &columns[j]);
                 }
             }
+        } else {
+            g[i] = u[i];
         }
     }
     let Some(axes) = reduced.cholesky().map(|chol| chol.solve(&g)) else {
@@ -408,7 +456,7 @@ fn solve_by_swing_block(mass: &Mat7, rhs: &Vec7, prescribed: [Option<f64>; 3]) -
         out[i] = axes[i];
     }
     for (s, &row) in SWING.iter().enumerate() {
-        out[row] = y[s] - (0..3).filter_map(|k| columns[k].map(|column| column[s] * axes[k])).sum::<f64>();
+        out[row] = y[s] - (0..3).filter(|&k| free(k)).map(|k| columns[k][s] * axes[k]).sum::<f64>();
     }
     out
 }
