@@ -18,7 +18,7 @@
 //! small-oscillation frequencies, energy conservation and the reduction to the
 //! single pendulum as `d → 0`.
 
-use nalgebra::{Matrix3, SMatrix, SVector, Vector3};
+use nalgebra::{SMatrix, SVector, Vector3};
 use serde::{Deserialize, Serialize};
 
 use super::{ALPHA, BETA, CraneState, L, PHI, R};
@@ -321,33 +321,43 @@ pub(crate) fn generalised_forces(bodies: &Bodies, forces: &BodyForces) -> Vec7 {
 /// call and a copy of the state less per evaluation).
 #[inline(always)]
 pub fn accelerations(params: &CraneParams, kinds: [DriveKind; 3], state: &HookState, u: [f64; 3], forces: Option<&BodyForces>) -> Vec7 {
-    if kinds == [DriveKind::Kinematic; 3] {
-        let swing = kinematic_swing(params, state, u, forces);
-        return Vec7::from([u[0], u[1], u[2], swing[0], swing[1], swing[2], swing[3]]);
+    use DriveKind::{Force as F, Kinematic as K};
+    // The force axes, in order: the system solved is sized to them.
+    match kinds {
+        [K, K, K] => {
+            let swing = kinematic_swing(params, state, u, forces);
+            Vec7::from([u[0], u[1], u[2], swing[0], swing[1], swing[2], swing[3]])
+        }
+        [F, K, K] => with_force_axes(params, state, u, forces, [PHI]),
+        [K, F, K] => with_force_axes(params, state, u, forces, [R]),
+        [K, K, F] => with_force_axes(params, state, u, forces, [L]),
+        [F, F, K] => with_force_axes(params, state, u, forces, [PHI, R]),
+        [F, K, F] => with_force_axes(params, state, u, forces, [PHI, L]),
+        [K, F, F] => with_force_axes(params, state, u, forces, [R, L]),
+        [F, F, F] => with_force_axes(params, state, u, forces, [PHI, R, L]),
     }
+}
+
+/// [`accelerations`] with the axes `free` force drives (`u` their
+/// generalised forces) and the others kinematic (`u` their accelerations).
+#[inline(always)]
+fn with_force_axes<const N: usize>(
+    params: &CraneParams,
+    state: &HookState,
+    u: [f64; 3],
+    forces: Option<&BodyForces>,
+    free: [usize; N],
+) -> Vec7 {
     let bodies = kinematics(state, params.rigging_length);
     let (mass, bias) = mass_matrix_and_bias_of(params, state, &bodies);
     let mut rhs = damping_forces(params, &state.qd) - bias;
     if let Some(forces) = forces {
         rhs += generalised_forces(&bodies, forces);
     }
-    let mut free = 0;
-    for axis in 0..3 {
-        if kinds[axis] == DriveKind::Force {
-            rhs[axis] += u[axis];
-            free |= 1 << axis;
-        }
+    for &axis in &free {
+        rhs[axis] += u[axis];
     }
-    // One solver per mix of free axes, its branches resolved at compile time.
-    match free {
-        0b001 => solve_by_swing_block::<0b001>(&mass, &rhs, u),
-        0b010 => solve_by_swing_block::<0b010>(&mass, &rhs, u),
-        0b011 => solve_by_swing_block::<0b011>(&mass, &rhs, u),
-        0b100 => solve_by_swing_block::<0b100>(&mass, &rhs, u),
-        0b101 => solve_by_swing_block::<0b101>(&mass, &rhs, u),
-        0b110 => solve_by_swing_block::<0b110>(&mass, &rhs, u),
-        _ => solve_by_swing_block::<0b111>(&mass, &rhs, u),
-    }
+    solve_by_swing_block(&mass, &rhs, u, free)
 }
 
 /// The swing block `[[D1, C], [Cᵀ, D2]]` of the hook model's mass matrix
@@ -404,17 +414,15 @@ impl SwingBlock {
 /// The swing rows and columns `α1, β1, α2, β2` of the hook model.
 const SWING: [usize; 4] = [ALPHA, BETA, ALPHA2, BETA2];
 
-/// Solves `M q̈ = rhs` for the axes in the bit mask `FREE` (bit k: axis k
-/// is a force drive) and the others' accelerations given in `u`, by block
-/// elimination of the swing: `M_SS⁻¹` from its structure
-/// ([`SwingBlock`]; its `(α1, β1)` and `(α2, β2)` entries vanish, the
-/// ropes' angle derivatives being orthogonal), then the free axes' 3×3
-/// system `(M_FF − M_FS M_SS⁻¹ M_SF) q̈_F = rhs_F − M_FS M_SS⁻¹ rhs_S` (the
-/// prescribed axes' rows identity), by Cholesky. The same solution as
+/// Solves `M q̈ = rhs` for the axes `free` (in order) and the others'
+/// accelerations given in `u`, by block elimination of the swing:
+/// `M_SS⁻¹` from its structure ([`SwingBlock`]; its `(α1, β1)` and
+/// `(α2, β2)` entries vanish, the ropes' angle derivatives being
+/// orthogonal), then the free axes' `N×N` system
+/// `(M_FF − M_FS M_SS⁻¹ M_SF) q̈_F = rhs_F − M_FS M_SS⁻¹ rhs_S`, by Cholesky. The same solution as
 /// [`super::solve_partitioned`] of the full 7×7 system (to rounding, tested) at
 /// a fraction of its work. NaNs if the system is not positive definite.
-fn solve_by_swing_block<const FREE: u8>(mass: &Mat7, rhs: &Vec7, u: [f64; 3]) -> Vec7 {
-    let free = |k: usize| FREE & (1 << k) != 0;
+fn solve_by_swing_block<const N: usize>(mass: &Mat7, rhs: &Vec7, u: [f64; 3], free: [usize; N]) -> Vec7 {
     let Some(block) = SwingBlock::new(
         [mass[(ALPHA, ALPHA)], mass[(BETA, BETA)]],
         [mass[(ALPHA2, ALPHA2)], mass[(BETA2, BETA2)]],
@@ -426,37 +434,25 @@ fn solve_by_swing_block<const FREE: u8>(mass: &Mat7, rhs: &Vec7, u: [f64; 3]) ->
     // The prescribed axes' columns moved to the right-hand side.
     let mut b = *rhs;
     for (k, &value) in u.iter().enumerate() {
-        if !free(k) {
+        if !free.contains(&k) {
             b -= mass.column(k) * value;
         }
     }
     let y = swing(&b);
     // `M_SS⁻¹ M_Sk` of each free axis k.
-    let columns: [[f64; 4]; 3] = std::array::from_fn(|k| if free(k) { swing(&mass.column(k).into_owned()) } else { [0.0; 4] });
+    let columns = free.map(|k| swing(&mass.column(k).into_owned()));
     let across = |i: usize, x: &[f64; 4]| (0..4).map(|s| mass[(i, SWING[s])] * x[s]).sum::<f64>();
-    let mut reduced = Matrix3::identity();
-    let mut g = Vector3::zeros();
-    for i in 0..3 {
-        if free(i) {
-            g[i] = b[i] - across(i, &y);
-            for j in 0..3 {
-                if free(j) {
-                    reduced[(i, j)] = mass[(i, j)] - across(i, &columns[j]);
-                }
-            }
-        } else {
-            g[i] = u[i];
-        }
-    }
+    let reduced = SMatrix::<f64, N, N>::from_fn(|i, j| mass[(free[i], free[j])] - across(free[i], &columns[j]));
+    let g = SVector::<f64, N>::from_fn(|i, _| b[free[i]] - across(free[i], &y));
     let Some(axes) = reduced.cholesky().map(|chol| chol.solve(&g)) else {
         return Vec7::repeat(f64::NAN);
     };
-    let mut out = Vec7::zeros();
-    for i in 0..3 {
-        out[i] = axes[i];
+    let mut out = Vec7::from([u[0], u[1], u[2], 0.0, 0.0, 0.0, 0.0]);
+    for (i, &k) in free.iter().enumerate() {
+        out[k] = axes[i];
     }
     for (s, &row) in SWING.iter().enumerate() {
-        out[row] = y[s] - (0..3).filter(|&k| free(k)).map(|k| columns[k][s] * axes[k]).sum::<f64>();
+        out[row] = y[s] - (0..N).map(|i| columns[i][s] * axes[i]).sum::<f64>();
     }
     out
 }
