@@ -24,7 +24,7 @@ use rand_pcg::Pcg64;
 use serde::{Deserialize, Serialize};
 
 use crate::config::{DisturbanceConfig, PushConfig, Spectrum, WindConfig};
-use crate::dynamics::hook::{self, BodyForces, HookState, Vec7};
+use crate::dynamics::hook::{self, BodyForces, HookState, HookTrig, Vec7};
 use crate::dynamics::{CraneState, PHI, SwingTrig, Vec5, mass_matrix_and_bias, payload_kinematics, solve_partitioned};
 use crate::integrator::Advance;
 use crate::params::{CraneParams, DriveKind};
@@ -306,7 +306,13 @@ fn wind_forces_with(config: &WindConfig, state: &CraneState, trig: &SwingTrig, a
 
 /// [`drag_forces`] on the hook model (rigging length `params.rigging_length`).
 pub fn hook_wind_forces(config: &WindConfig, params: &CraneParams, state: &HookState, air: Vector3<f64>) -> BodyForces {
-    let (payload, hook) = state.body_velocities(params.rigging_length);
+    hook_wind_forces_with(config, params, state, &state.swing_trig(), air)
+}
+
+/// [`hook_wind_forces`] with the state's [`HookTrig`] at hand.
+#[inline]
+fn hook_wind_forces_with(config: &WindConfig, params: &CraneParams, state: &HookState, trig: &HookTrig, air: Vector3<f64>) -> BodyForces {
+    let (payload, hook) = state.body_velocities_with(params.rigging_length, trig);
     drag_forces(config, air, payload, hook)
 }
 
@@ -342,7 +348,7 @@ pub fn push_velocity_jump(params: &CraneParams, kinds: [DriveKind; 3], state: &C
 /// [`push_velocity_jump`] of the hook model: `M Δq̇ = J_pᵀ P` over its seven
 /// coordinates, the impulse on the payload.
 pub fn hook_push_velocity_jump(params: &CraneParams, kinds: [DriveKind; 3], state: &HookState, impulse: Vector3<f64>) -> Vec7 {
-    let bodies = hook::kinematics(state, params.rigging_length);
+    let bodies = hook::kinematics(state, params.rigging_length, &state.swing_trig());
     let (mass, _) = hook::mass_matrix_and_bias_of(params, state, &bodies);
     let load = hook::generalised_forces(&bodies, &BodyForces { payload: impulse, hook: Vector3::zeros() });
     solve_partitioned(&mass, &load, held(kinds))
@@ -384,8 +390,8 @@ impl Disturbed for CraneState {
 
 impl Disturbed for HookState {
     #[inline]
-    fn drag(&self, params: &CraneParams, _trig: &(), wind: &WindConfig, air: Vector3<f64>) -> BodyForces {
-        hook_wind_forces(wind, params, self, to_bridge(air, self.q[PHI]))
+    fn drag(&self, params: &CraneParams, trig: &HookTrig, wind: &WindConfig, air: Vector3<f64>) -> BodyForces {
+        hook_wind_forces_with(wind, params, self, trig, to_bridge(air, self.q[PHI]))
     }
 
     fn push(&mut self, params: &CraneParams, kinds: [DriveKind; 3], impulse: Vector3<f64>) {

@@ -80,9 +80,7 @@ impl CraneState {
     /// Sines and cosines of the swing angles.
     #[inline]
     pub(crate) fn swing_trig(&self) -> SwingTrig {
-        let (sa, ca) = self.q[ALPHA].sin_cos();
-        let (sb, cb) = self.q[BETA].sin_cos();
-        SwingTrig { sa, ca, sb, cb }
+        SwingTrig::of(self.q[ALPHA], self.q[BETA])
     }
 
     /// Payload position `(X, Y, Z)` in the bridge frame [m].
@@ -122,6 +120,16 @@ pub(crate) struct SwingTrig {
     pub sb: f64,
     /// `cos β`.
     pub cb: f64,
+}
+
+impl SwingTrig {
+    /// Of the swing angles `(α, β)`.
+    #[inline]
+    pub(crate) fn of(alpha: f64, beta: f64) -> Self {
+        let (sa, ca) = alpha.sin_cos();
+        let (sb, cb) = beta.sin_cos();
+        Self { sa, ca, sb, cb }
+    }
 }
 
 /// A [`SwingTrig`] remembered with the swing angles it is of, so that a

@@ -13,7 +13,7 @@
 use nalgebra::{SMatrix, SVector};
 
 use crate::drive::{AxisOutput, DriveState};
-use crate::dynamics::hook::{self, BETA2, BodyForces, HookState};
+use crate::dynamics::hook::{self, BETA2, BodyForces, HookState, HookTrig};
 use crate::dynamics::{self, BETA, BETA_LIMIT, CraneState, L, R, SwingTrig};
 use crate::error::Fault;
 use crate::params::{CraneParams, DriveKind};
@@ -208,7 +208,7 @@ mechanics!(CraneState, len: 10, accelerations: dynamics::accelerations_under,
     trig: SwingTrig = CraneState::swing_trig, with: dynamics::accelerations_under_with, mass: dynamics::mass_matrix_and_bias, swing: [BETA],
     substeps: |_: &CraneParams, _: &CraneState, _: f64, fewest: usize| fewest);
 mechanics!(HookState, len: 14, accelerations: hook::accelerations,
-    trig: () = |_: &HookState| (), with: hook::accelerations_with, mass: hook::mass_matrix_and_bias, swing: [BETA, BETA2],
+    trig: HookTrig = HookState::swing_trig, with: hook::accelerations_with, mass: hook::mass_matrix_and_bias, swing: [BETA, BETA2],
     substeps: hook::substeps);
 
 /// Integrates one control period `dt` in RK4 substeps of `ẏ = rates(y)`,

@@ -21,7 +21,7 @@
 use nalgebra::{SMatrix, SVector, Vector3};
 use serde::{Deserialize, Serialize};
 
-use super::{ALPHA, BETA, CraneState, L, PHI, R};
+use super::{ALPHA, BETA, CraneState, L, PHI, R, SwingTrig};
 pub use crate::modes::{pendulum_frequencies, slow_mode_shape};
 use crate::params::{CraneParams, DriveKind};
 
@@ -122,9 +122,31 @@ impl HookState {
     /// from one evaluation of the kinematics.
     #[inline]
     pub(crate) fn body_velocities(&self, d: f64) -> (Vector3<f64>, Vector3<f64>) {
-        let (hook, payload) = kinematics(self, d).velocities(&self.qd);
+        self.body_velocities_with(d, &self.swing_trig())
+    }
+
+    /// [`HookState::body_velocities`] with the state's [`HookTrig`] at hand.
+    #[inline]
+    pub(crate) fn body_velocities_with(&self, d: f64, trig: &HookTrig) -> (Vector3<f64>, Vector3<f64>) {
+        let (hook, payload) = kinematics(self, d, trig).velocities(&self.qd);
         (payload, hook)
     }
+
+    /// Sines and cosines of the four swing angles.
+    #[inline]
+    pub(crate) fn swing_trig(&self) -> HookTrig {
+        HookTrig { rope: SwingTrig::of(self.q[ALPHA], self.q[BETA]), sling: SwingTrig::of(self.q[ALPHA2], self.q[BETA2]) }
+    }
+}
+
+/// The [`SwingTrig`] of the hook's angles `(α1, β1)` and of the payload's
+/// `(α2, β2)`: computed once per RK4 stage for the dynamics and the drag.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct HookTrig {
+    /// Of `(α1, β1)`.
+    pub rope: SwingTrig,
+    /// Of `(α2, β2)`.
+    pub sling: SwingTrig,
 }
 
 /// `u(α, β) = (sα cβ, sβ, −cα cβ)`: the unit vector along a rope segment.
@@ -152,9 +174,8 @@ struct Segment {
 }
 
 #[inline(always)]
-fn segment(alpha: f64, beta: f64, len: f64, len_rate: f64, ad: f64, bd: f64) -> Segment {
-    let (sa, ca) = alpha.sin_cos();
-    let (sb, cb) = beta.sin_cos();
+fn segment(trig: &SwingTrig, len: f64, len_rate: f64, ad: f64, bd: f64) -> Segment {
+    let SwingTrig { sa, ca, sb, cb } = *trig;
     let dir = Vector3::new(sa * cb, sb, -ca * cb);
     let u_a = Vector3::new(ca * cb, 0.0, sa * cb);
     let u_b = Vector3::new(-sa * sb, cb, ca * sb);
@@ -206,12 +227,13 @@ impl Bodies {
         )
     }
 
-    /// The hook's and the payload's velocities `J q̇` [m/s].
+    /// The hook's and the payload's velocities `J q̇` [m/s], summed column
+    /// by column in coordinate order.
     fn velocities(&self, qd: &Vec7) -> (Vector3<f64>, Vector3<f64>) {
         let [slew, r, l, alpha, beta, alpha2, beta2] = &self.payload;
-        let shared = r * qd[R] + l * qd[L] + alpha * qd[ALPHA] + beta * qd[BETA];
-        let hook = self.hook_slew * qd[PHI] + shared;
-        (hook, slew * qd[PHI] + shared + alpha2 * qd[ALPHA2] + beta2 * qd[BETA2])
+        let from = |slew: &Vector3<f64>| slew * qd[PHI] + r * qd[R] + l * qd[L] + alpha * qd[ALPHA] + beta * qd[BETA];
+        let payload = from(slew) + alpha2 * qd[ALPHA2] + beta2 * qd[BETA2];
+        (from(&self.hook_slew), payload)
     }
 }
 
@@ -222,13 +244,13 @@ fn frame_terms(om: f64, rho: &Vector3<f64>, rel: &Vector3<f64>) -> Vector3<f64> 
 }
 
 /// The hook's and the payload's Jacobians and bias accelerations at
-/// `(q, q̇)` for rigging length `d`.
+/// `(q, q̇)` for rigging length `d`, `trig` the state's [`HookTrig`].
 #[inline(always)]
-pub(crate) fn kinematics(state: &HookState, d: f64) -> Bodies {
+pub(crate) fn kinematics(state: &HookState, d: f64, trig: &HookTrig) -> Bodies {
     let (q, qd) = (&state.q, &state.qd);
     let om = qd[PHI];
-    let rope = segment(q[ALPHA], q[BETA], q[L], qd[L], qd[ALPHA], qd[BETA]);
-    let sling = segment(q[ALPHA2], q[BETA2], d, 0.0, qd[ALPHA2], qd[BETA2]);
+    let rope = segment(&trig.rope, q[L], qd[L], qd[ALPHA], qd[BETA]);
+    let sling = segment(&trig.sling, d, 0.0, qd[ALPHA2], qd[BETA2]);
     let rho_h = Vector3::new(q[R], 0.0, 0.0) + rope.offset;
     let rel_h = Vector3::new(qd[R], 0.0, 0.0) + rope.velocity;
     let rho_p = rho_h + sling.offset;
@@ -243,7 +265,7 @@ pub(crate) fn kinematics(state: &HookState, d: f64) -> Bodies {
 
 /// Mass matrix `M(q)` and bias `h(q, q̇)` of the hook model.
 pub fn mass_matrix_and_bias(params: &CraneParams, state: &HookState) -> (Mat7, Vec7) {
-    mass_matrix_and_bias_of(params, state, &kinematics(state, params.rigging_length))
+    mass_matrix_and_bias_of(params, state, &kinematics(state, params.rigging_length, &state.swing_trig()))
 }
 
 /// [`mass_matrix_and_bias`] from the bodies' kinematics at the state.
@@ -321,20 +343,34 @@ pub(crate) fn generalised_forces(bodies: &Bodies, forces: &BodyForces) -> Vec7 {
 /// call and a copy of the state less per evaluation).
 #[inline(always)]
 pub fn accelerations(params: &CraneParams, kinds: [DriveKind; 3], state: &HookState, u: [f64; 3], forces: Option<&BodyForces>) -> Vec7 {
+    accelerations_with(params, kinds, state, &state.swing_trig(), u, forces)
+}
+
+/// [`accelerations`] with the state's [`HookTrig`] at hand (the
+/// integrator's form).
+#[inline(always)]
+pub(crate) fn accelerations_with(
+    params: &CraneParams,
+    kinds: [DriveKind; 3],
+    state: &HookState,
+    trig: &HookTrig,
+    u: [f64; 3],
+    forces: Option<&BodyForces>,
+) -> Vec7 {
     use DriveKind::{Force as F, Kinematic as K};
     // The force axes, in order: the system solved is sized to them.
     match kinds {
         [K, K, K] => {
-            let swing = kinematic_swing(params, state, u, forces);
+            let swing = kinematic_swing_with(params, state, trig, u, forces);
             Vec7::from([u[0], u[1], u[2], swing[0], swing[1], swing[2], swing[3]])
         }
-        [F, K, K] => with_force_axes(params, state, u, forces, [PHI]),
-        [K, F, K] => with_force_axes(params, state, u, forces, [R]),
-        [K, K, F] => with_force_axes(params, state, u, forces, [L]),
-        [F, F, K] => with_force_axes(params, state, u, forces, [PHI, R]),
-        [F, K, F] => with_force_axes(params, state, u, forces, [PHI, L]),
-        [K, F, F] => with_force_axes(params, state, u, forces, [R, L]),
-        [F, F, F] => with_force_axes(params, state, u, forces, [PHI, R, L]),
+        [F, K, K] => with_force_axes(params, state, trig, u, forces, [PHI]),
+        [K, F, K] => with_force_axes(params, state, trig, u, forces, [R]),
+        [K, K, F] => with_force_axes(params, state, trig, u, forces, [L]),
+        [F, F, K] => with_force_axes(params, state, trig, u, forces, [PHI, R]),
+        [F, K, F] => with_force_axes(params, state, trig, u, forces, [PHI, L]),
+        [K, F, F] => with_force_axes(params, state, trig, u, forces, [R, L]),
+        [F, F, F] => with_force_axes(params, state, trig, u, forces, [PHI, R, L]),
     }
 }
 
@@ -344,11 +380,12 @@ pub fn accelerations(params: &CraneParams, kinds: [DriveKind; 3], state: &HookSt
 fn with_force_axes<const N: usize>(
     params: &CraneParams,
     state: &HookState,
+    trig: &HookTrig,
     u: [f64; 3],
     forces: Option<&BodyForces>,
     free: [usize; N],
 ) -> Vec7 {
-    let bodies = kinematics(state, params.rigging_length);
+    let bodies = kinematics(state, params.rigging_length, trig);
     let (mass, bias) = mass_matrix_and_bias_of(params, state, &bodies);
     let mut rhs = damping_forces(params, &state.qd) - bias;
     if let Some(forces) = forces {
@@ -457,20 +494,6 @@ fn solve_by_swing_block<const N: usize>(mass: &Mat7, rhs: &Vec7, u: [f64; 3], fr
     out
 }
 
-/// [`accelerations`] in the integrator's form with the state's
-/// trigonometry at hand: none, as the hook model's stages compute their own.
-#[inline(always)]
-pub(crate) fn accelerations_with(
-    params: &CraneParams,
-    kinds: [DriveKind; 3],
-    state: &HookState,
-    _trig: &(),
-    u: [f64; 3],
-    forces: Option<&BodyForces>,
-) -> Vec7 {
-    accelerations(params, kinds, state, u, forces)
-}
-
 /// Swing accelerations `(α̈1, β̈1, α̈2, β̈2)` for prescribed `(φ̈, r̈, l̈)`:
 /// the four swing rows `Σ_i m_i J_iSᵀ (J_iS q̈_S + a_i) = Q_S` (S the swing
 /// columns, `a_i = J_iA u + J̇_i q̇ + g e_z` the body's acceleration with
@@ -485,11 +508,17 @@ pub(crate) fn accelerations_with(
 /// state), which the domain guard turns into a fault.
 #[inline(always)]
 pub fn kinematic_swing(params: &CraneParams, state: &HookState, u: [f64; 3], forces: Option<&BodyForces>) -> [f64; 4] {
+    kinematic_swing_with(params, state, &state.swing_trig(), u, forces)
+}
+
+/// [`kinematic_swing`] with the state's [`HookTrig`] at hand.
+#[inline(always)]
+fn kinematic_swing_with(params: &CraneParams, state: &HookState, trig: &HookTrig, u: [f64; 3], forces: Option<&BodyForces>) -> [f64; 4] {
     let (q, qd) = (&state.q, &state.qd);
     let (d, m_h, m_p) = (params.rigging_length, params.hook_mass, params.payload_mass);
     let om = qd[PHI];
-    let rope = segment(q[ALPHA], q[BETA], q[L], qd[L], qd[ALPHA], qd[BETA]);
-    let sling = segment(q[ALPHA2], q[BETA2], d, 0.0, qd[ALPHA2], qd[BETA2]);
+    let rope = segment(&trig.rope, q[L], qd[L], qd[ALPHA], qd[BETA]);
+    let sling = segment(&trig.sling, d, 0.0, qd[ALPHA2], qd[BETA2]);
     let rho_h = Vector3::new(q[R], 0.0, 0.0) + rope.offset;
     let rel_h = Vector3::new(qd[R], 0.0, 0.0) + rope.velocity;
     let (rho_p, rel_p) = (rho_h + sling.offset, rel_h + sling.velocity);
