@@ -387,7 +387,7 @@ impl<'a> Lanes<'a> {
 /// model's domain (`invalid_state`).
 fn write_info(env: &CraneEnv, cause: Cause, (distance, swing): (f64, f64), wind: &Vector3<f64>, info: &mut [f64]) {
     let state = env.state();
-    let swing_mm = if swing.is_finite() { state.crane.q[crate::dynamics::L] * swing.sin() * 1000.0 } else { f64::NAN };
+    let swing_mm = if swing.is_finite() { state.crane.q[crate::dynamics::L] * libm::sin(swing) * 1000.0 } else { f64::NAN };
     let values = [
         f64::from(cause as u8),
         state.episode_return,

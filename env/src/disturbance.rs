@@ -111,7 +111,7 @@ impl Wind {
     /// Draws the mean and starts each process from its stationary law.
     fn start(config: &WindConfig, dt: f64, rng: &mut Pcg64) -> Self {
         let mean_speed = config.mean_speed.sample(rng);
-        let heading = config.direction.sample(rng).sin_cos();
+        let heading = libm::sincos(config.direction.sample(rng));
         let mut wind = Self {
             mean_speed,
             heading: (heading.1, heading.0),
@@ -249,7 +249,7 @@ impl Disturbances {
         let mut out = PeriodPushes::default();
         while self.next_push < end {
             let magnitude = config.magnitude.sample(&mut self.push_rng);
-            let (s, c) = config.direction.sample(&mut self.push_rng).sin_cos();
+            let (s, c) = libm::sincos(config.direction.sample(&mut self.push_rng));
             out.impulse += Vector3::new(magnitude * c, magnitude * s, 0.0);
             out.count += 1;
             self.next_push += exponential(&mut self.push_rng, config.rate);
@@ -267,7 +267,7 @@ fn exponential(rng: &mut Pcg64, rate: f64) -> f64 {
 /// A building-frame vector in the bridge frame `(e_r, e_t, e_z)` of slew
 /// angle `slew`: the rotation by `−φ`.
 pub fn to_bridge(v: Vector3<f64>, slew: f64) -> Vector3<f64> {
-    let (s, c) = slew.sin_cos();
+    let (s, c) = libm::sincos(slew);
     Vector3::new(c * v.x + s * v.y, -s * v.x + c * v.y, v.z)
 }
 

@@ -32,7 +32,7 @@ use crate::params::{CraneParams, DriveKind};
 
 pub mod hook;
 
-use hook::BodyForces;
+use hook::{ALPHA2, BETA2, BodyForces, HookState, HookTrig, Rigging};
 
 /// Index of the slew angle `φ` in `q`.
 pub const PHI: usize = 0;
@@ -124,27 +124,37 @@ pub(crate) struct SwingTrig {
 
 impl SwingTrig {
     /// Of the swing angles `(α, β)`.
+    ///
+    /// The `libm` crate's `sincos`, as every sine and cosine of the crate:
+    /// glibc's (`f64::sin_cos`) saves, sets and restores the SSE rounding
+    /// mode (`MXCSR`) around each call, which took half its time, and
+    /// `libm`'s half the time on the same angles (both within an ulp).
+    /// Pure Rust, it also gives the same bits on every platform.
     #[inline]
     pub(crate) fn of(alpha: f64, beta: f64) -> Self {
-        let (sa, ca) = alpha.sin_cos();
-        let (sb, cb) = beta.sin_cos();
+        let (sa, ca) = libm::sincos(alpha);
+        let (sb, cb) = libm::sincos(beta);
         Self { sa, ca, sb, cb }
     }
 }
 
-/// A [`SwingTrig`] remembered with the swing angles it is of, so that a
-/// step's first RK4 stage reuses the one the scoring of the step before
-/// computed at the same state (two of a kinematic step's eleven `sin_cos`).
-/// It is keyed by the angles' bits: a state whose angles changed (a reset,
-/// a restored snapshot, a caller's edit) gets its own, never a stale one.
-/// Derived data, so it is neither compared nor serialised.
+/// The [`SwingTrig`]s a step scored its state with, remembered with the
+/// swing angles they are of, so that the next step's first RK4 stage reuses
+/// them: of the rope's angles `(α, β)` (the hook's with rigging), and with
+/// rigging of the payload's `(α2, β2)` (two `sincos` of a
+/// single-pendulum step, four of a hook step). It is keyed by the angles' bits: a state whose angles
+/// changed (a reset, a restored snapshot, a caller's edit) gets its own,
+/// never a stale one. Derived data, so it is neither compared nor
+/// serialised.
 #[derive(Debug, Clone, Copy, Default)]
-pub(crate) struct KnownTrig(Option<([u64; 2], SwingTrig)>);
+pub(crate) struct KnownTrig(Option<([u64; 4], SwingTrig, Option<SwingTrig>)>);
 
 impl KnownTrig {
-    /// `trig`, the [`SwingTrig`] of `state`, remembered.
-    pub(crate) fn of(state: &CraneState, trig: SwingTrig) -> Self {
-        Self(Some((Self::key(state), trig)))
+    /// `rope`, the [`SwingTrig`] of `state`, and `sling`, that of the
+    /// payload's angles of `rigging`, remembered.
+    pub(crate) fn of(state: &CraneState, rigging: Option<&Rigging>, rope: SwingTrig, sling: Option<SwingTrig>) -> Self {
+        let [alpha2, beta2] = rigging.map_or([0.0; 2], |r| r.angles);
+        Self(Some((Self::key([state.q[ALPHA], state.q[BETA], alpha2, beta2]), rope, sling)))
     }
 
     /// The [`SwingTrig`] of `state`: the remembered one if it is of the same
@@ -152,13 +162,24 @@ impl KnownTrig {
     #[inline]
     pub(crate) fn get(&self, state: &CraneState) -> SwingTrig {
         match self.0 {
-            Some((key, trig)) if key == Self::key(state) => trig,
+            Some((key, rope, _)) if key[..2] == Self::key([state.q[ALPHA], state.q[BETA], 0.0, 0.0])[..2] => rope,
             _ => state.swing_trig(),
         }
     }
 
-    fn key(state: &CraneState) -> [u64; 2] {
-        [state.q[ALPHA].to_bits(), state.q[BETA].to_bits()]
+    /// The [`HookTrig`] of `state`: the remembered one if it is of the same
+    /// four angles, else computed.
+    #[inline]
+    pub(crate) fn get_hook(&self, state: &HookState) -> HookTrig {
+        let q = &state.q;
+        match self.0 {
+            Some((key, rope, Some(sling))) if key == Self::key([q[ALPHA], q[BETA], q[ALPHA2], q[BETA2]]) => HookTrig { rope, sling },
+            _ => state.swing_trig(),
+        }
+    }
+
+    fn key(angles: [f64; 4]) -> [u64; 4] {
+        angles.map(f64::to_bits)
     }
 }
 
@@ -375,7 +396,7 @@ pub(crate) fn accelerations_under_with(
         let (add, bdd) = kinematic_swing_with(params, state, trig, u);
         // The swing rows are diagonal: M_αα = m2 l² cos²β, M_ββ = m2 l²,
         // M_αβ = 0 (`docs/model.md`, "Equations of motion").
-        let (l, cb) = (state.q[L], state.q[BETA].cos());
+        let (l, cb) = (state.q[L], trig.cb);
         let m_l2 = params.suspended_mass() * l * l;
         return Vec5::new(u[0], u[1], u[2], add + external[ALPHA] / (m_l2 * cb * cb), bdd + external[BETA] / m_l2);
     }

@@ -88,6 +88,7 @@ pub fn sample_episode(config: &EnvConfig, rng: &mut Pcg64) -> (Episode, EnvState
     // The payload starts in line with the hoist rope, at rest.
     let rigging = params.has_rigging().then_some(Rigging { angles: [alpha, beta], rates: [0.0; 2] });
     let trig = crane.swing_trig();
+    let sling_trig = rigging.as_ref().map(Rigging::swing_trig);
     let state = EnvState {
         crane,
         rigging,
@@ -99,9 +100,9 @@ pub fn sample_episode(config: &EnvConfig, rng: &mut Pcg64) -> (Episode, EnvState
         hold: 0.0,
         episode_return: 0.0,
         peak_swing: task::swing_angle(&crane, rigging.as_ref()),
-        payload_error: task::payload_error(&params, &crane, rigging.as_ref(), &episode.target, &trig),
+        payload_error: task::payload_error(&params, &crane, sling_trig.as_ref(), &episode.target, &trig),
         operator: residual_operator(config, &episode, &crane),
-        trig: KnownTrig::of(&crane, trig),
+        trig: KnownTrig::of(&crane, rigging.as_ref(), trig, sling_trig),
     };
     (episode, state)
 }
@@ -199,7 +200,7 @@ pub fn step_disturbed(config: &EnvConfig, episode: &Episode, state: &mut EnvStat
     let reward = reward(config, state, cause, assessment.as_ref());
     state.episode_return += reward;
     state.payload_error = assessment.map_or((f64::NAN, f64::NAN), |a| a.payload_error);
-    state.trig = assessment.map_or_else(KnownTrig::default, |a| KnownTrig::of(&state.crane, a.trig));
+    state.trig = assessment.map_or_else(KnownTrig::default, |a| KnownTrig::of(&state.crane, state.rigging.as_ref(), a.trig, a.sling_trig));
     Transition {
         reward,
         cause,
@@ -241,7 +242,8 @@ fn integrate(config: &EnvConfig, episode: &Episode, state: &mut EnvState, applie
         }
         Some(rigging) => {
             let mut hook = HookState::new(&state.crane, &rigging);
-            let stepped = integrate_mechanics(config, episode, &mut hook, &mut state.drives, (&command, &modes), period, None);
+            let start = state.trig.get_hook(&hook);
+            let stepped = integrate_mechanics(config, episode, &mut hook, &mut state.drives, (&command, &modes), period, Some(&start));
             let (crane, rigging) = hook.split();
             (state.crane, state.rigging) = (crane, Some(rigging));
             stepped

@@ -106,8 +106,7 @@ pub trait Mechanics: Copy + std::fmt::Debug {
 /// trigonometry given.
 pub(crate) trait Advance: Mechanics + Linear {
     /// Trigonometry of the state that a caller may have at hand: the single
-    /// pendulum's [`SwingTrig`]; nothing for the hook model, which computes
-    /// its own.
+    /// pendulum's [`SwingTrig`], the hook model's [`HookTrig`].
     type Trig: Copy;
     /// The state's [`Advance::Trig`].
     fn trig(&self) -> Self::Trig;

@@ -169,7 +169,7 @@ impl Recorder {
     pub fn finish(&self, cause: Cause) -> EpisodeMetrics {
         let last = self.last;
         let residual = last.map_or(f64::NAN, |s| s.swing_amplitude);
-        let residual_mm = last.map_or(f64::NAN, |s| s.rope * s.swing_amplitude.sin());
+        let residual_mm = last.map_or(f64::NAN, |s| s.rope * libm::sin(s.swing_amplitude));
         EpisodeMetrics {
             success: cause == Cause::Success,
             cause,

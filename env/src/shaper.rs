@@ -238,8 +238,8 @@ impl Shaper {
         let (mut c, mut s) = (0.0, 0.0);
         for (a, t) in self.amplitudes.iter().zip(&self.times) {
             let decay = (-zeta * omega * (end - t)).exp();
-            c += a * decay * (damped * t).cos();
-            s += a * decay * (damped * t).sin();
+            c += a * decay * libm::cos(damped * t);
+            s += a * decay * libm::sin(damped * t);
         }
         (c * c + s * s).sqrt()
     }

@@ -86,7 +86,7 @@ use nalgebra::Vector3;
 
 use crate::config::EnvConfig;
 use crate::disturbance::{drag_forces, to_bridge};
-use crate::dynamics::hook::Rigging;
+use crate::dynamics::hook::{HookTrig, Rigging};
 use crate::dynamics::{ALPHA, BETA, CraneState, L, PHI, R, SwingTrig, wrap_angle};
 use crate::episode::{Episode, Target};
 use crate::modes::slow_mode_shape;
@@ -303,17 +303,16 @@ pub(crate) fn equivalent_amplitude(params: &CraneParams, state: &CraneState, tri
 /// `E = T_rel + V_rel = 2 g C sin²(θ/2)`, `C = [m l c1² + m_p d c2²] (l + d)² / (l c1 + d c2)²`
 /// with `(c1, c2)` the slow mode's shape. It tends to [`equivalent_amplitude`]
 /// of mass `m_h + m_p` as `d → 0`.
-pub(crate) fn rigged_amplitude(params: &CraneParams, state: &CraneState, rigging: &Rigging) -> f64 {
+pub(crate) fn rigged_amplitude(params: &CraneParams, state: &CraneState, rigging: &Rigging, trig: &HookTrig) -> f64 {
     let (l, d, g) = (state.q[L], params.rigging_length, params.gravity);
     let (m1, m2) = (params.hook_mass, params.payload_mass);
-    let swing = |alpha: f64, beta: f64, ad: f64, bd: f64| {
-        let (sa, ca) = alpha.sin_cos();
-        let (sb, cb) = beta.sin_cos();
+    let swing = |trig: &SwingTrig, ad: f64, bd: f64| {
+        let SwingTrig { sa, ca, sb, cb } = *trig;
         // Velocity of the unit rope vector u(α, β) and the lift 1 − cα cβ.
         ([ca * cb * ad - sa * sb * bd, cb * bd, sa * cb * ad + ca * sb * bd], 1.0 - ca * cb)
     };
-    let (u1, lift1) = swing(state.q[ALPHA], state.q[BETA], state.qd[ALPHA], state.qd[BETA]);
-    let (u2, lift2) = swing(rigging.angles[0], rigging.angles[1], rigging.rates[0], rigging.rates[1]);
+    let (u1, lift1) = swing(&trig.rope, state.qd[ALPHA], state.qd[BETA]);
+    let (u2, lift2) = swing(&trig.sling, rigging.rates[0], rigging.rates[1]);
     let (mut v1, mut v2) = (0.0, 0.0);
     for i in 0..3 {
         v1 += (l * u1[i]) * (l * u1[i]);
@@ -334,12 +333,12 @@ pub(crate) fn rigged_amplitude(params: &CraneParams, state: &CraneState, rigging
 pub(crate) fn swing_amplitude(
     params: &CraneParams,
     state: &CraneState,
-    rigging: Option<&Rigging>,
+    rigging: Option<(&Rigging, &SwingTrig)>,
     trig: &SwingTrig,
     equilibrium: Option<&Equilibrium>,
 ) -> f64 {
     match (rigging, equilibrium) {
-        (Some(rigging), _) => rigged_amplitude(params, state, rigging),
+        (Some((rigging, sling)), _) => rigged_amplitude(params, state, rigging, &HookTrig { rope: *trig, sling: *sling }),
         (None, Some(equilibrium)) => deflected_amplitude(state, trig, equilibrium),
         (None, None) => equivalent_amplitude(params, state, trig),
     }
@@ -395,11 +394,11 @@ pub(crate) fn deflected_amplitude(state: &CraneState, trig: &SwingTrig, equilibr
 pub(crate) fn payload_error(
     params: &CraneParams,
     state: &CraneState,
-    rigging: Option<&Rigging>,
+    sling: Option<&SwingTrig>,
     target: &Target,
     trig: &SwingTrig,
 ) -> (f64, f64) {
-    payload_error_for_rope(params, state, rigging, target, trig, state.q[L])
+    payload_error_for_rope(params, state, sling, target, trig, state.q[L])
 }
 
 /// [`payload_error`] with the hook placed on a rope of length `rope`
@@ -409,20 +408,18 @@ pub(crate) fn payload_error(
 pub(crate) fn payload_error_for_rope(
     params: &CraneParams,
     state: &CraneState,
-    rigging: Option<&Rigging>,
+    sling: Option<&SwingTrig>,
     target: &Target,
     trig: &SwingTrig,
     rope: f64,
 ) -> (f64, f64) {
-    let (s, c) = (target.slew - state.q[PHI]).sin_cos();
+    let (s, c) = libm::sincos(target.slew - state.q[PHI]);
     let mut x = state.q[R] + rope * trig.sa * trig.cb;
     let mut y = rope * trig.sb;
-    if let Some(rigging) = rigging {
-        let sa = rigging.angles[0].sin();
-        let (sb, cb) = rigging.angles[1].sin_cos();
+    if let Some(sling) = sling {
         let d = params.rigging_length;
-        x += d * sa * cb;
-        y += d * sb;
+        x += d * sling.sa * sling.cb;
+        y += d * sling.sb;
     }
     (target.trolley * c - x, target.trolley * s - y)
 }
@@ -461,7 +458,8 @@ pub(crate) fn observe(config: &EnvConfig, scales: &ObservationScales, episode: &
     let payload_error = if episode.rope_estimate_error == 0.0 {
         state.payload_error
     } else {
-        payload_error_for_rope(params, &state.crane, rigging, target, &state.crane.swing_trig(), rope)
+        let sling = rigging.map(Rigging::swing_trig);
+        payload_error_for_rope(params, &state.crane, sling.as_ref(), target, &state.crane.swing_trig(), rope)
     };
     let reading = Reading {
         state: &state.crane,
@@ -535,9 +533,12 @@ pub(crate) struct Assessment {
     /// Whether the success conditions are met now: both tolerances, and
     /// every drive at rest.
     pub in_tolerance: bool,
-    /// The swing trigonometry of the scored state (the next step's first
-    /// RK4 stage needs it again).
+    /// The swing trigonometry of the scored state, of the rope's angles and
+    /// with rigging of the payload's (the next step's first RK4 stage needs
+    /// it again).
     pub trig: SwingTrig,
+    /// With rigging, the [`SwingTrig`] of the payload's angles.
+    pub sling_trig: Option<SwingTrig>,
 }
 
 /// Scores a state after an action change `action_change = a_t − a_{t−1}`;
@@ -556,10 +557,11 @@ pub(crate) fn assess(
     let t = &config.task;
     let w = &t.reward;
     let trig = state.swing_trig();
-    let (ex, ey) = payload_error(params, state, rigging, target, &trig);
+    let sling_trig = rigging.map(Rigging::swing_trig);
+    let (ex, ey) = payload_error(params, state, sling_trig.as_ref(), target, &trig);
     let position_error = (ex * ex + ey * ey).sqrt();
     let equilibrium = wind_equilibrium(config, params, state.q[PHI], mean_wind);
-    let swing_amplitude = swing_amplitude(params, state, rigging, &trig, equilibrium.as_ref());
+    let swing_amplitude = swing_amplitude(params, state, rigging.zip(sling_trig.as_ref()), &trig, equilibrium.as_ref());
     let e_p = (position_error / w.position_scale).min(1.0);
     let e_v = ((position_error - previous_distance) / (payload_speed_scale(config) * config.sim.dt)).clamp(-1.0, 1.0);
     let e_s = (swing_amplitude / w.swing_scale).powi(2).min(1.0);
@@ -573,6 +575,7 @@ pub(crate) fn assess(
         payload_error: (ex, ey),
         in_tolerance: position_error <= t.position_tolerance && swing_amplitude <= t.swing_tolerance && at_rest(config, state),
         trig,
+        sling_trig,
     }
 }
 

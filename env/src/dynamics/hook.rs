@@ -59,6 +59,14 @@ pub struct Rigging {
     pub rates: [f64; 2],
 }
 
+impl Rigging {
+    /// Sines and cosines of the payload's angles `(α2, β2)`.
+    #[inline]
+    pub(crate) fn swing_trig(&self) -> SwingTrig {
+        SwingTrig::of(self.angles[0], self.angles[1])
+    }
+}
+
 /// Mechanical state of the hook model: coordinates and rates.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct HookState {
@@ -152,8 +160,7 @@ pub(crate) struct HookTrig {
 /// `u(α, β) = (sα cβ, sβ, −cα cβ)`: the unit vector along a rope segment.
 #[inline]
 fn unit(alpha: f64, beta: f64) -> Vector3<f64> {
-    let (sa, ca) = alpha.sin_cos();
-    let (sb, cb) = beta.sin_cos();
+    let SwingTrig { sa, ca, sb, cb } = SwingTrig::of(alpha, beta);
     Vector3::new(sa * cb, sb, -ca * cb)
 }
 
