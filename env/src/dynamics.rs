@@ -126,10 +126,10 @@ impl SwingTrig {
     /// Of the swing angles `(α, β)`.
     ///
     /// The `libm` crate's `sincos`, as every sine and cosine of the crate:
-    /// glibc's (`f64::sin_cos`) saves, sets and restores the SSE rounding
-    /// mode (`MXCSR`) around each call, which took half its time, and
-    /// `libm`'s half the time on the same angles (both within an ulp).
-    /// Pure Rust, it also gives the same bits on every platform.
+    /// glibc's (`f64::sin_cos`), which reads the SSE rounding mode at each
+    /// call, took twice as long on swing angles (17 against 9 ns a call, 93
+    /// against 57 instructions; both within an ulp). Pure Rust, `libm`'s
+    /// also gives the same bits on every platform.
     #[inline]
     pub(crate) fn of(alpha: f64, beta: f64) -> Self {
         let (sa, ca) = libm::sincos(alpha);
