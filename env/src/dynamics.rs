@@ -140,11 +140,11 @@ impl SwingTrig {
 
 /// The [`SwingTrig`]s a step scored its state with, remembered with the
 /// swing angles they are of, so that the next step's first RK4 stage reuses
-/// them: of the rope's angles `(α, β)` (the hook's with rigging), and with
-/// rigging of the payload's `(α2, β2)` (two `sincos` of a
-/// single-pendulum step, four of a hook step). It is keyed by the angles' bits: a state whose angles
-/// changed (a reset, a restored snapshot, a caller's edit) gets its own,
-/// never a stale one. Derived data, so it is neither compared nor
+/// them: of the rope's angles `(α, β)` (the hook's with rigging) and, with
+/// rigging, of the payload's `(α2, β2)` (two `sincos` of a single-pendulum
+/// step, four of a hook step). It is keyed by the angles' bits: a state
+/// whose angles changed (a reset, a restored snapshot, a caller's edit) gets
+/// its own, never a stale one. Derived data, so it is neither compared nor
 /// serialised.
 #[derive(Debug, Clone, Copy, Default)]
 pub(crate) struct KnownTrig(Option<([u64; 4], SwingTrig, Option<SwingTrig>)>);
@@ -162,7 +162,7 @@ impl KnownTrig {
     #[inline]
     pub(crate) fn get(&self, state: &CraneState) -> SwingTrig {
         match self.0 {
-            Some((key, rope, _)) if key[..2] == Self::key([state.q[ALPHA], state.q[BETA], 0.0, 0.0])[..2] => rope,
+            Some((key, rope, _)) if key[..2] == Self::key([state.q[ALPHA], state.q[BETA]]) => rope,
             _ => state.swing_trig(),
         }
     }
@@ -178,7 +178,7 @@ impl KnownTrig {
         }
     }
 
-    fn key(angles: [f64; 4]) -> [u64; 4] {
+    fn key<const N: usize>(angles: [f64; N]) -> [u64; N] {
         angles.map(f64::to_bits)
     }
 }

@@ -533,11 +533,11 @@ pub(crate) struct Assessment {
     /// Whether the success conditions are met now: both tolerances, and
     /// every drive at rest.
     pub in_tolerance: bool,
-    /// The swing trigonometry of the scored state, of the rope's angles and
-    /// with rigging of the payload's (the next step's first RK4 stage needs
-    /// it again).
+    /// The [`SwingTrig`] of the scored state's rope angles (the next step's
+    /// first RK4 stage needs it again).
     pub trig: SwingTrig,
-    /// With rigging, the [`SwingTrig`] of the payload's angles.
+    /// With rigging, the [`SwingTrig`] of the payload's angles (needed
+    /// again likewise).
     pub sling_trig: Option<SwingTrig>,
 }
 

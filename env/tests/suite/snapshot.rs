@@ -128,23 +128,37 @@ fn a_restored_batch_keeps_the_ended_flags() {
 /// The message of a refused snapshot, which must name the argument.
 /// A step reuses the swing's trigonometry that the step before computed,
 /// for the same angles only: a state whose angles a caller changed steps
-/// exactly as its serialised copy, which remembers nothing.
+/// exactly as its serialised copy, which remembers nothing. With rigging the
+/// payload's angles count too: an edit of them alone changes the step.
 #[test]
 fn an_edited_state_steps_as_its_serialised_copy() {
-    let config = EnvConfig::load("polar_crane_kinematic", None).expect("config").into_inner();
-    let (episode, mut state) = sample_episode(&config, &mut Pcg64::seed_from_u64(4));
-    for _ in 0..20 {
-        step_env(&config, &episode, &mut state, &[0.6, -0.4]);
-    }
-    state.crane.q[ALPHA] += 0.01;
-    state.crane.q[BETA] -= 0.02;
-    let bytes = postcard::to_allocvec(&state).expect("serialise");
-    let mut copy: EnvState = postcard::from_bytes(&bytes).expect("deserialise");
-    for _ in 0..30 {
-        let edited = step_env(&config, &episode, &mut state, &[0.2, 0.5]);
-        let copied = step_env(&config, &episode, &mut copy, &[0.2, 0.5]);
-        assert_eq!(edited, copied);
-        assert_eq!(state.crane.to_array().map(f64::to_bits), copy.crane.to_array().map(f64::to_bits));
+    let plain = EnvConfig::load("polar_crane_kinematic", None).expect("config").into_inner();
+    let hook_option = "crane.hook_mass = 1.0e4\ncrane.rigging_length = 4.0".parse().expect("toml");
+    let hook = EnvConfig::load("polar_crane_kinematic", Some(hook_option)).expect("hook config").into_inner();
+    let rope = |state: &mut EnvState| {
+        state.crane.q[ALPHA] += 0.01;
+        state.crane.q[BETA] -= 0.02;
+    };
+    let sling = |state: &mut EnvState| {
+        let rigging = state.rigging.as_mut().expect("rigging");
+        rigging.angles[0] += 0.01;
+        rigging.angles[1] -= 0.02;
+    };
+    for (config, edit) in [(&plain, &rope as &dyn Fn(&mut EnvState)), (&hook, &rope), (&hook, &sling)] {
+        let (episode, mut state) = sample_episode(config, &mut Pcg64::seed_from_u64(4));
+        for _ in 0..20 {
+            step_env(config, &episode, &mut state, &[0.6, -0.4]);
+        }
+        edit(&mut state);
+        let bytes = postcard::to_allocvec(&state).expect("serialise");
+        let mut copy: EnvState = postcard::from_bytes(&bytes).expect("deserialise");
+        for _ in 0..30 {
+            let edited = step_env(config, &episode, &mut state, &[0.2, 0.5]);
+            let copied = step_env(config, &episode, &mut copy, &[0.2, 0.5]);
+            assert_eq!(edited, copied);
+            assert_eq!(state.crane.to_array().map(f64::to_bits), copy.crane.to_array().map(f64::to_bits));
+            assert_eq!(state.rigging, copy.rigging);
+        }
     }
 }
 
