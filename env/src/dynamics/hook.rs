@@ -164,6 +164,36 @@ fn unit(alpha: f64, beta: f64) -> Vector3<f64> {
     Vector3::new(sa * cb, sb, -ca * cb)
 }
 
+/// The unit vector `u(α, β)` of a rope segment and its derivatives at
+/// rates `(α̇, β̇)`.
+struct Direction {
+    /// `u`.
+    dir: Vector3<f64>,
+    /// `∂u/∂α = (cα cβ, 0, sα cβ)`, of length `cβ`.
+    u_a: Vector3<f64>,
+    /// `∂u/∂β = (−sα sβ, cβ, cα sβ)`, of length 1 and orthogonal to `∂u/∂α`.
+    u_b: Vector3<f64>,
+    /// `u̇ = ∂u/∂α α̇ + ∂u/∂β β̇`.
+    turning: Vector3<f64>,
+    /// `Σ ∂²u/∂i∂j i̇ j̇` over `(α, β)`.
+    second: Vector3<f64>,
+}
+
+#[inline(always)]
+fn direction(trig: &SwingTrig, ad: f64, bd: f64) -> Direction {
+    let SwingTrig { sa, ca, sb, cb } = *trig;
+    let u_a = Vector3::new(ca * cb, 0.0, sa * cb);
+    let u_b = Vector3::new(-sa * sb, cb, ca * sb);
+    // Second derivatives of u: u_αα = (−sα cβ, 0, cα cβ), u_αβ = (−cα sβ, 0,
+    // −sα sβ), u_ββ = (−sα cβ, −sβ, cα cβ).
+    let second = Vector3::new(
+        -(ad * ad + bd * bd) * sa * cb - 2.0 * ad * bd * ca * sb,
+        -bd * bd * sb,
+        (ad * ad + bd * bd) * ca * cb - 2.0 * ad * bd * sa * sb,
+    );
+    Direction { dir: Vector3::new(sa * cb, sb, -ca * cb), u_a, u_b, turning: u_a * ad + u_b * bd, second }
+}
+
 /// One rope segment `len u(α, β)` hanging from a moving point.
 struct Segment {
     /// `len u` [m].
@@ -182,18 +212,7 @@ struct Segment {
 
 #[inline(always)]
 fn segment(trig: &SwingTrig, len: f64, len_rate: f64, ad: f64, bd: f64) -> Segment {
-    let SwingTrig { sa, ca, sb, cb } = *trig;
-    let dir = Vector3::new(sa * cb, sb, -ca * cb);
-    let u_a = Vector3::new(ca * cb, 0.0, sa * cb);
-    let u_b = Vector3::new(-sa * sb, cb, ca * sb);
-    // Second derivatives of u: u_αα = (−sα cβ, 0, cα cβ), u_αβ = (−cα sβ, 0,
-    // −sα sβ), u_ββ = (−sα cβ, −sβ, cα cβ).
-    let second = Vector3::new(
-        -(ad * ad + bd * bd) * sa * cb - 2.0 * ad * bd * ca * sb,
-        -bd * bd * sb,
-        (ad * ad + bd * bd) * ca * cb - 2.0 * ad * bd * sa * sb,
-    );
-    let turning = u_a * ad + u_b * bd;
+    let Direction { dir, u_a, u_b, turning, second } = direction(trig, ad, bd);
     Segment {
         offset: dir * len,
         dir,
@@ -519,40 +538,62 @@ pub fn kinematic_swing(params: &CraneParams, state: &HookState, u: [f64; 3], for
 }
 
 /// [`kinematic_swing`] with the state's [`HookTrig`] at hand.
+///
+/// Each rope's rows are divided by its length and solved for
+/// `(l α̈1, l β̈1, d α̈2, d β̈2)`, so that the columns are the unit
+/// derivatives of [`Direction`]: `D1 = m diag(cos²β1, 1)`,
+/// `D2 = m_p diag(cos²β2, 1)`, `C = m_p [∂u1/∂α1, ∂u1/∂β1]ᵀ [∂u2/∂α2, ∂u2/∂β2]`.
+/// The horizontal-only terms (the slew column `e_z × ρ`, Coriolis and
+/// centripetal) are formed in `(e_r, e_t)` alone.
 #[inline(always)]
 fn kinematic_swing_with(params: &CraneParams, state: &HookState, trig: &HookTrig, u: [f64; 3], forces: Option<&BodyForces>) -> [f64; 4] {
     let (q, qd) = (&state.q, &state.qd);
-    let (d, m_h, m_p) = (params.rigging_length, params.hook_mass, params.payload_mass);
-    let om = qd[PHI];
-    let rope = segment(&trig.rope, q[L], qd[L], qd[ALPHA], qd[BETA]);
-    let sling = segment(&trig.sling, d, 0.0, qd[ALPHA2], qd[BETA2]);
-    let rho_h = Vector3::new(q[R], 0.0, 0.0) + rope.offset;
-    let rel_h = Vector3::new(qd[R], 0.0, 0.0) + rope.velocity;
-    let (rho_p, rel_p) = (rho_h + sling.offset, rel_h + sling.velocity);
-    // The axes' part of each body's acceleration, J_iA u, plus gravity.
-    let common = Vector3::new(u[1], 0.0, params.gravity) + rope.dir * u[2] + rope.convective;
-    let a_h = common + Vector3::new(-rho_h.y, rho_h.x, 0.0) * u[0] + frame_terms(om, &rho_h, &rel_h);
-    let a_p = common + Vector3::new(-rho_p.y, rho_p.x, 0.0) * u[0] + sling.convective + frame_terms(om, &rho_p, &rel_p);
+    let (d, m_h, m_p, c) = (params.rigging_length, params.hook_mass, params.payload_mass, params.swing_damping);
+    let (l, ld, om) = (q[L], qd[L], qd[PHI]);
+    let rope = direction(&trig.rope, qd[ALPHA], qd[BETA]);
+    let sling = direction(&trig.sling, qd[ALPHA2], qd[BETA2]);
+    let (hang, swing) = (rope.dir * l, rope.dir * ld + rope.turning * l);
+    let rho_h = Vector3::new(q[R] + hang.x, hang.y, hang.z);
+    let rel_h = Vector3::new(qd[R] + swing.x, swing.y, swing.z);
+    let (rho_p, rel_p) = (rho_h + sling.dir * d, rel_h + sling.turning * d);
+    // Slew column times φ̈, Coriolis 2Ω e_z × ρ̇_rel and centripetal −Ω² ρ_⊥:
+    // horizontal.
+    let horizontal = |rho: &Vector3<f64>, rel: &Vector3<f64>| {
+        [-rho.y * u[0] - 2.0 * om * rel.y - om * om * rho.x, rho.x * u[0] + 2.0 * om * rel.x - om * om * rho.y]
+    };
+    // Each body's acceleration with the swing held (J_iA u + J̇_i q̇) plus
+    // gravity: the trolley's r̈, the hoist's l̈ u1 and the rope's turning are
+    // shared.
+    let common = Vector3::new(u[1], 0.0, params.gravity) + rope.dir * u[2] + rope.turning * (2.0 * ld) + rope.second * l;
+    let (h, p) = (horizontal(&rho_h, &rel_h), horizontal(&rho_p, &rel_p));
+    let a_h = Vector3::new(common.x + h[0], common.y + h[1], common.z);
+    let below = common + sling.second * d;
+    let a_p = Vector3::new(below.x + p[0], below.y + p[1], below.z);
     let hook_rows = a_h * m_h + a_p * m_p;
     let payload_rows = a_p * m_p;
-    let c = params.swing_damping;
-    let mut r1 = [-hook_rows.dot(&rope.d_alpha) - c * qd[ALPHA], -hook_rows.dot(&rope.d_beta) - c * qd[BETA]];
-    let mut r2 = [-payload_rows.dot(&sling.d_alpha) - c * qd[ALPHA2], -payload_rows.dot(&sling.d_beta) - c * qd[BETA2]];
+    let (inverse_l, inverse_d) = (1.0 / l, 1.0 / d);
+    // `∂u/∂α` has no e_t component: its products skip it.
+    let along_a = |v: &Vector3<f64>, u_a: &Vector3<f64>| v.x * u_a.x + v.z * u_a.z;
+    let mut r1 = [-along_a(&hook_rows, &rope.u_a) - c * qd[ALPHA] * inverse_l, -hook_rows.dot(&rope.u_b) - c * qd[BETA] * inverse_l];
+    let mut r2 =
+        [-along_a(&payload_rows, &sling.u_a) - c * qd[ALPHA2] * inverse_d, -payload_rows.dot(&sling.u_b) - c * qd[BETA2] * inverse_d];
     if let Some(f) = forces {
-        // J_hᵀ F_h + J_pᵀ F_p on the swing columns.
+        // J_hᵀ F_h + J_pᵀ F_p on the swing columns, divided by the lengths.
         let on_hook = f.hook + f.payload;
-        r1 = [r1[0] + on_hook.dot(&rope.d_alpha), r1[1] + on_hook.dot(&rope.d_beta)];
-        r2 = [r2[0] + f.payload.dot(&sling.d_alpha), r2[1] + f.payload.dot(&sling.d_beta)];
+        r1 = [r1[0] + along_a(&on_hook, &rope.u_a), r1[1] + on_hook.dot(&rope.u_b)];
+        r2 = [r2[0] + along_a(&f.payload, &sling.u_a), r2[1] + f.payload.dot(&sling.u_b)];
     }
     let m = m_h + m_p;
-    let d1 = [m * rope.d_alpha.norm_squared(), m * rope.d_beta.norm_squared()];
-    let d2 = [m_p * sling.d_alpha.norm_squared(), m_p * sling.d_beta.norm_squared()];
+    let (cb1, cb2) = (trig.rope.cb, trig.sling.cb);
     let coupling = [
-        [m_p * rope.d_alpha.dot(&sling.d_alpha), m_p * rope.d_alpha.dot(&sling.d_beta)],
-        [m_p * rope.d_beta.dot(&sling.d_alpha), m_p * rope.d_beta.dot(&sling.d_beta)],
+        [m_p * along_a(&sling.u_a, &rope.u_a), m_p * along_a(&sling.u_b, &rope.u_a)],
+        [m_p * along_a(&rope.u_b, &sling.u_a), m_p * rope.u_b.dot(&sling.u_b)],
     ];
-    match SwingBlock::new(d1, d2, coupling) {
-        Some(block) => block.solve(r1, r2),
+    match SwingBlock::new([m * cb1 * cb1, m], [m_p * cb2 * cb2, m_p], coupling) {
+        Some(block) => {
+            let [a1, b1, a2, b2] = block.solve(r1, r2);
+            [a1 * inverse_l, b1 * inverse_l, a2 * inverse_d, b2 * inverse_d]
+        }
         None => [f64::NAN; 4],
     }
 }
