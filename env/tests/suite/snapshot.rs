@@ -125,7 +125,6 @@ fn a_restored_batch_keeps_the_ended_flags() {
     }
 }
 
-/// The message of a refused snapshot, which must name the argument.
 /// A step reuses the swing's trigonometry that the step before computed,
 /// for the same angles only: a state whose angles a caller changed steps
 /// exactly as its serialised copy, which remembers nothing. With rigging the
@@ -162,6 +161,7 @@ fn an_edited_state_steps_as_its_serialised_copy() {
     }
 }
 
+/// The message of a refused snapshot, which must name the argument.
 fn refusal(config: ValidConfig, bytes: &[u8]) -> String {
     match Batch::restore(config, Some(1), AutoReset::NextStep, bytes) {
         Err(CraneError::InvalidValue { field, value, expected }) => {
