@@ -9,6 +9,10 @@ PY := $(BIN)/python
 export PYO3_PYTHON := $(abspath $(PY))
 export VIRTUAL_ENV := $(abspath $(VENV))
 export PATH := $(abspath $(BIN)):$(PATH)
+# pip keeps no copy of what it downloads: the venv is about 7 GB (the CUDA
+# libraries of PyPI's torch wheel) and its cache would hold 3.5 GB more on a
+# disk that CI shares.
+export PIP_NO_CACHE_DIR := 1
 
 .PHONY: all install demo curves benchmark test test-rust lint-python test-python test-core bench bench-baseline bench-remote bench-ray tune soak reproduce clean
 
