@@ -10,7 +10,7 @@ export PYO3_PYTHON := $(abspath $(PY))
 export VIRTUAL_ENV := $(abspath $(VENV))
 export PATH := $(abspath $(BIN)):$(PATH)
 # pip keeps no copy of what it downloads: the venv is about 7 GB (the CUDA
-# libraries of PyPI's torch wheel) and its cache would hold 3.5 GB more on a
+# libraries of PyPI's torch wheel) and its cache would hold about 4 GB more on a
 # disk that CI shares.
 export PIP_NO_CACHE_DIR := 1
 
