@@ -150,11 +150,11 @@ impl SwingTrig {
 pub(crate) struct KnownTrig(Option<([u64; 4], SwingTrig, Option<SwingTrig>)>);
 
 impl KnownTrig {
-    /// `rope`, the [`SwingTrig`] of `state`, and `sling`, that of the
-    /// payload's angles of `rigging`, remembered.
-    pub(crate) fn of(state: &CraneState, rigging: Option<&Rigging>, rope: SwingTrig, sling: Option<SwingTrig>) -> Self {
-        let [alpha2, beta2] = rigging.map_or([0.0; 2], |r| r.angles);
-        Self(Some((Self::key([state.q[ALPHA], state.q[BETA], alpha2, beta2]), rope, sling)))
+    /// `rope`, the [`SwingTrig`] of `state`, and with rigging `sling`, that
+    /// of the rigging's payload angles, remembered.
+    pub(crate) fn of(state: &CraneState, rope: SwingTrig, sling: Option<(&Rigging, SwingTrig)>) -> Self {
+        let [alpha2, beta2] = sling.map_or([0.0; 2], |(rigging, _)| rigging.angles);
+        Self(Some((Self::key([state.q[ALPHA], state.q[BETA], alpha2, beta2]), rope, sling.map(|(_, trig)| trig))))
     }
 
     /// The [`SwingTrig`] of `state`: the remembered one if it is of the same

@@ -102,7 +102,7 @@ pub fn sample_episode(config: &EnvConfig, rng: &mut Pcg64) -> (Episode, EnvState
         peak_swing: task::swing_angle(&crane, rigging.as_ref()),
         payload_error: task::payload_error(&params, &crane, sling_trig.as_ref(), &episode.target, &trig),
         operator: residual_operator(config, &episode, &crane),
-        trig: KnownTrig::of(&crane, rigging.as_ref(), trig, sling_trig),
+        trig: KnownTrig::of(&crane, trig, rigging.as_ref().zip(sling_trig)),
     };
     (episode, state)
 }
@@ -200,7 +200,8 @@ pub fn step_disturbed(config: &EnvConfig, episode: &Episode, state: &mut EnvStat
     let reward = reward(config, state, cause, assessment.as_ref());
     state.episode_return += reward;
     state.payload_error = assessment.map_or((f64::NAN, f64::NAN), |a| a.payload_error);
-    state.trig = assessment.map_or_else(KnownTrig::default, |a| KnownTrig::of(&state.crane, state.rigging.as_ref(), a.trig, a.sling_trig));
+    state.trig =
+        assessment.map_or_else(KnownTrig::default, |a| KnownTrig::of(&state.crane, a.trig, state.rigging.as_ref().zip(a.sling_trig)));
     Transition {
         reward,
         cause,

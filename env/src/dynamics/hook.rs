@@ -556,10 +556,11 @@ fn kinematic_swing_with(params: &CraneParams, state: &HookState, trig: &HookTrig
     let rho_h = Vector3::new(q[R] + hang.x, hang.y, hang.z);
     let rel_h = Vector3::new(qd[R] + swing.x, swing.y, swing.z);
     let (rho_p, rel_p) = (rho_h + sling.dir * d, rel_h + sling.turning * d);
-    // The slew column times φ̈, Coriolis 2Ω e_z × ρ̇_rel and centripetal
-    // −Ω² ρ_⊥: their (e_r, e_t) components, the e_z ones being zero.
+    // The slew column e_z × ρ times φ̈ plus the frame's terms
+    // ([`frame_terms`]): their (e_r, e_t) components, the e_z ones being zero.
     let horizontal = |rho: &Vector3<f64>, rel: &Vector3<f64>| {
-        [-rho.y * u[0] - 2.0 * om * rel.y - om * om * rho.x, rho.x * u[0] + 2.0 * om * rel.x - om * om * rho.y]
+        let frame = frame_terms(om, rho, rel);
+        [frame.x - rho.y * u[0], frame.y + rho.x * u[0]]
     };
     // Each body's acceleration with the swing held (J_iA u + J̇_i q̇) plus
     // gravity: the trolley's r̈, the hoist's l̈ u1 and the rope's turning are
