@@ -12,7 +12,7 @@ HOOK = lqr.HookBlock(hook_mass=1.0e4, payload_mass=1.75e4, rigging=5.0)
 
 
 def closed_form_frequencies(hook, rope, gravity):
-    """env/src/modes.rs pendulum_frequencies: the roots of m_h l d ω⁴ − m g (l + d) ω² + m g² = 0."""
+    """env/src/model/modes.rs pendulum_frequencies: the roots of m_h l d ω⁴ − m g (l + d) ω² + m g² = 0."""
     m1, m, l, d = hook.hook_mass, hook.hook_mass + hook.payload_mass, rope, hook.rigging
     root = np.sqrt(m * (m * (l + d) ** 2 - 4.0 * m1 * l * d))
     scale = gravity / (2.0 * m1 * l * d)
@@ -84,7 +84,7 @@ def test_the_swing_weight_is_the_scored_energy_over_its_value_at_the_tolerance()
     weight = lqr.swing_weight(model, rope, tolerance, HOOK)
     m_h, m_p, d, g = HOOK.hook_mass, HOOK.payload_mass, HOOK.rigging, model.gravity
     slow, _ = closed_form_frequencies(HOOK, rope, g)
-    # env/src/modes.rs slow_mode_shape: θ2 / θ1 of the slow mode.
+    # env/src/model/modes.rs slow_mode_shape: θ2 / θ1 of the slow mode.
     c2 = (m_h + m_p) * (g - slow**2 * rope) / (slow**2 * m_p * d)
     # A slow-mode swing whose payload angle about the trolley is the tolerance: at rest in
     # its extreme, and passing the vertical at the mode's frequency; both cost 1.

@@ -361,7 +361,7 @@ class NumpyCraneBatch:
 
 
 # --- the hook block and rigging (double pendulum) ------------------------
-# An independent reference for the Rust hook model (env/src/dynamics/hook.rs):
+# An independent reference for the Rust hook model (env/src/model/dynamics/hook.rs):
 # the Rust code assembles M q̈ + h from the bodies' Jacobians and bias
 # accelerations (d'Alembert); here the same Lagrangian is written from the
 # bodies' positions and its equations are formed from Lagrange's equations,

@@ -1,9 +1,9 @@
 //! One environment: episode sampling and the control step.
 //!
 //! Following gymnax/brax, the per-episode constants
-//! ([`crate::episode::Episode`]: sampled parameters, drive gains, target)
+//! ([`crate::task::episode::Episode`]: sampled parameters, drive gains, target)
 //! are separate from the state that a step advances
-//! ([`crate::state::EnvState`]), and [`step`] is a function of `(config,
+//! ([`crate::task::state::EnvState`]), and [`step`] is a function of `(config,
 //! episode, state, action)` alone ([`step_disturbed`] also of the period's wind and
 //! pushes). [`CraneEnv`] adds the episode's RNG stream, the disturbances'
 //! streams and the bookkeeping that resets need; the batch in [`crate::batch`] owns many of
@@ -16,18 +16,18 @@ use rand::SeedableRng;
 use rand_distr::{Distribution, StandardNormal};
 use rand_pcg::Pcg64;
 
+use crate::batch::snapshot::{EnvRecord, TaskRecord, task_text};
 use crate::config::{ActionAxes, ActionMode, EnvConfig};
-use crate::disturbance::{Disturbances, Disturbed, Period};
-use crate::drive::{DriveGains, DriveState, axis_output, shaped_rate};
-use crate::dynamics::hook::{BodyForces, HookState, Rigging};
-use crate::dynamics::{CraneState, KnownTrig, L, Vec5};
-use crate::episode::{Episode, Target};
+use crate::control::operator::Operator;
 use crate::error::Fault;
-use crate::integrator::{Advance, StopEvents, advance_driven, advance_mechanics};
-use crate::operator::Operator;
-use crate::params::{Axis, DriveKind, DriveParams};
-use crate::snapshot::{EnvRecord, TaskRecord, task_text};
-use crate::state::EnvState;
+use crate::model::disturbance::{Disturbances, Disturbed, Period};
+use crate::model::drive::{DriveGains, DriveState, axis_output, shaped_rate};
+use crate::model::dynamics::hook::{BodyForces, HookState, Rigging};
+use crate::model::dynamics::{CraneState, KnownTrig, L, Vec5};
+use crate::model::integrator::{Advance, StopEvents, advance_driven, advance_mechanics};
+use crate::model::params::{Axis, DriveKind, DriveParams};
+use crate::task::episode::{Episode, Target};
+use crate::task::state::EnvState;
 use crate::task::{self, Assessment, Cause, ObservationScales};
 
 /// Outcome of one step.
@@ -427,7 +427,7 @@ impl CraneEnv {
 
     /// The env of a snapshot's record, with its derived caches recomputed:
     /// the running episode's config and version, and the pending change
-    /// (the record's [`crate::snapshot::TaskRecord`], resolved by the batch).
+    /// (the record's [`crate::batch::snapshot::TaskRecord`], resolved by the batch).
     pub(crate) fn from_record(
         record: EnvRecord,
         (shared, task_version): (SharedConfig, u32),

@@ -27,27 +27,11 @@
 mod batch;
 mod coded;
 mod config;
-mod controller;
-mod dist;
-mod disturbance;
-mod drive;
-mod dynamics;
+mod control;
 mod env;
-mod episode;
 mod error;
 mod evaluation;
-mod integrator;
-mod metrics;
-mod modes;
-mod operator;
-mod params;
-mod playback;
-mod policy;
-mod profile;
-mod shaper;
-mod simulate;
-mod snapshot;
-mod state;
+mod model;
 mod task;
 
 pub mod limits;
@@ -56,44 +40,44 @@ pub use batch::{
     AutoReset, Batch, CheckedActions, Column, Dtype, INFO_FIELDS, MIN_ENVS_PER_THREAD, STEP_FIELDS, STEP_OUTPUTS, StepBuffers, StepElement,
     StepField, StepOutput, Width, check_actions, check_seed,
 };
+pub use config::dist::Dist;
 pub use config::{
     ActionAxes, ActionMode, DEFAULT_PRESET, DEFAULT_SUBSTEPS, EnvConfig, PRESETS, ResidualConfig, RewardConfig, SimConfig, StartConfig,
     TASK_SECTIONS, TargetConfig, TaskConfig, ValidConfig, merge_overrides, preset_names, preset_text,
 };
 pub use config::{DisturbanceConfig, PushConfig, Spectrum, WindConfig};
-pub use controller::{Controller, Lqr, LqrGains, PolicyController};
-pub use dist::Dist;
-pub use drive::{DriveGains, DriveState};
-pub use dynamics::hook::{BodyForces, HookState, Rigging, Vec7};
-pub use dynamics::{CraneState, Vec5};
+pub use control::operator::Operator;
+pub use control::playback::Playback;
+pub use control::policy::Mlp;
+pub use control::{Controller, Lqr, LqrGains, PolicyController};
 pub use env::{CraneEnv, Transition, sample_episode, step, step_disturbed};
-pub use episode::{Episode, Target};
 pub use error::{CraneError, Fault, Result};
 pub use evaluation::{Evaluation, TRACE_FIELDS};
-pub use metrics::{EpisodeMetrics, Recorder, Sample};
-pub use operator::Operator;
-pub use params::{Axis, CraneParams, DriveKind, DriveParams, DriveSet, MAX_RIGGING_LENGTH};
-pub use playback::Playback;
-pub use policy::Mlp;
-pub use simulate::{Initial, Simulation, simulate};
-pub use state::EnvState;
+pub use model::drive::{DriveGains, DriveState};
+pub use model::dynamics::hook::{BodyForces, HookState, Rigging, Vec7};
+pub use model::dynamics::{CraneState, Vec5};
+pub use model::params::{Axis, CraneParams, DriveKind, DriveParams, DriveSet, MAX_RIGGING_LENGTH};
+pub use model::simulate::{Initial, Simulation, simulate};
+pub use task::episode::{Episode, Target};
+pub use task::metrics::{EpisodeMetrics, Recorder, Sample};
+pub use task::state::EnvState;
 pub use task::{AT_REST, Cause, observation_names, observation_size};
 
 /// The equations of motion of `docs/model.md` and their invariants, for
 /// validation against analytic results and independent derivations.
 pub mod physics {
-    pub use crate::dynamics::{
+    pub use crate::model::dynamics::{
         ALPHA, BETA, BETA_LIMIT, L, Mat5, PHI, R, accelerations, damping_forces, energy, jacobi_integral, kinematic_swing,
         mass_matrix_and_bias, momentum, solve_partitioned,
     };
-    pub use crate::dynamics::{accelerations_under, hook};
-    pub use crate::integrator::{Mechanics, StopEvents, apply_stops};
+    pub use crate::model::dynamics::{accelerations_under, hook};
+    pub use crate::model::integrator::{Mechanics, StopEvents, apply_stops};
 }
 
 /// Wind and pushes (`docs/model.md`, "Disturbances"): the seeded
 /// generators, the drag and the jump of a push.
 pub mod disturbances {
-    pub use crate::disturbance::{
+    pub use crate::model::disturbance::{
         Disturbances, KAIMAL_TIME_CONSTANTS, KAIMAL_WEIGHTS, PUSH_STREAM_JUMP, Period, PeriodPushes, WIND_STREAM_JUMP, apply_hook_push,
         apply_push, drag_force, drag_forces, generalised_force, hook_push_velocity_jump, hook_wind_forces, push_velocity_jump,
         target_spectrum, to_bridge, wind_forces,
@@ -102,6 +86,6 @@ pub mod disturbances {
 
 /// Input shapers and the operator's trapezoidal moves (`docs/baselines.md`).
 pub mod shaping {
-    pub use crate::profile::Trapezoid;
-    pub use crate::shaper::{DEFAULT_V_TOL, Shaper, ShaperFilter, ShaperKind, ShaperSpec, swing_frequencies};
+    pub use crate::control::profile::Trapezoid;
+    pub use crate::control::shaper::{DEFAULT_V_TOL, Shaper, ShaperFilter, ShaperKind, ShaperSpec, swing_frequencies};
 }

@@ -25,6 +25,7 @@
 //! [`CraneParams`]: crate::CraneParams
 //! [`DriveSet`]: crate::DriveSet
 
+pub(crate) mod dist;
 mod load;
 mod schema;
 mod validate;

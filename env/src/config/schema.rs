@@ -8,10 +8,10 @@ use std::collections::BTreeMap;
 
 use serde::{Deserialize, Serialize};
 
-use crate::dist::Dist;
+use crate::config::dist::Dist;
+use crate::control::shaper::ShaperSpec;
 use crate::error::{CraneError, Result};
-use crate::params::{CraneParams, DriveSet};
-use crate::shaper::ShaperSpec;
+use crate::model::params::{CraneParams, DriveSet};
 
 /// Name of the default preset.
 pub const DEFAULT_PRESET: &str = "polar_crane";

@@ -3,11 +3,11 @@
 //! heaviest payload, the reach of the task's distributions), and
 //! [`ValidConfig`], the proof that they passed.
 
-use crate::dist::Dist;
-use crate::dynamics::BETA_LIMIT;
+use crate::config::dist::Dist;
 use crate::error::{CraneError, Result};
 use crate::limits::{MAX_EPISODE_STEPS, validate_resolution, validate_step};
-use crate::params::{Axis, CraneParams, DriveKind};
+use crate::model::dynamics::BETA_LIMIT;
+use crate::model::params::{Axis, CraneParams, DriveKind};
 
 use super::{EnvConfig, Spectrum};
 

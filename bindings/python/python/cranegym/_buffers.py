@@ -11,7 +11,7 @@ from cranegym import _native
 
 __all__ = ["CAUSES", "INFO_FIELDS", "INFO_KEYS", "NativeBatch", "StepBuffers", "as_actions"]
 
-# The episode-end causes by code (`Cause` in env/src/task.rs): info["cause"]
+# The episode-end causes by code (`Cause` in env/src/task/mod.rs): info["cause"]
 # holds the code, 0 ("running") on every step that does not end an episode.
 CAUSES: tuple[str, ...] = tuple(_native.cause_names())
 # The fields of the info row the core writes per env and step.

@@ -31,7 +31,7 @@ Controllers, by spec:
 Metrics per episode (``METRIC_NAMES``): ``success_rate``, ``settle_time``,
 ``move_time``, ``peak_swing_deg``, ``residual_swing_deg``,
 ``residual_swing_mm``, ``final_pos_error_m``, ``ise``, ``effort``, ``ctv`` —
-defined in ``env/src/metrics.rs``. Reports give means with percentile
+defined in ``env/src/task/metrics.rs``. Reports give means with percentile
 bootstrap confidence intervals.
 """
 

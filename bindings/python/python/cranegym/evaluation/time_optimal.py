@@ -78,7 +78,7 @@ FEASIBILITY = 1e-6
 MARGIN = 0.9
 # The largest slew centrifugal acceleration, as a share of the trolley's acceleration limit, the linearisation may drop.
 CENTRIFUGAL_SHARE = 0.1
-# A drive is at rest below this fraction of its top speed (env/src/task.rs, AT_REST).
+# A drive is at rest below this fraction of its top speed (env/src/task/mod.rs, AT_REST).
 AT_REST = 0.05
 # The pendulum states (angle, rate) are the last two of every axis model.
 THETA, RATE = -2, -1
@@ -344,7 +344,7 @@ def min_horizon(axis: AxisProblem, tol: Tolerances, ropes: list[float], low: int
 
 
 def _trapezoid(length: float, speed: float, accel: float) -> float:
-    """The rigid time-optimal rest-to-rest move over ``length`` [s] (env/src/profile.rs)."""
+    """The rigid time-optimal rest-to-rest move over ``length`` [s] (env/src/control/profile.rs)."""
     return length / speed + speed / accel if length * accel >= speed * speed else 2.0 * math.sqrt(length / accel)
 
 

@@ -16,6 +16,8 @@
 //!   Actions are checked where they enter ([`check_actions`]), and the step
 //!   takes only [`CheckedActions`].
 
+pub(crate) mod snapshot;
+
 use std::sync::Arc;
 
 use nalgebra::Vector3;
@@ -24,7 +26,6 @@ use crate::config::{EnvConfig, ValidConfig};
 use crate::env::{CraneEnv, SharedConfig};
 use crate::error::{CraneError, Result, check_finite};
 use crate::limits::{MAX_ENVS, MAX_THREADS, check_count, try_filled, try_vec};
-use crate::snapshot;
 use crate::task::{Cause, equivalent_amplitude, observation_size};
 
 /// Smallest chunk worth a thread of its own (about 10 µs of work at the
@@ -387,7 +388,7 @@ impl<'a> Lanes<'a> {
 /// model's domain (`invalid_state`).
 fn write_info(env: &CraneEnv, cause: Cause, (distance, swing): (f64, f64), wind: &Vector3<f64>, info: &mut [f64]) {
     let state = env.state();
-    let swing_mm = if swing.is_finite() { state.crane.q[crate::dynamics::L] * libm::sin(swing) * 1000.0 } else { f64::NAN };
+    let swing_mm = if swing.is_finite() { state.crane.q[crate::model::dynamics::L] * libm::sin(swing) * 1000.0 } else { f64::NAN };
     let values = [
         f64::from(cause as u8),
         state.episode_return,

@@ -12,11 +12,11 @@
 
 use nalgebra::{SMatrix, SVector};
 
-use crate::drive::{AxisOutput, DriveState};
-use crate::dynamics::hook::{self, BETA2, BodyForces, HookState, HookTrig};
-use crate::dynamics::{self, BETA, BETA_LIMIT, CraneState, L, R, SwingTrig};
 use crate::error::Fault;
-use crate::params::{CraneParams, DriveKind};
+use crate::model::drive::{AxisOutput, DriveState};
+use crate::model::dynamics::hook::{self, BETA2, BodyForces, HookState, HookTrig};
+use crate::model::dynamics::{self, BETA, BETA_LIMIT, CraneState, L, R, SwingTrig};
+use crate::model::params::{CraneParams, DriveKind};
 
 /// A state RK4 integrates: sums and multiples, entry by entry, so that
 /// the same numbers give the same bits however the state's parts are held.

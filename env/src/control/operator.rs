@@ -1,18 +1,20 @@
 //! The operator: the time-optimal rest-to-rest move of each commanded axis
 //! from the start to the target, optionally input-shaped
 //! (`docs/baselines.md`, "The operator"). A controller on its own
-//! (`crate::controller`), and the base command under a residual agent, which
+//! (`crate::control`), and the base command under a residual agent, which
 //! the env state embeds.
 
 use serde::{Deserialize, Serialize};
 
 use crate::config::{ActionMode, EnvConfig};
-use crate::dynamics::{CraneState, L, PHI, R, wrap_angle};
-use crate::episode::Episode;
+use crate::control::Controller;
+use crate::control::profile::Trapezoid;
+use crate::control::shaper::{DEFAULT_V_TOL, Shaper, ShaperFilter, ShaperSpec, swing_frequencies};
+use crate::env::CraneEnv;
 use crate::error::{CraneError, Result};
-use crate::params::CraneParams;
-use crate::profile::Trapezoid;
-use crate::shaper::{DEFAULT_V_TOL, Shaper, ShaperFilter, ShaperSpec, swing_frequencies};
+use crate::model::dynamics::{CraneState, L, PHI, R, wrap_angle};
+use crate::model::params::CraneParams;
+use crate::task::episode::Episode;
 
 /// The operator: a time-optimal trapezoidal speed profile per commanded axis
 /// from the start to the target (`docs/baselines.md`, "The operator"),
@@ -112,4 +114,14 @@ pub(crate) fn plans(config: &EnvConfig, episode: &Episode, crane: &CraneState) -
     let drives = [&d.slew, &d.trolley, &d.hoist];
     let axes = config.task.axes.count();
     std::array::from_fn(|i| (i < axes).then(|| Trapezoid::plan(distances[i], drives[i].max_speed, drives[i].max_accel)))
+}
+
+impl Controller for Operator {
+    fn reset(&mut self, env: &CraneEnv) {
+        self.start(env.config(), env.episode(), &env.state().crane);
+    }
+
+    fn act(&mut self, env: &CraneEnv, _observation: &[f32], action: &mut [f32]) {
+        self.command(env.config(), env.episode(), &env.state().crane, action);
+    }
 }

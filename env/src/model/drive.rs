@@ -5,7 +5,7 @@
 //! limited to `max_accel` (a drive's ramp-function generator).
 //!
 //! - **Kinematic**: the axis speed itself follows that law; the resulting
-//!   acceleration is the axis input of [`crate::dynamics::accelerations`].
+//!   acceleration is the axis input of [`crate::model::dynamics::accelerations`].
 //! - **Force**: the shaped reference is a *setpoint* `w` tracked by a PI speed
 //!   loop, `u = kp (w − v) + z`, whose output saturates at `max_force`; the
 //!   integrator `z` uses back-calculation anti-windup,
@@ -20,7 +20,7 @@
 use serde::{Deserialize, Serialize};
 
 use crate::config::ActionMode;
-use crate::params::{Axis, CraneParams, DriveKind, DriveParams, DriveSet};
+use crate::model::params::{Axis, CraneParams, DriveKind, DriveParams, DriveSet};
 
 /// PI gains of the three axes.
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]

@@ -1,33 +1,14 @@
-//! Controllers that run inside Rust batches: the operator's time-optimal
-//! moves, unshaped or input-shaped, a gain-scheduled LQR, and exported
-//! policy MLPs.
+//! A gain-scheduled LQR on the linearised pendulum of each horizontal axis
+//! (`docs/baselines.md`, "LQR"): the gains come from the bindings (SciPy's
+//! Riccati solver), the feedback runs here.
 
 use crate::config::EnvConfig;
-use crate::dynamics::{ALPHA, BETA, L, PHI, R, wrap_angle};
+use crate::control::Controller;
+use crate::control::operator::{max_speeds, plans, require_speed_mode};
+use crate::control::profile::Trapezoid;
 use crate::env::CraneEnv;
 use crate::error::{CraneError, Result, check_finite};
-use crate::operator::{Operator, max_speeds, plans, require_speed_mode};
-use crate::policy::Mlp;
-use crate::profile::Trapezoid;
-
-/// Produces an action from an environment's state and observation.
-pub trait Controller: Send {
-    /// Called when `env` starts an episode.
-    fn reset(&mut self, env: &CraneEnv);
-    /// Writes the action for the current step into `action` (length: the
-    /// env's action size).
-    fn act(&mut self, env: &CraneEnv, observation: &[f32], action: &mut [f32]);
-}
-
-impl Controller for Operator {
-    fn reset(&mut self, env: &CraneEnv) {
-        self.start(env.config(), env.episode(), &env.state().crane);
-    }
-
-    fn act(&mut self, env: &CraneEnv, _observation: &[f32], action: &mut [f32]) {
-        self.command(env.config(), env.episode(), &env.state().crane, action);
-    }
-}
+use crate::model::dynamics::{ALPHA, BETA, L, PHI, R, wrap_angle};
 
 /// LQR gains of the two horizontal axes at one rope length: the speed
 /// reference is `v_ff − K · (x − x_ref, v − v_ff, θ1, θ̇1, θ2, θ̇2)`, in
@@ -139,46 +120,5 @@ impl Controller for Lqr {
             let scale = if axis == PHI { radius * max_speed[PHI] } else { max_speed[R] };
             *slot = (speed / scale).clamp(-1.0, 1.0) as f32;
         }
-    }
-}
-
-/// An exported policy MLP as a controller; it decides every
-/// `task.action_repeat` control periods and holds its action in between,
-/// as the env step it was trained on does.
-#[derive(Debug, Clone)]
-pub struct PolicyController {
-    network: Mlp,
-    repeat: u32,
-    steps: u32,
-}
-
-impl PolicyController {
-    /// Checks that `network` fits `config`'s observation and action sizes.
-    pub fn new(config: &EnvConfig, network: Mlp) -> Result<Self> {
-        let inputs = crate::task::observation_size(config);
-        let outputs = config.task.axes.count();
-        if network.input_size() != inputs || network.output_size() != outputs {
-            return Err(CraneError::Shape {
-                what: "policy network",
-                expected: format!("{inputs} inputs and {outputs} outputs"),
-                got: format!("{} inputs and {} outputs", network.input_size(), network.output_size()),
-            });
-        }
-        // The config's validation bounds the repeat to 1..=100.
-        let repeat = u32::try_from(config.task.action_repeat).unwrap_or(1).max(1);
-        Ok(Self { network, repeat, steps: 0 })
-    }
-}
-
-impl Controller for PolicyController {
-    fn reset(&mut self, _env: &CraneEnv) {
-        self.steps = 0;
-    }
-
-    fn act(&mut self, _env: &CraneEnv, observation: &[f32], action: &mut [f32]) {
-        if self.steps % self.repeat == 0 {
-            self.network.act(observation, action);
-        }
-        self.steps += 1;
     }
 }

@@ -4,10 +4,10 @@
 //! one row per control period and zero after the table ends.
 
 use crate::config::EnvConfig;
-use crate::controller::Controller;
+use crate::control::Controller;
+use crate::control::operator::require_speed_mode;
 use crate::env::CraneEnv;
 use crate::error::{CraneError, Result};
-use crate::operator::require_speed_mode;
 
 /// A controller that plays a table of speed references (fractions of each
 /// commanded axis' `max_speed`, one row per control period), then holds

@@ -1,14 +1,14 @@
 //! What one control step advances ([`EnvState`]), apart from the
-//! per-episode constants of [`crate::episode::Episode`]: the step is a
+//! per-episode constants of [`crate::task::episode::Episode`]: the step is a
 //! function of `(config, episode, state, action)` alone
 //! ([`crate::env::step`]).
 
 use serde::{Deserialize, Serialize};
 
-use crate::drive::DriveState;
-use crate::dynamics::hook::Rigging;
-use crate::dynamics::{CraneState, KnownTrig};
-use crate::operator::Operator;
+use crate::control::operator::Operator;
+use crate::model::drive::DriveState;
+use crate::model::dynamics::hook::Rigging;
+use crate::model::dynamics::{CraneState, KnownTrig};
 
 /// Everything a step advances.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

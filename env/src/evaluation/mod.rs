@@ -12,14 +12,14 @@ use rayon::prelude::*;
 
 use crate::batch::check_seed;
 use crate::config::{EnvConfig, ValidConfig};
-use crate::controller::Controller;
-use crate::dynamics::{ALPHA, BETA, L, PHI, R};
+use crate::control::Controller;
 use crate::env::{CraneEnv, SharedConfig, Transition};
-use crate::episode::Episode;
 use crate::error::{CraneError, Result};
 use crate::limits::{MAX_EPISODES, MAX_THREADS, MAX_TRACE_ROWS, check_count, try_vec};
-use crate::metrics::{EpisodeMetrics, Recorder, Sample};
+use crate::model::dynamics::{ALPHA, BETA, L, PHI, R};
 use crate::task::Cause;
+use crate::task::episode::Episode;
+use crate::task::metrics::{EpisodeMetrics, Recorder, Sample};
 
 /// Columns of a trace row.
 pub const TRACE_FIELDS: [&str; 11] = [

@@ -28,7 +28,7 @@ use std::f64::consts::TAU;
 use nalgebra::{SMatrix, SVector, Vector3};
 use serde::{Deserialize, Serialize};
 
-use crate::params::{CraneParams, DriveKind};
+use crate::model::params::{CraneParams, DriveKind};
 
 pub mod hook;
 

@@ -10,6 +10,9 @@
 
 use serde::Deserialize;
 
+use crate::config::EnvConfig;
+use crate::control::Controller;
+use crate::env::CraneEnv;
 use crate::error::{CraneError, Result};
 
 /// Activation of a layer.
@@ -157,5 +160,46 @@ impl Mlp {
         for (slot, value) in action.iter_mut().zip(&x) {
             *slot = value.clamp(-1.0, 1.0) as f32;
         }
+    }
+}
+
+/// An exported policy MLP as a controller; it decides every
+/// `task.action_repeat` control periods and holds its action in between,
+/// as the env step it was trained on does.
+#[derive(Debug, Clone)]
+pub struct PolicyController {
+    network: Mlp,
+    repeat: u32,
+    steps: u32,
+}
+
+impl PolicyController {
+    /// Checks that `network` fits `config`'s observation and action sizes.
+    pub fn new(config: &EnvConfig, network: Mlp) -> Result<Self> {
+        let inputs = crate::task::observation_size(config);
+        let outputs = config.task.axes.count();
+        if network.input_size() != inputs || network.output_size() != outputs {
+            return Err(CraneError::Shape {
+                what: "policy network",
+                expected: format!("{inputs} inputs and {outputs} outputs"),
+                got: format!("{} inputs and {} outputs", network.input_size(), network.output_size()),
+            });
+        }
+        // The config's validation bounds the repeat to 1..=100.
+        let repeat = u32::try_from(config.task.action_repeat).unwrap_or(1).max(1);
+        Ok(Self { network, repeat, steps: 0 })
+    }
+}
+
+impl Controller for PolicyController {
+    fn reset(&mut self, _env: &CraneEnv) {
+        self.steps = 0;
+    }
+
+    fn act(&mut self, _env: &CraneEnv, observation: &[f32], action: &mut [f32]) {
+        if self.steps % self.repeat == 0 {
+            self.network.act(observation, action);
+        }
+        self.steps += 1;
     }
 }

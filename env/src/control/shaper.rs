@@ -28,7 +28,7 @@ use std::f64::consts::PI;
 use serde::{Deserialize, Serialize};
 
 use crate::error::{CraneError, Result};
-use crate::modes::pendulum_frequencies;
+use crate::model::modes::pendulum_frequencies;
 
 /// The shaper designs.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]

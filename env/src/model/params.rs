@@ -14,7 +14,7 @@ use serde::de::{MapAccess, Visitor};
 use serde::{Deserialize, Deserializer, Serialize};
 
 use crate::error::{CraneError, Result};
-use crate::modes::pendulum_frequencies;
+use crate::model::modes::pendulum_frequencies;
 
 /// Rigid-body, geometry, limit and damping parameters (SI units).
 ///
@@ -237,7 +237,7 @@ impl CraneParams {
     /// Checks that the hook model can resolve its fast mode at the shortest
     /// rope within [`crate::limits::MAX_SUBSTEPS`] substeps per control
     /// period `dt` (the step takes as many as it needs,
-    /// [`crate::dynamics::hook`]'s `substeps`, with
+    /// [`crate::model::dynamics::hook`]'s `substeps`, with
     /// [`crate::limits::MIN_SUBSTEPS_PER_SWING`] per period as for the single
     /// pendulum); the error blames `dt`.
     pub(crate) fn validate_hook_resolution(&self, dt: f64) -> Result<()> {

@@ -2,12 +2,12 @@
 //! (`docs/model.md`, "Open-loop simulation"): the system-identification and validation entry point,
 //! running the same dynamics and integrator as the environment.
 
-use crate::dynamics::hook::{BETA2, HookState};
-use crate::dynamics::{BETA, BETA_LIMIT, CraneState, L, R};
 use crate::error::{CraneError, Result, check_finite};
-use crate::integrator::{Advance, Mechanics, advance_mechanics};
 use crate::limits::{try_vec, validate_resolution, validate_step};
-use crate::params::{CraneParams, DriveKind};
+use crate::model::dynamics::hook::{BETA2, HookState};
+use crate::model::dynamics::{BETA, BETA_LIMIT, CraneState, L, R};
+use crate::model::integrator::{Advance, Mechanics, advance_mechanics};
+use crate::model::params::{CraneParams, DriveKind};
 
 /// Simulates `inputs.len()` control intervals from `initial` and returns the
 /// `inputs.len() + 1` states at the control instants: each

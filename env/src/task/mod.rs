@@ -79,19 +79,27 @@
 //!   rigging, the largest of the hook's and the payload's four angles);
 //! - **terminated / invalid_state**: the state left the model's domain;
 //! - **truncated / time_limit**: `t >= time_limit`.
+//!
+//! The task's other parts live beside it: what is fixed for an episode
+//! ([`episode`]), what a step advances ([`state`]) and the metrics of an
+//! episode ([`metrics`]).
+
+pub(crate) mod episode;
+pub(crate) mod metrics;
+pub(crate) mod state;
 
 use std::f64::consts::PI;
 
 use nalgebra::Vector3;
 
 use crate::config::EnvConfig;
-use crate::disturbance::{drag_forces, to_bridge};
-use crate::dynamics::hook::{HookTrig, Rigging};
-use crate::dynamics::{ALPHA, BETA, CraneState, L, PHI, R, SwingTrig, wrap_angle};
-use crate::episode::{Episode, Target};
-use crate::modes::slow_mode_shape;
-use crate::params::{Axis, CraneParams};
-use crate::state::EnvState;
+use crate::model::disturbance::{drag_forces, to_bridge};
+use crate::model::dynamics::hook::{HookTrig, Rigging};
+use crate::model::dynamics::{ALPHA, BETA, CraneState, L, PHI, R, SwingTrig, wrap_angle};
+use crate::model::modes::slow_mode_shape;
+use crate::model::params::{Axis, CraneParams};
+use crate::task::episode::{Episode, Target};
+use crate::task::state::EnvState;
 
 crate::coded_enum! {
     /// Why an episode ended; the code is `info["cause"]`, the name that of
@@ -359,7 +367,7 @@ pub(crate) struct Equilibrium {
 
 /// The payload's rest under the episode's mean wind `mean_wind` (building
 /// frame [m/s]) at slew angle `slew`: the drag of the mean wind on the
-/// resting payload and hook (`½ ρ C_d A U²` each, `env/src/disturbance.rs`)
+/// resting payload and hook (`½ ρ C_d A U²` each, `env/src/model/disturbance.rs`)
 /// against the weight of `payload_mass + hook_mass`. `None` without wind.
 pub(crate) fn wind_equilibrium(config: &EnvConfig, params: &CraneParams, slew: f64, mean_wind: &Vector3<f64>) -> Option<Equilibrium> {
     if mean_wind.iter().all(|v| *v == 0.0) {

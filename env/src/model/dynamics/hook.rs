@@ -22,8 +22,8 @@ use nalgebra::{SMatrix, SVector, Vector3};
 use serde::{Deserialize, Serialize};
 
 use super::{ALPHA, BETA, CraneState, L, PHI, R, SwingTrig};
-pub use crate::modes::{pendulum_frequencies, slow_mode_shape};
-use crate::params::{CraneParams, DriveKind};
+pub use crate::model::modes::{pendulum_frequencies, slow_mode_shape};
+use crate::model::params::{CraneParams, DriveKind};
 
 /// Index of the payload's radial swing `α2` in the 7-coordinate `q`.
 pub const ALPHA2: usize = 5;

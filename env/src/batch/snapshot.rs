@@ -19,12 +19,12 @@ use rand_pcg::Pcg64;
 use serde::{Deserialize, Serialize};
 
 use crate::config::{ActionMode, EnvConfig};
-use crate::disturbance::Disturbances;
-use crate::episode::Episode;
 use crate::error::{CraneError, Result};
 use crate::limits::{MAX_ENVS, check_count};
-use crate::state::EnvState;
+use crate::model::disturbance::Disturbances;
+use crate::task::episode::Episode;
 use crate::task::observation_size;
+use crate::task::state::EnvState;
 
 /// The first bytes of every snapshot: garbage is told from a snapshot here.
 const MAGIC: &[u8; 16] = b"cranegym-batch\0\0";

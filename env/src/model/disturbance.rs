@@ -24,10 +24,10 @@ use rand_pcg::Pcg64;
 use serde::{Deserialize, Serialize};
 
 use crate::config::{DisturbanceConfig, PushConfig, Spectrum, WindConfig};
-use crate::dynamics::hook::{self, BodyForces, HookState, HookTrig, Vec7};
-use crate::dynamics::{CraneState, PHI, SwingTrig, Vec5, mass_matrix_and_bias, payload_kinematics, solve_partitioned};
-use crate::integrator::Advance;
-use crate::params::{CraneParams, DriveKind};
+use crate::model::dynamics::hook::{self, BodyForces, HookState, HookTrig, Vec7};
+use crate::model::dynamics::{CraneState, PHI, SwingTrig, Vec5, mass_matrix_and_bias, payload_kinematics, solve_partitioned};
+use crate::model::integrator::Advance;
+use crate::model::params::{CraneParams, DriveKind};
 
 /// Draws by which the wind's stream is ahead of the env's (2⁹⁶).
 pub const WIND_STREAM_JUMP: u128 = 1 << 96;

@@ -4,9 +4,9 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::drive::DriveGains;
-use crate::dynamics::{CraneState, L};
-use crate::params::CraneParams;
+use crate::model::drive::DriveGains;
+use crate::model::dynamics::{CraneState, L};
+use crate::model::params::CraneParams;
 
 /// The target of an episode.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
