@@ -245,6 +245,43 @@ def test_vector_env_call_get_attr_and_set_attr():
         envs.set_attr("render_mode", "human")
 
 
+# The attributes a SyncVectorEnv reads off every env that CraneVectorEnv answers for the batch.
+SYNC_ATTRIBUTES = ("spec", "metadata", "render_mode", "observation_space", "action_space", "np_random_seed")
+
+
+@pytest.mark.parametrize(
+    "kwargs",
+    [{}, {"config": "tower_crane", "task": {"time_limit": 20.0}}, {"render_mode": "rgb_array", "task.axes": "all"}],
+    ids=["default", "overrides", "render_mode"],
+)
+def test_get_attr_answers_as_a_sync_vector_env_of_made_envs(kwargs):
+    ours = gym.make_vec("cranegym/PolarCrane-v0", 3, vectorization_mode="vector_entry_point", **kwargs)
+    sync = gym.make_vec("cranegym/PolarCrane-v0", 3, vectorization_mode="sync", **kwargs)
+    assert isinstance(ours, CraneVectorEnv) and isinstance(sync, gym.vector.SyncVectorEnv)
+    ours.reset(seed=7)
+    sync.reset(seed=7)
+    for name in SYNC_ATTRIBUTES:
+        assert ours.get_attr(name) == sync.get_attr(name), name
+    # The spec is the id's with the env's arguments, none of the vector's.
+    assert ours.get_attr("spec")[0].kwargs == {"config": "polar_crane", **kwargs}
+    assert ours.spec is not None and "num_envs" in ours.spec.kwargs
+
+
+def test_get_attr_answers_as_a_sync_vector_env_of_crane_envs():
+    ours = CraneVectorEnv(2, config="polar_crane_kinematic", seed=3)
+    sync = gym.vector.SyncVectorEnv([lambda: CraneEnv(config="polar_crane_kinematic") for _ in range(2)])
+    sync.reset(seed=3)
+    for name in SYNC_ATTRIBUTES:
+        assert ours.get_attr(name) == sync.get_attr(name), name
+    assert ours.get_attr("spec") == (None, None)
+    assert "autoreset_mode" in ours.metadata and "autoreset_mode" not in ours.get_attr("metadata")[0]
+
+
+def test_get_attr_refuses_what_the_envs_do_not_have():
+    with pytest.raises(AttributeError, match=r"no attribute 'unwrapped': available are render, episode, crane_state, spec, metadata"):
+        CraneVectorEnv(2).get_attr("unwrapped")
+
+
 def test_reset_mask_resets_only_masked_envs():
     envs = CraneVectorEnv(3)
     obs0, _ = envs.reset(seed=0)

@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Sequence
 from typing import Any, SupportsIndex
 
 import gymnasium as gym
 import numpy as np
 import numpy.typing as npt
+from gymnasium.envs.registration import EnvSpec
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
@@ -68,9 +70,9 @@ class CraneVectorEnv(VectorEnv):
 
     ``call``, ``get_attr`` and ``set_attr`` follow ``SyncVectorEnv``: one
     value per env of ``render`` (the frames), ``episode``, ``crane_state``,
-    ``np_random_seed``, ``render_mode``, ``config``, ``observation_space``
-    and ``action_space``; only ``render_mode`` can be set, one value for
-    all envs. ``np_random_seed`` is the envs' seeds, ``(s, s + 1, ...)``
+    ``spec``, ``metadata``, ``np_random_seed``, ``render_mode``, ``config``,
+    ``observation_space`` and ``action_space``; only ``render_mode`` can be
+    set, one value for all envs. ``np_random_seed`` is the envs' seeds, ``(s, s + 1, ...)``
     after ``reset(seed=s)`` or from the constructor's ``seed``.
 
     It pickles and deep-copies; the copy continues every env's trajectory
@@ -218,9 +220,12 @@ class CraneVectorEnv(VectorEnv):
         """Each env's ``name`` (:class:`cranegym.CraneEnv`'s), called with the arguments if a method.
 
         ``render`` gives the frames (``None`` each without a render mode, or
-        remote); ``episode``, ``crane_state``, ``np_random_seed``,
-        ``render_mode``, ``config``, ``observation_space`` and
-        ``action_space`` their per-env values. The envs are lanes of a Rust
+        remote); ``episode``, ``crane_state``, ``spec``, ``metadata``,
+        ``np_random_seed``, ``render_mode``, ``config``,
+        ``observation_space`` and ``action_space`` their per-env values,
+        those of a ``SyncVectorEnv`` of :class:`cranegym.CraneEnv` envs (for
+        ``gym.make_vec(id, vectorization_mode="vector_entry_point")``, those
+        of ``vectorization_mode="sync"``). The envs are lanes of a Rust
         batch, so nothing else is reachable: other names raise
         :class:`AttributeError`.
         """
@@ -234,11 +239,24 @@ class CraneVectorEnv(VectorEnv):
                 return tuple(self.crane_states)
             case "np_random_seed":
                 return self.np_random_seed
+            case "spec":
+                return (self._single_spec(),) * self.num_envs
+            case "metadata":
+                # A single env's: the vector's own keys (the autoreset mode) are not the envs'.
+                single = {key: value for key, value in self.metadata.items() if key != "autoreset_mode"}
+                return (single,) * self.num_envs
             case "render_mode" | "config":
                 return (getattr(self, name),) * self.num_envs
             case "observation_space" | "action_space":
                 return (getattr(self, f"single_{name}"),) * self.num_envs
         raise AttributeError(f"{type(self).__name__} envs have no attribute {name!r}: available are {', '.join(_PER_ENV)}")
+
+    def _single_spec(self) -> EnvSpec | None:
+        """The spec ``gym.make_vec(..., vectorization_mode="sync")`` gives each env: this one's, less the vector's arguments."""
+        if self.spec is None:
+            return None
+        kwargs = {key: value for key, value in self.spec.kwargs.items() if key not in _VECTOR_ARGUMENTS}
+        return dataclasses.replace(self.spec, kwargs=kwargs)
 
     def get_attr(self, name: str) -> tuple[Any, ...]:
         """Each env's ``name``, as :meth:`call` gives it."""
@@ -264,7 +282,21 @@ class CraneVectorEnv(VectorEnv):
 
 
 # What `CraneVectorEnv.call` reaches of each env.
-_PER_ENV = ("render", "episode", "crane_state", "np_random_seed", "render_mode", "config", "observation_space", "action_space")
+_PER_ENV = (
+    "render",
+    "episode",
+    "crane_state",
+    "spec",
+    "metadata",
+    "np_random_seed",
+    "render_mode",
+    "config",
+    "observation_space",
+    "action_space",
+)
+# The keys gym.make_vec adds to a vector env's spec, and this class's own
+# arguments: a sync vector env passes none of them to its envs.
+_VECTOR_ARGUMENTS = {"num_envs", "vectorization_mode", "vector_kwargs", "wrappers", "seed", "num_threads", "autoreset_mode"}
 
 
 def _batched(columns: dict[str, npt.NDArray[Any]], mask: npt.NDArray[np.bool_]) -> dict[str, Any]:
