@@ -14,7 +14,7 @@ export PATH := $(abspath $(BIN)):$(PATH)
 # disk that CI shares.
 export PIP_NO_CACHE_DIR := 1
 
-.PHONY: all install demo curves benchmark test test-rust lint-python test-python test-core bench bench-baseline bench-remote bench-ray tune soak reproduce clean
+.PHONY: all install dist docs animation demo curves benchmark test test-rust lint-python test-python test-core bench bench-baseline bench-remote bench-ray tune soak reproduce clean
 
 all: demo
 
@@ -63,7 +63,7 @@ test-rust: $(BIN)/activate
 # linter and formatter, and mypy, on the package, the agents and the tests.
 PY_SOURCES := bindings/python/python/cranegym agents tests
 lint-python: install
-	$(PY) -m pip install --quiet "ruff==0.17.5" "mypy==2.4.1"
+	$(PY) -m pip install --quiet "ruff==0.17.5" "mypy==2.4.1" "types-tqdm==4.70.0.20261217"
 	$(BIN)/ruff check $(PY_SOURCES)
 	$(BIN)/ruff format --check $(PY_SOURCES)
 	$(BIN)/mypy $(PY_SOURCES)
@@ -95,6 +95,19 @@ test-core: install
 test:
 	$(MAKE) -j2 test-rust install
 	$(MAKE) test-python test-core NO_INSTALL=1
+
+# A release's files in dist/: the wheel and the source distribution of the
+# Python package, and the packages of the crates that are published
+# (cranegym-env, cranegym-shm), each built from its own package. The version
+# is Cargo.toml's workspace version. cargo refuses uncommitted changes
+# (ALLOW_DIRTY=1 packages them anyway, for a try).
+dist: $(BIN)/activate
+	rm -rf dist target/package
+	cd bindings/python && $(abspath $(BIN))/maturin build --release --quiet --out $(abspath dist)
+	cd bindings/python && $(abspath $(BIN))/maturin sdist --out $(abspath dist)
+	cargo package --workspace --quiet $(if $(ALLOW_DIRTY),--allow-dirty)
+	cp target/package/*.crate dist/
+	ls -l dist
 
 bench: install
 	$(PY) -m agents.bench

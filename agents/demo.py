@@ -106,7 +106,7 @@ def evaluate_agents(runs: dict[str, Path], episodes: int, seed: int) -> evaluati
     results = evaluation.Results(episodes=episodes, seed=seed)
     for suite, run in [(suite, run) for name, run in runs.items() for suite in AGENTS[name].suites]:
         controllers = {name: name for name in evaluation.baselines(suite)} | {AGENT: str(run)}
-        part = evaluation.evaluate(controllers, [suite], episodes, seed)
+        part = evaluation.evaluate(controllers, [suite], episodes, seed, progress=True)
         results.outcomes += part.outcomes
         results.seconds |= part.seconds
     return results
@@ -123,7 +123,8 @@ def train_agents(presets: dict[str, dict[str, Any]], out: Path, timesteps: int |
     """
     context = multiprocessing.get_context("spawn")  # torch and the Rust pools do not survive a fork
     with ProcessPoolExecutor(max_workers=jobs, mp_context=context) as pool:
-        futures = {name: pool.submit(train.train, preset, out / name, timesteps, progress=False) for name, preset in presets.items()}
+        # Lines, not bars: the trainings share the terminal.
+        futures = {name: pool.submit(train.train, preset, out / name, timesteps, progress="lines") for name, preset in presets.items()}
         return {name: future.result() for name, future in futures.items()}
 
 

@@ -67,6 +67,7 @@ from stable_baselines3.common.vec_env import VecEnv, VecMonitor, VecNormalize
 
 from agents.atomic import copy_file, remove_leftovers, replace_file, sync_folder, write_csv, write_text
 from cranegym import CraneVecEnv, evaluation, merge_overrides
+from cranegym.progress import Display, Progress
 from cranegym.sb3 import CurriculumCallback
 
 __all__ = [
@@ -202,6 +203,31 @@ class LearningCurve(BaseCallback):
                 }
             )
         return True
+
+
+class ShowProgress(BaseCallback):
+    """The run's progress (:mod:`cranegym.progress`): steps of the planned total, elapsed time, ETA.
+
+    And the success rate of the last 100 training episodes.
+    """
+
+    def __init__(self, description: str, total: int, display: Display) -> None:
+        super().__init__()
+        self.description, self.total, self.display = description, total, display
+        self.progress: Progress | None = None
+
+    def _on_training_start(self) -> None:
+        self.progress = Progress(self.total, self.description, initial=self.model.num_timesteps, display=self.display)
+
+    def _on_step(self) -> bool:
+        assert self.progress is not None  # made when training starts
+        successes = self.model.ep_success_buffer
+        self.progress.update(self.num_timesteps, float(np.mean(successes)) if successes else None)
+        return True
+
+    def _on_training_end(self) -> None:
+        assert self.progress is not None
+        self.progress.close()
 
 
 def selection_score(results: list[dict[str, float]]) -> tuple[float, float]:
@@ -628,20 +654,22 @@ def train(
     preset: dict[str, Any],
     out: Path,
     timesteps: int | None = None,
-    progress: bool = True,
+    progress: bool | Display = True,
     seed: int | None = None,
     on_checkpoint: Callable[[dict[str, Any]], None] | None = None,
 ) -> dict[str, Any]:
     """Trains from a preset into ``out`` (replacing an earlier run there); returns :func:`summary` of the finished run.
 
     ``on_checkpoint`` is called with the summary so far after every checkpoint.
+    ``progress``: show the run's progress (True: a bar on a terminal, a line
+    a minute elsewhere; or a :data:`cranegym.progress.Display`) or not.
     """
     seed = preset["seed"] if seed is None else seed
     record = start_run(Path(out), preset, timesteps or preset["total_timesteps"], seed)
     return run(Path(out), record, None, progress, on_checkpoint)
 
 
-def resume(out: Path, progress: bool = True, on_checkpoint: Callable[[dict[str, Any]], None] | None = None) -> dict[str, Any]:
+def resume(out: Path, progress: bool | Display = True, on_checkpoint: Callable[[dict[str, Any]], None] | None = None) -> dict[str, Any]:
     """Continues the run in ``out`` from its last checkpoint to its planned length; a finished run is returned untouched."""
     out = Path(out)
     record, state = read_run(out), read_state(out)
@@ -657,7 +685,7 @@ def run(
     out: Path,
     record: dict[str, Any],
     state: dict[str, Any] | None,
-    progress: bool,
+    progress: bool | Display,
     on_checkpoint: Callable[[dict[str, Any]], None] | None,
 ) -> dict[str, Any]:
     """Trains the run of ``record`` from ``state`` (None: from the start) to its total steps, then marks it complete."""
@@ -676,8 +704,9 @@ def run(
     if state is not None:
         selection.resumed_at.append(state["timesteps"])
     if model.num_timesteps < total:
-        callbacks = CallbackList([curve, selection, *curriculum(preset, -1 if state is None else state["timesteps"])])
-        model.learn(total - model.num_timesteps, callback=callbacks, progress_bar=progress, reset_num_timesteps=state is None)
+        shown = [] if progress is False else [ShowProgress(f"train {preset['name']}", total, "auto" if progress is True else progress)]
+        callbacks = CallbackList([curve, selection, *curriculum(preset, -1 if state is None else state["timesteps"]), *shown])
+        model.learn(total - model.num_timesteps, callback=callbacks, reset_num_timesteps=state is None)
         selection.select()
     venv.close()
     final = read_state(out)
@@ -719,7 +748,7 @@ def main(argv: list[str] | None = None) -> None:
         metavar="RUN_DIR",
         help="continue the killed run in RUN_DIR from its last checkpoint, with the preset, timesteps and seed in RUN_DIR/run.json",
     )
-    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+    parser.add_argument("--no-progress", action="store_true", help="no progress display (a bar on a terminal, a line a minute elsewhere)")
     args = parser.parse_args(argv)
     if args.resume is None:
         preset = load_preset(args.preset or "polar_residual")

@@ -31,7 +31,7 @@ def _evaluate(args: argparse.Namespace) -> int:
     from cranegym import evaluation
 
     start = time.perf_counter()
-    results = evaluation.evaluate(args.controllers, args.suites, args.episodes, args.seed, args.threads)
+    results = evaluation.evaluate(args.controllers, args.suites, args.episodes, args.seed, args.threads, progress=not args.no_progress)
     elapsed = time.perf_counter() - start
     out = Path(args.out)
     # The tables first, on the core install too; the plots need the plot extra.
@@ -139,6 +139,7 @@ def _add_evaluate(commands: _Commands) -> None:
     evaluate.add_argument("--out", default="results/evaluation")
     evaluate.add_argument("--sensitivity", action="store_true", help="also plot residual swing vs rope-length error")
     evaluate.add_argument("--no-plots", action="store_true", help="write and print the tables only (no plot extra needed)")
+    evaluate.add_argument("--no-progress", action="store_true", help="no progress display (a bar on a terminal, a line a minute elsewhere)")
     evaluate.set_defaults(run=_evaluate)
 
 

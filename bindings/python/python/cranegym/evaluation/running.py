@@ -16,6 +16,7 @@ from cranegym.evaluation.controllers import RUST_OPERATORS, named_controllers, r
 from cranegym.evaluation.results import METRIC_NAMES, Outcome, Results
 from cranegym.evaluation.scenarios import suite_definition
 from cranegym.evaluation.scenarios import suites as known_suites
+from cranegym.progress import Display, Progress
 
 __all__ = ["evaluate", "run_controller", "sensitivity"]
 
@@ -66,6 +67,7 @@ def evaluate(
     episodes: int = 100,
     seed: int = 0,
     num_threads: int | None = None,
+    progress: bool | Display = False,
 ) -> Results:
     """Runs every controller on the same seeded scenarios of every suite.
 
@@ -73,6 +75,9 @@ def evaluate(
     mapping of report names to specs; ``suites``: a list of suite names.
     Both are collections: a bare string (``"zv"``, ``"nominal"``) is refused
     with a ``TypeError`` rather than read as a list of its letters.
+    ``progress``: show the episodes run, elapsed time, ETA and the last
+    controller's success rate (:mod:`cranegym.progress`; True: a bar on a
+    terminal, a line a minute elsewhere).
     """
     refuse_string("suites", suites)
     episodes = _native.check_count(episodes, "episodes", 1, _native.MAX_EPISODES)
@@ -83,12 +88,20 @@ def evaluate(
         raise _native.ConfigError(f"unknown suite(s) {unknown}; expected some of {list(known)}")
     named = named_controllers(controllers)
     results = Results(episodes=episodes, seed=seed)
+    shown = None
+    if progress is not False:
+        shown = Progress(episodes * len(suites) * len(named), "evaluate", unit="episodes", display="auto" if progress is True else progress)
     for suite in suites:
         for name, spec in named.items():
             start = time.perf_counter()
             metrics, causes, trace, scenarios = run_controller(suite, spec, episodes, seed, num_threads, 1)
             results.seconds[f"{suite}/{name}"] = time.perf_counter() - start
             results.outcomes.append(Outcome(suite, name, metrics, causes, trace, scenarios))
+            if shown is not None:
+                success = float(np.mean(results.outcomes[-1].column("success_rate")))
+                shown.update(len(results.outcomes) * episodes, success, f"{suite}/{name}")
+    if shown is not None:
+        shown.close()
     return results
 
 
