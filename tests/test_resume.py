@@ -270,13 +270,52 @@ def recorded_checkpoint(experiment: Path) -> int:
     return -1 if checkpoint is None else int(re.findall(r"checkpoint_(\d{6})", checkpoint.path)[-1])
 
 
+# The sweep's driver, with its trial held after its second checkpoint until
+# the kill: the kill comes at a known point of the run, whatever the
+# machine's speed (a trial free to go on could finish before Tune records
+# the checkpoint the test waits for). The trial function is defined here,
+# in the driver's __main__, so Ray ships it to the trial's worker by value.
+HELD_SWEEP = """
+import sys
+import time
+
+from ray import tune
+
+from agents import tune as sweeps
+
+trial = sweeps.run_trial
+
+
+# Named as agents.tune's: Tune restores a sweep only with a trial function of the name it started with.
+def run_trial(params, preset, timesteps):
+    report, reports = tune.report, []
+
+    def report_then_hold(*args, **kwargs):
+        report(*args, **kwargs)
+        reports.append(None)
+        while len(reports) >= 2:
+            time.sleep(1.0)
+
+    tune.report = report_then_hold
+    trial(params, preset, timesteps)
+
+
+sweeps.run_trial = run_trial
+sweeps.main(sys.argv[1:])
+"""
+
+
 def test_a_killed_sweep_resumes_its_trial_from_its_last_checkpoint(tmp_path, capsys):
     text = tiny(8 * 1024) + "[tune]\nhyperparameters.learning_rate = { choice = [3.0e-4] }\n"
     preset, out = write_preset(tmp_path, text), tmp_path / "sweep"
-    command = [sys.executable, "-m", "agents.tune", "--preset", str(preset), "--samples", "1", "--out", str(out)]
+    driver = tmp_path / "held_sweep.py"
+    driver.write_text(HELD_SWEEP)
+    command = [sys.executable, str(driver), "--preset", str(preset), "--samples", "1", "--out", str(out)]
     log = tmp_path / "tune.log"
-    # Tune saves its experiment state every second instead of every 10 s or more: the trial's checkpoints get recorded in it.
-    environment = {**os.environ, "TUNE_GLOBAL_CHECKPOINT_S": "1"}
+    # Tune saves its experiment state every second instead of every 10 s or
+    # more: the trial's checkpoints get recorded in it. The driver imports
+    # agents/ from the repository, as `python -m agents.tune` run there does.
+    environment = {**os.environ, "TUNE_GLOBAL_CHECKPOINT_S": "1", "PYTHONPATH": str(ROOT)}
     with log.open("w") as output:
         # Its own session: the kill takes the driver and the Ray processes it started, as a lost machine would.
         process = subprocess.Popen(command, cwd=ROOT, stdout=output, stderr=subprocess.STDOUT, env=environment, start_new_session=True)
