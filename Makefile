@@ -61,7 +61,7 @@ test-rust: $(BIN)/activate
 
 # The Python style gates (configured in pyproject.toml), pinned: ruff's
 # linter and formatter, and mypy, on the package, the agents and the tests.
-PY_SOURCES := bindings/python/python/cranegym agents tests
+PY_SOURCES := bindings/python/python/cranegym agents tests docs
 lint-python: install
 	$(PY) -m pip install --quiet "ruff==0.17.5" "mypy==2.4.1" "types-tqdm==4.70.0.20261217"
 	$(BIN)/ruff check $(PY_SOURCES)
@@ -91,10 +91,10 @@ test-core: install
 	cd tests/core && $(abspath $(CORE))/bin/python -m pytest -q -p no:cacheprovider .
 
 # The Rust gates and tests while pip fetches and installs the Python side
-# (mostly network and disk), then the Python suites.
+# (mostly network and disk), then the Python suites and the docs' strict build.
 test:
 	$(MAKE) -j2 test-rust install
-	$(MAKE) test-python test-core NO_INSTALL=1
+	$(MAKE) test-python test-core docs NO_INSTALL=1
 
 # A release's files in dist/: the wheel and the source distribution of the
 # Python package, and the packages of the crates that are published
@@ -108,6 +108,18 @@ dist: $(BIN)/activate
 	cargo package --workspace --quiet $(if $(ALLOW_DIRTY),--allow-dirty)
 	cp target/package/*.crate dist/
 	ls -l dist
+
+# The documentation site (Sphinx, MyST, furo; docs/conf.py) into
+# docs/_build/html, strictly: a warning fails the build. The environment
+# pages are generated from the code, the docstrings and the presets; the Rust
+# core's rustdoc is copied beside the site (rust/), where the API page links.
+docs: install
+	$(PY) -m pip install --quiet -r docs/requirements.txt
+	rm -rf docs/_build
+	$(PY) -m sphinx -W --keep-going -q -b html -j 2 docs docs/_build/html
+	# The Rust docs write units in brackets ([m], [s]), which rustdoc reads as links.
+	RUSTDOCFLAGS="-A rustdoc::broken_intra_doc_links -A rustdoc::private_intra_doc_links" cargo doc -p cranegym-env --no-deps --quiet
+	cp -r target/doc docs/_build/html/rust
 
 bench: install
 	$(PY) -m agents.bench
@@ -138,4 +150,4 @@ soak: install
 	$(PY) -m agents.bench.soak
 
 clean:
-	rm -rf $(VENV) $(CORE) target
+	rm -rf $(VENV) $(CORE) target dist docs/_build docs/environments

@@ -43,7 +43,7 @@ class RemoteVectorEnv(CraneVectorEnv):
     """A gymnasium ``VectorEnv`` whose envs run in a ``cranegym serve`` process.
 
     Args:
-        num_envs, config, seed, autoreset_mode, **overrides: as for :class:`cranegym.CraneVectorEnv`.
+        num_envs, config, seed, autoreset_mode, ``**overrides``: as for :class:`cranegym.CraneVectorEnv`.
         service: the server's service name.
         timeout: seconds to wait for the server at connection and for each response.
         spin_us: busy-poll this long for a response before blocking (lower latency for small batches).

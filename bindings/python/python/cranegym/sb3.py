@@ -170,7 +170,7 @@ class RemoteVecEnv(CraneVecEnv):
     """A stable-baselines3 ``VecEnv`` whose envs run in a ``cranegym serve`` process.
 
     Args:
-        num_envs, config, seed, **overrides: as for :class:`cranegym.CraneVecEnv`.
+        num_envs, config, seed, ``**overrides``: as for :class:`cranegym.CraneVecEnv`.
         service: the server's service name.
         timeout: seconds to wait for the server at connection and for each response.
         spin_us: busy-poll this long for a response before blocking (lower latency for small batches).
