@@ -109,6 +109,11 @@ dist: $(BIN)/activate
 	cp target/package/*.crate dist/
 	ls -l dist
 
+# The README's animation (assets/readme.gif): the committed polar-crane agent
+# (assets/polar_residual/policy.json) and ZV on the same move.
+animation: install
+	$(PY) -m agents.animation
+
 # The documentation site (Sphinx, MyST, furo; docs/conf.py) into
 # docs/_build/html, strictly: a warning fails the build. The environment
 # pages are generated from the code, the docstrings and the presets; the Rust
@@ -150,4 +155,4 @@ soak: install
 	$(PY) -m agents.bench.soak
 
 clean:
-	rm -rf $(VENV) $(CORE) target dist docs/_build docs/environments
+	rm -rf $(VENV) $(CORE) target dist docs/_build

@@ -167,6 +167,10 @@ def main() -> None:
     lines, won = verdict(results)
     print("\n".join(lines))
     print(f"\nThe agents win {won} of {len(results.suites)} suites.")
+    from agents import readme  # here: it reads this module's verdict rule
+
+    if readme.refresh():
+        paths.append(readme.README)
     print(f"\nWrote {', '.join(str(p.relative_to(ROOT)) for p in paths)}")
     print(f"Done in {time.perf_counter() - start:.0f} s")
 

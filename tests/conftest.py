@@ -11,8 +11,9 @@ collect_ignore = ["core"]
 
 # The tests that start a Ray instance run in one pytest-xdist worker, one
 # after another (`make test` runs two workers): two local instances at once
-# would compete for the machine's two cores and Ray's ports.
-RAY_TEST_FILES = {"test_ray.py", "test_resume.py", "test_readme.py"}
+# would compete for the machine's two cores and Ray's ports (tests/test_docs.py
+# marks its Ray cases itself).
+RAY_TEST_FILES = {"test_ray.py", "test_resume.py"}
 
 
 def pytest_collection_modifyitems(items):

@@ -1,86 +1,100 @@
-"""Every Python block of the README runs, as written but for the sizes below.
+"""The README: its blocks run, its tables are results/' own, and it stays a page for users.
 
-Each block runs in a fresh interpreter in an empty folder, so that it sees
-only what ``import cranegym`` gives (the README's ``cranegym.evaluation``
-after a bare ``import cranegym`` among it). Blocks after the quick start
-continue its session: they get its ``import cranegym`` and nothing else.
+The Python block runs as written but for the sizes in ``SMALLER``, in a
+fresh interpreter in an empty folder (``codeblocks``); its shell commands
+are the suite itself and the install (``NOT_RUN``). The verdict and
+performance tables are what ``agents.readme`` makes of ``results/``, and the
+verdict's reading of ``results.csv`` judges as the demo judges a live
+evaluation.
 """
 
 from __future__ import annotations
 
-import ast
 import re
-import subprocess
-import sys
-from collections.abc import Iterator
 from pathlib import Path
 
+import numpy as np
 import pytest
+from codeblocks import POLICY, ROOT, bind_last_expression, blocks, commands, run_python, shrink
 
-import cranegym
+from agents import readme
+from agents.demo import AGENT, Score, best_classical, verdict
+from cranegym import evaluation
 
-README = Path(__file__).resolve().parents[1] / "README.md"
-BLOCKS = re.findall(r"^```python\n(.*?)^```$", README.read_text(), flags=re.MULTILINE | re.DOTALL)
-# The README's sizes are a real run's; the test shrinks only these. Each
-# must stand in exactly one block, exactly once, or the test fails, so that
-# a change of the README is a change of this table.
-SMALLER = {
-    "cranegym.CraneVecEnv(16, seed=0)": "cranegym.CraneVecEnv(2, seed=0)",
-    "learn(200_000)": "learn(4_096)",
-    "episodes=1000": "episodes=8",
-    "num_env_runners=2, num_envs_per_env_runner=64": "num_env_runners=0, num_envs_per_env_runner=4",
-    "train_batch_size_per_learner=8192": "train_batch_size_per_learner=256, minibatch_size=128, num_epochs=1",
-    "range(10)": "range(2)",
+README = ROOT / "README.md"
+PYTHON = [b for b in blocks(README) if b.language == "python"]
+BASH = [b for b in blocks(README) if b.language == "bash"]
+# The README's sizes are a real run's; the test shrinks only these.
+SMALLER = {"episodes=1000": "episodes=8"}
+CHECKS = [
+    "assert env.observation_space.shape == (22,) and envs.num_envs == 64 and type(envs).__name__ == 'CraneVectorEnv'\n"
+    "assert results.suites == ['nominal'] and len(results.controllers) == 3\n"
+    "assert results.get('nominal', 'zv').column('success_rate').mean() == 1.0\n",
+]
+# Shell commands the test does not run, and why.
+NOT_RUN = {
+    "make demo": "the main job: trains four agents for minutes",
+    "make test": "this suite itself",
+    "pip install": "installs from the network; make install did it for this suite",
 }
-# What each block must have done, checked after it in the same interpreter.
-CHECKS = {
-    0: 'assert states.shape == (101, 10) and states.dtype.name == "float64"\n'
-    'assert [(o.suite, o.controller) for o in results.outcomes][:2] == [("nominal", "unshaped"), ("nominal", "zv")]\n',
-    # Both constructors opened a session (the private server has stopped since).
-    1: "assert venv.num_envs == 64\n",
-    # RLlib trained on the native batch (the local env runner samples when there are no remote ones).
-    2: "assert algo.iteration == 2 and type(algo.env_runner.env.unwrapped).__name__ == 'CraneVectorEnv'\n",
-    # The block is one expression: the REPL's `_` holds the env it built.
-    3: "assert _.num_envs == 64 and _.config['name'] == 'tower_crane' and _.config['task']['time_limit'] == 45.0\n"
-    "assert _.config['randomize']['payload_mass'] == {'loguniform': [500.0, 1.0e4]}\n",
-}
-PRELUDE = "import cranegym\n"
-
-
-def bind_last_expression(code: str) -> str:
-    """``code`` with its last statement, if a bare expression, bound to ``_`` (as the REPL does), so that a check can read it."""
-    last = ast.parse(code).body[-1]
-    if not isinstance(last, ast.Expr):
-        return code
-    lines = code.splitlines(keepends=True)
-    start = sum(len(line) for line in lines[: last.lineno - 1]) + last.col_offset
-    return code[:start] + "_ = " + code[start:]
-
-
-@pytest.fixture(scope="module")
-def service() -> Iterator[str]:
-    """The server the README's ``cranegym serve --service cranegym`` starts, under a name of this run's own."""
-    with cranegym.server(threads=1) as name:
-        yield name
 
 
 def test_the_readme_has_the_blocks_this_test_knows():
-    assert len(BLOCKS) == len(CHECKS)
-    for old in SMALLER:
-        assert sum(block.count(old) for block in BLOCKS) == 1, old
+    assert len(PYTHON) == len(CHECKS)
+    assert {b.language for b in blocks(README)} == {"python", "bash"}
+    for block in BASH:
+        for command in commands(block.code):
+            assert any(command.startswith(prefix) for prefix in NOT_RUN), f"{command!r}: run it in a test or say why not in NOT_RUN"
 
 
-@pytest.mark.parametrize("index", range(len(BLOCKS)))
-def test_readme_block_runs(index: int, service: str, tmp_path: Path) -> None:
-    code = BLOCKS[index]
-    for old, new in SMALLER.items():
-        code = code.replace(old, new)
-    # The README's server is the one `cranegym serve --service cranegym` starts.
-    code = code.replace('service="cranegym"', f"service={service!r}")
-    prelude = "" if index == 0 else PRELUDE
-    code = bind_last_expression(code)
-    done = subprocess.run([sys.executable, "-c", prelude + code + CHECKS[index]], cwd=tmp_path, capture_output=True, text=True, timeout=600)
-    assert done.returncode == 0, done.stderr[-3000:]
-    if index == 0:
-        # `print(cranegym.evaluation.markdown(results))`: a table per suite asked for.
-        assert "### nominal" in done.stdout and "### tower" in done.stdout and "| zvd |" in done.stdout
+@pytest.mark.parametrize("index", range(len(PYTHON)))
+def test_readme_block_runs(index: int, tmp_path: Path) -> None:
+    code = bind_last_expression(shrink(PYTHON[index].code, SMALLER, PYTHON[index].name))
+    done = run_python(code + CHECKS[index], tmp_path)
+    # `print(cranegym.evaluation.markdown(results))`: the nominal table with its three controllers.
+    assert "### nominal" in done.stdout and "| zv |" in done.stdout and "| lqr |" in done.stdout
+
+
+def test_the_readme_is_a_page_for_users():
+    text = README.read_text()
+    assert len(text.encode()) <= 12_000, f"README.md is {len(text.encode())} bytes; at most 12 kB"
+    # Measurements and history live in results/ and CHANGELOG.md: no commit hashes here.
+    assert not re.findall(r"\b(?=[0-9a-f]*[a-f])(?=[0-9a-f]*[0-9])[0-9a-f]{7,40}\b", text)
+    # The two commands at the top, the picture near it.
+    assert text.index("make demo") < 1500 and text.index("make test") < 1500 and text.index("![") < 2500
+    assert (ROOT / "assets" / "readme.gif").is_file() and (ROOT / POLICY).is_file()
+
+
+@pytest.mark.parametrize("name", sorted(readme.TABLES))
+def test_the_readme_tables_are_what_results_give(name: str) -> None:
+    assert readme.block(README.read_text(), name) == readme.TABLES[name](), f"run python -m agents.readme to refresh the {name} table"
+
+
+def test_the_verdict_read_from_results_csv_is_the_live_one(tmp_path: Path) -> None:
+    # A live evaluation and its results.csv, read back, judge alike by the demo's own rule.
+    zero = {"agent": lambda observations: np.zeros((len(observations), 2), dtype=np.float32)}
+    live = evaluation.evaluate({**{name: name for name in evaluation.baselines("nominal")}, **zero}, ["nominal", "initial_sway"], 16)
+    evaluation.write_csv(live, tmp_path / "results.csv")
+    read = readme.load_results(tmp_path / "results.csv")
+    assert read.suites == live.suites and read.controllers == live.controllers and read.episodes == 16
+    for suite in live.suites:
+        assert best_classical(read, suite) == best_classical(live, suite)
+        for name in live.controllers:
+            ours, theirs = Score.of(read, suite, name), Score.of(live, suite, name)
+            assert ours.success == pytest.approx(theirs.success) and ours.settle == pytest.approx(theirs.settle), (suite, name)
+    assert verdict(read)[1] == verdict(live)[1]
+    # The agent that never moves settles nothing: the table says so and who wins.
+    table = readme.verdict_table(read)
+    assert f"| nominal | 0.0 %, — | ZV 100.0 %, {Score.of(live, 'nominal', 'zv').settle:.2f} s | ZV |" in table
+    assert "The agents win 0 of 2 suites." in table and Score.of(read, "nominal", AGENT).success == 0.0
+
+
+def test_refresh_rewrites_only_the_tables(tmp_path: Path) -> None:
+    stale = README.read_text().replace("The agents win", "The agents won")
+    copy = tmp_path / "README.md"
+    copy.write_text(stale)
+    assert readme.refresh(copy) and copy.read_text() == README.read_text()
+    assert not readme.refresh(copy)
+    copy.write_text("no tables")
+    with pytest.raises(ValueError, match=r"no <!-- verdict --> \.\.\. <!-- /verdict --> block"):
+        readme.refresh(copy)
