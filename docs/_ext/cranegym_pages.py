@@ -169,7 +169,8 @@ def parameter_table(config: dict[str, Any], keys: list[tuple[str, Any]], docs: d
     lines = ["| parameter | value | meaning |", "|---|---|---|"]
     for key, v in keys:
         meaning = docs.get(key, "")
-        if key in comments:
+        # The preset's comment where it says more than the field's doc (often it is only the unit).
+        if key in comments and comments[key] not in meaning:
             meaning = f"{meaning} *Preset:* {comments[key]}".strip()
         lines.append(f"| `{key}` | `{cell(value(v))}` | {cell(meaning)} |")
     return lines
