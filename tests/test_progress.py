@@ -26,28 +26,34 @@ def lines(text: str) -> list[re.Match[str]]:
     return [m for m in found if m is not None]
 
 
-def test_off_a_terminal_it_writes_a_line_at_the_start_every_interval_and_at_the_end():
+def test_off_a_terminal_it_writes_a_line_at_the_first_update_every_interval_and_at_the_end():
     stream = io.StringIO()
     with Progress(4_000_000, "train polar_residual", interval=0, stream=stream) as shown:
         shown.update(1_200_000, 0.875)
         shown.update(2_000_000, note="nominal/zv")
     found = lines(stream.getvalue())
     assert [(m["percent"], m["done"], m["total"], m["unit"]) for m in found] == [
-        ("0", "0.00", "4.00M", "steps"),
         ("30", "1.20M", "4.00M", "steps"),
         ("50", "2.00M", "4.00M", "steps"),
     ]
     # The success rate stays shown once known; the note comes before it.
-    assert found[1]["rest"] == ", success 87.5%" and found[2]["rest"] == ", nominal/zv, success 87.5%"
+    assert found[0]["rest"] == ", success 87.5%" and found[1]["rest"] == ", nominal/zv, success 87.5%"
 
 
-def test_within_the_interval_only_the_first_and_last_lines_are_written():
+def test_within_the_interval_only_the_first_and_last_updates_are_written():
     stream = io.StringIO()
     with Progress(100, "evaluate", unit="episodes", stream=stream) as shown:
         for done in range(10, 101, 10):
             shown.update(done, 1.0)
     found = lines(stream.getvalue())
-    assert [(m["done"], m["total"], m["unit"]) for m in found] == [("0", "100", "episodes"), ("100", "100", "episodes")]
+    assert [(m["done"], m["total"], m["unit"]) for m in found] == [("10", "100", "episodes"), ("100", "100", "episodes")]
+
+
+def test_work_that_fails_before_its_first_step_writes_nothing():
+    stream = io.StringIO()
+    with pytest.raises(RuntimeError), Progress(100, "evaluate", stream=stream):
+        raise RuntimeError("no policy file")
+    assert stream.getvalue() == ""
 
 
 def test_on_a_terminal_it_is_a_live_bar():
@@ -62,7 +68,7 @@ def test_a_resumed_run_counts_its_rate_from_where_it_resumed():
     stream = io.StringIO()
     with Progress(1000, "train", initial=600, interval=0, stream=stream) as shown:
         shown.update(800)
-    assert [m["percent"] for m in lines(stream.getvalue())] == ["60", "80"]
+    assert [m["percent"] for m in lines(stream.getvalue())] == ["80"]
 
 
 @pytest.mark.parametrize(
@@ -86,14 +92,14 @@ def test_training_shows_its_steps_and_the_training_episodes_success_rate(tmp_pat
     preset["env_overrides"] = {"task": {"time_limit": 5.0}}
     train.train(preset, tmp_path, progress="lines")
     found = lines(capsys.readouterr().err)
-    assert found[0]["desc"] == "train ppo" and (found[0]["done"], found[0]["total"]) == ("0", "1024")
+    assert found[0]["desc"] == "train ppo" and found[0]["total"] == "1024" and int(found[0]["done"]) < 1024
     assert (found[-1]["percent"], found[-1]["done"]) == ("100", "1024") and found[-1]["rest"] == ", success 0.0%"
 
 
 def test_evaluation_shows_the_episodes_run_and_the_last_controllers_success_rate(capsys):
     evaluation.evaluate(["unshaped", "zv"], ["nominal"], episodes=8, progress="lines")
     found = lines(capsys.readouterr().err)
-    assert [(m["done"], m["total"], m["unit"]) for m in found] == [("0", "16", "episodes"), ("16", "16", "episodes")]
+    assert [(m["done"], m["total"], m["unit"]) for m in found] == [("8", "16", "episodes"), ("16", "16", "episodes")]
     assert found[-1]["rest"] == ", nominal/zv, success 100.0%"
     evaluation.evaluate(["zv"], ["nominal"], episodes=2)
     assert capsys.readouterr().err == ""  # the library call is quiet by default

@@ -1,8 +1,9 @@
 """Progress of long work — training, evaluation, the main job — on a terminal or in a log.
 
 On a terminal :class:`Progress` is a live tqdm bar; off one (CI, a log
-file, a pipe) it writes a plain line at the start, every ``interval``
-seconds and at the end, so that a log holds a readable record instead of a
+file, a pipe) it writes a plain line at the first update, every
+``interval`` seconds and at the end (none for work that fails before its
+first step, so that the error stands alone), so that a log holds a readable record instead of a
 bar's carriage returns. Each shows the steps done of the total, the
 elapsed time, the estimated time left, the rate and, where the work knows
 it, the current success rate::
@@ -66,12 +67,12 @@ class Progress:
         self._start = time.monotonic()
         self._last_line = -float("inf")
         self._lined: int | None = None  # the steps the last line showed
+        self._updated = False
         self._closed = False
-        self._line()
 
     def update(self, done: int, success: float | None = None, note: str = "") -> None:
         """``done`` steps in all so far; ``success``, the current success rate in [0, 1], if known; ``note``, what the work is at."""
-        self.done = done
+        self.done, self._updated = done, True
         if success is not None:
             self.success = success
         self.note = note or self.note
@@ -88,7 +89,7 @@ class Progress:
         self._closed = True
         if self._bar is not None:
             self._bar.close()
-        elif self._lined != self.done:
+        elif self._updated and self._lined != self.done:
             self._last_line = -float("inf")
             self._line()
 
