@@ -106,7 +106,7 @@ dist: $(BIN)/activate
 	cd bindings/python && $(abspath $(BIN))/maturin build --release --quiet --out $(abspath dist)
 	cd bindings/python && $(abspath $(BIN))/maturin sdist --out $(abspath dist)
 	cargo package --workspace --quiet $(if $(ALLOW_DIRTY),--allow-dirty)
-	cp target/package/*.crate dist/
+	cp target/package/cranegym-env-*.crate target/package/cranegym-shm-*.crate dist/
 	ls -l dist
 
 # The README's animation (assets/readme.gif): the committed polar-crane agent
