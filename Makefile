@@ -14,7 +14,7 @@ export PATH := $(abspath $(BIN)):$(PATH)
 # disk that CI shares.
 export PIP_NO_CACHE_DIR := 1
 
-.PHONY: all install dist docs animation demo curves benchmark test test-rust lint-python test-python test-core bench bench-baseline bench-remote bench-ray tune soak reproduce clean
+.PHONY: all install dist docs docs-rust animation demo curves benchmark test test-rust lint-python test-python test-core bench bench-baseline bench-remote bench-ray tune soak reproduce clean
 
 all: demo
 
@@ -91,9 +91,10 @@ test-core: install
 	cd tests/core && $(abspath $(CORE))/bin/python -m pytest -q -p no:cacheprovider .
 
 # The Rust gates and tests while pip fetches and installs the Python side
-# (mostly network and disk), then the Python suites and the docs' strict build.
+# (mostly network and disk) and then cargo builds the Rust docs, then the
+# Python suites and the docs' strict build.
 test:
-	$(MAKE) -j2 test-rust install
+	$(MAKE) -j2 test-rust install docs-rust
 	$(MAKE) test-python test-core docs NO_INSTALL=1
 
 # A release's files in dist/: the wheel and the source distribution of the
@@ -118,13 +119,15 @@ animation: install
 # docs/_build/html, strictly: a warning fails the build. The environment
 # pages are generated from the code, the docstrings and the presets; the Rust
 # core's rustdoc is copied beside the site (rust/), where the API page links.
-docs: install
+docs: install docs-rust
 	$(PY) -m pip install --quiet -r docs/requirements.txt
 	rm -rf docs/_build
 	$(PY) -m sphinx -W --keep-going -q -b html -j 2 docs docs/_build/html
-	# The Rust docs write units in brackets ([m], [s]), which rustdoc reads as links.
-	RUSTDOCFLAGS="-A rustdoc::broken_intra_doc_links -A rustdoc::private_intra_doc_links" cargo doc -p cranegym-env --no-deps --quiet
 	cp -r target/doc docs/_build/html/rust
+
+# The Rust docs write units in brackets ([m], [s]), which rustdoc reads as links.
+docs-rust:
+	RUSTDOCFLAGS="-A rustdoc::broken_intra_doc_links -A rustdoc::private_intra_doc_links" cargo doc -p cranegym-env --no-deps --quiet
 
 bench: install
 	$(PY) -m agents.bench
