@@ -21,8 +21,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from PIL import Image, ImageDraw
 
-from cranegym import evaluation
-from cranegym._adapter import BatchAdapter, InProcess
+from cranegym import CraneVectorEnv, evaluation
 from cranegym.render import render_frame
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -84,15 +83,17 @@ def render(policy: Path, out: Path, suite: str, search: int, every: int, fps: in
     """Writes the GIF; returns its path."""
     seed = pick_scenario(policy, suite, search)
     definition = evaluation.suite_definition(suite)
-    batch = BatchAdapter(InProcess(num_threads=1), definition["config"], 1, seed, "disabled", definition.get("overrides") or {})
-    target = batch.targets()[0]
+    # Scenario `seed` of the suite is the first episode of an env seeded `seed`: its target.
+    envs = CraneVectorEnv(1, config=definition["config"], seed=seed, num_threads=1, **(definition.get("overrides") or {}))
+    envs.reset()
+    target = np.asarray(envs.episode(0)["target"])
     panels = []
     for label, controller in (("agent (PPO corrections on ZV)", str(policy)), ("ZV", "zv")):
         metrics, _, trace, _ = evaluation.run_controller(suite, controller, 1, seed, num_threads=1, traced=1)
         assert trace is not None, "traced=1 traces scenario 0"
         panels.append((f"{label}: {outcome(metrics[0])}", trace))
     steps = max(len(trace) for _, trace in panels)
-    dt = float(batch.config["sim"]["dt"])
+    dt = float(envs.config["sim"]["dt"])
     band = 22  # the label above each crane view
     frames = []
     for k in range(0, steps, every):
@@ -100,7 +101,7 @@ def render(policy: Path, out: Path, suite: str, search: int, every: int, fps: in
         for title, trace in panels:
             i = min(k, len(trace) - 1)
             states = trace[: i + 1, 1:6]
-            view = Image.fromarray(render_frame(batch.config, states[-1], target, states))
+            view = Image.fromarray(render_frame(envs.config, states[-1], target, states))
             view = view.resize((int(view.width * scale), int(view.height * scale)), Image.Resampling.LANCZOS)
             labelled = Image.new("RGB", (view.width, view.height + band), "white")
             labelled.paste(view, (0, band))

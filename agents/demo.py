@@ -20,6 +20,8 @@ from __future__ import annotations
 import argparse
 import multiprocessing
 import os
+import subprocess
+import sys
 import time
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
@@ -167,10 +169,9 @@ def main() -> None:
     lines, won = verdict(results)
     print("\n".join(lines))
     print(f"\nThe agents win {won} of {len(results.suites)} suites.")
-    from agents import readme  # here: it reads this module's verdict rule
-
-    if readme.refresh():
-        paths.append(readme.README)
+    # The README's verdict and performance tables from results/ (agents.readme,
+    # run as its command: it imports this module's verdict rule).
+    subprocess.run([sys.executable, "-m", "agents.readme"], cwd=ROOT, check=True)
     print(f"\nWrote {', '.join(str(p.relative_to(ROOT)) for p in paths)}")
     print(f"Done in {time.perf_counter() - start:.0f} s")
 
