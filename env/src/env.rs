@@ -133,6 +133,17 @@ fn add_residual(config: &EnvConfig, episode: &Episode, state: &mut EnvState, cor
     }
 }
 
+/// The speed reference of a hoist that runs on its own (`task.axes =
+/// "slew_trolley"`) with `error` = target − rope [m]: the time-optimal
+/// approach speed `sign(e) min(v_max, √(2 a_max |e|))` towards the target
+/// length, ending on a proportional approach `|e| / (2τ)` that brings the
+/// lagging drive to rest without chatter (closed-loop damping ratio `1/√2`
+/// with the drive's lag `τ`). The planners predict the rope with it.
+pub(crate) fn hoist_speed(hoist: &DriveParams, error: f64) -> f64 {
+    let speed = hoist.max_speed.min((2.0 * hoist.max_accel * error.abs()).sqrt()).min(error.abs() / (2.0 * hoist.time_constant));
+    error.signum() * speed
+}
+
 /// Per-axis commands (speed or acceleration references in SI units) and
 /// their modes for an action already clipped to `[−1, 1]`.
 fn commands(config: &EnvConfig, episode: &Episode, state: &EnvState, action: &[f64; 3]) -> ([f64; 3], [ActionMode; 3]) {
@@ -150,15 +161,7 @@ fn commands(config: &EnvConfig, episode: &Episode, state: &EnvState, action: &[f
     match config.task.axes {
         ActionAxes::All => command[2] = action[2] * scale(&d.hoist),
         ActionAxes::SlewTrolley => {
-            // The hoist runs on its own: the time-optimal approach speed
-            // sign(e) min(v_max, √(2 a_max |e|)) towards the target length,
-            // ending on a proportional approach |e| / (2τ) that brings the
-            // lagging drive to rest without chatter (closed-loop damping
-            // ratio 1/√2 with the drive's lag τ).
-            let error = episode.target.rope - state.crane.q[L];
-            let hoist = &d.hoist;
-            let speed = hoist.max_speed.min((2.0 * hoist.max_accel * error.abs()).sqrt()).min(error.abs() / (2.0 * hoist.time_constant));
-            command[2] = error.signum() * speed;
+            command[2] = hoist_speed(&d.hoist, episode.target.rope - state.crane.q[L]);
             modes[2] = ActionMode::Speed;
         }
     }

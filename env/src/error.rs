@@ -89,6 +89,9 @@ pub enum CraneError {
     /// an environment whose episode has ended without a reset).
     #[error("{0}")]
     State(String),
+    /// A scenario the planner cannot plan, with the cause.
+    #[error("cannot plan the scenario: {0}")]
+    Plan(crate::control::plan::PlanFailure),
     /// A file could not be read.
     #[error("cannot read `{path}`: {message}")]
     Io {

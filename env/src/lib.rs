@@ -47,9 +47,10 @@ pub use config::{
 };
 pub use config::{DisturbanceConfig, PushConfig, Spectrum, WindConfig};
 pub use control::operator::Operator;
+pub use control::plan::TimeOptimal;
 pub use control::playback::Playback;
 pub use control::policy::Mlp;
-pub use control::{Controller, Lqr, LqrGains, PolicyController};
+pub use control::{Controller, ControllerReport, Lqr, LqrGains, PolicyController};
 pub use env::{CraneEnv, Transition, sample_episode, step, step_disturbed};
 pub use error::{CraneError, Fault, Result};
 pub use evaluation::{Evaluation, TRACE_FIELDS};
@@ -82,6 +83,12 @@ pub mod disturbances {
         apply_push, drag_force, drag_forces, generalised_force, hook_push_velocity_jump, hook_wind_forces, push_velocity_jump,
         target_spectrum, to_bridge, wind_forces,
     };
+}
+
+/// Minimum-time swing-free plans (`docs/planning.md`): the planner behind
+/// [`TimeOptimal`], its settings and its causes of failure.
+pub mod planning {
+    pub use crate::control::plan::{CENTRIFUGAL_SHARE, Plan, PlanFailure, PlanKind, ROBUST_BAND, SCP_ITERATIONS, plan, plan_from};
 }
 
 /// Input shapers and the operator's trapezoidal moves (`docs/baselines.md`).

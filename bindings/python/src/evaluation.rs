@@ -4,8 +4,9 @@ use cranegym_env::EpisodeMetrics;
 use cranegym_env::Mlp;
 use cranegym_env::limits::MAX_EPISODES;
 use cranegym_env::observation_size;
+use cranegym_env::planning::PlanKind;
 use cranegym_env::shaping::ShaperSpec;
-use cranegym_env::{Controller, Lqr, LqrGains, Operator, Playback, PolicyController};
+use cranegym_env::{Controller, Lqr, LqrGains, Operator, Playback, PolicyController, TimeOptimal};
 use cranegym_env::{Evaluation as CoreEvaluation, TRACE_FIELDS};
 use numpy::{IntoPyArray, PyArray1, PyArray2, PyReadonlyArray1, PyReadonlyArray2, PyReadonlyArray3, PyUntypedArrayMethods};
 use pyo3::prelude::*;
@@ -96,6 +97,43 @@ impl Evaluation {
         let config = this.inner.config().clone();
         let controller = Lqr::new(&config, schedule)?;
         this.run_chunked(py, |_| Ok(Box::new(controller.clone())))
+    }
+
+    /// Runs every scenario to its end under the time-optimal plan of its
+    /// start (`robust`: over the band of rope lengths), planned when the
+    /// scenario starts; a scenario without a plan moves as ZV does and its
+    /// report names the cause (`reports()`).
+    fn run_time_optimal(slf: &Bound<'_, Self>, py: Python<'_>, robust: bool) -> Result<()> {
+        let mut this = exclusive(slf, "evaluation")?;
+        let config = this.inner.config().clone();
+        let kind = if robust { PlanKind::Robust } else { PlanKind::Nominal };
+        // Checks the config once, before any scenario runs.
+        let controller = TimeOptimal::new(&config, kind)?;
+        this.run_chunked(py, |_| Ok(Box::new(controller.clone())))
+    }
+
+    /// What the planners and the MPC reported of each scenario, by name,
+    /// shape `(episodes,)` each: `horizon` (the plan's, control periods; 0
+    /// without one), `bound` (its linear settle time [s]; NaN without one),
+    /// `solves` (LPs or QPs), `seconds` (planning or deciding), `fallbacks`
+    /// (decisions that fell back), `decisions`, and `fallback` (a list: the
+    /// cause's name, or None). Empty for controllers that report nothing.
+    fn reports<'py>(&self, py: Python<'py>) -> Result<Bound<'py, PyDict>> {
+        let reports = self.inner.reports();
+        let out = PyDict::new(py);
+        if reports.iter().all(Option::is_none) {
+            return Ok(out);
+        }
+        let all: Vec<_> = reports.iter().map(|r| r.unwrap_or_default()).collect();
+        let column = |f: &dyn Fn(&cranegym_env::ControllerReport) -> f64| all.iter().map(f).collect::<Vec<_>>().into_pyarray(py);
+        out.set_item("horizon", column(&|r| f64::from(r.horizon)))?;
+        out.set_item("bound", column(&|r| r.bound))?;
+        out.set_item("solves", column(&|r| f64::from(r.solves)))?;
+        out.set_item("seconds", column(&|r| r.seconds))?;
+        out.set_item("fallbacks", column(&|r| f64::from(r.fallbacks)))?;
+        out.set_item("decisions", column(&|r| f64::from(r.decisions)))?;
+        out.set_item("fallback", all.iter().map(|r| r.fallback).collect::<Vec<_>>())?;
+        Ok(out)
     }
 
     /// Runs every scenario to its end under an exported policy MLP (the JSON

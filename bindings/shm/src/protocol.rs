@@ -106,9 +106,11 @@ impl Status {
     /// The status that carries a core error.
     pub fn of(error: &CraneError) -> Self {
         match error {
-            CraneError::InvalidValue { .. } | CraneError::UnknownName { .. } | CraneError::Config { .. } | CraneError::Io { .. } => {
-                Status::Rejected
-            }
+            CraneError::InvalidValue { .. }
+            | CraneError::UnknownName { .. }
+            | CraneError::Config { .. }
+            | CraneError::Io { .. }
+            | CraneError::Plan(_) => Status::Rejected,
             CraneError::Shape { .. } => Status::Shape,
             CraneError::NonFinite { .. } | CraneError::ControllerOutput { .. } => Status::NonFinite,
             CraneError::Simulation { .. } => Status::Simulation,

@@ -7,6 +7,7 @@
 
 pub(crate) mod lqr;
 pub(crate) mod operator;
+pub(crate) mod plan;
 pub(crate) mod playback;
 pub(crate) mod policy;
 pub(crate) mod profile;
@@ -24,4 +25,34 @@ pub trait Controller: Send {
     /// Writes the action for the current step into `action` (length: the
     /// env's action size).
     fn act(&mut self, env: &CraneEnv, observation: &[f32], action: &mut [f32]);
+    /// What the controller reports of its last episode (planners and MPC);
+    /// `None` for the others.
+    fn report(&self) -> Option<ControllerReport> {
+        None
+    }
+}
+
+/// Statistics of a planner or MPC's episode, for the evaluation's report.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ControllerReport {
+    /// The plan's horizon [control periods] (0 without a plan).
+    pub horizon: u32,
+    /// The plan's linear settle time [s] (NaN without a plan).
+    pub bound: f64,
+    /// LPs or QPs solved.
+    pub solves: u32,
+    /// Wall time planning or deciding [s].
+    pub seconds: f64,
+    /// Why the controller fell back (the plan's failure, or an MPC's solve).
+    pub fallback: Option<&'static str>,
+    /// Decisions that fell back.
+    pub fallbacks: u32,
+    /// Decisions taken.
+    pub decisions: u32,
+}
+
+impl Default for ControllerReport {
+    fn default() -> Self {
+        Self { horizon: 0, bound: f64::NAN, solves: 0, seconds: 0.0, fallback: None, fallbacks: 0, decisions: 0 }
+    }
 }

@@ -12,7 +12,7 @@ use rayon::prelude::*;
 
 use crate::batch::check_seed;
 use crate::config::{EnvConfig, ValidConfig};
-use crate::control::Controller;
+use crate::control::{Controller, ControllerReport};
 use crate::env::{CraneEnv, SharedConfig, Transition};
 use crate::error::{CraneError, Result};
 use crate::limits::{MAX_EPISODES, MAX_THREADS, MAX_TRACE_ROWS, check_count, try_vec};
@@ -45,6 +45,8 @@ struct Run {
     observation: Vec<f32>,
     action: Vec<f32>,
     outcome: Option<EpisodeMetrics>,
+    /// What the controller reported of the episode (planners and MPC).
+    report: Option<ControllerReport>,
     trace: Option<Vec<[f64; 11]>>,
 }
 
@@ -69,6 +71,7 @@ impl Run {
             observation,
             action: vec![0.0; config.task.axes.count()],
             outcome: None,
+            report: None,
             trace: if trace_rows > 0 { Some(try_vec("traced", trace_rows)?) } else { None },
         };
         run.push_trace(f64::NAN, f64::NAN);
@@ -126,6 +129,7 @@ impl Run {
             }
             self.advance();
         }
+        self.report = controller.report();
         Ok(())
     }
 }
@@ -281,6 +285,12 @@ impl Evaluation {
     /// Metrics of each scenario (`None` while it runs).
     pub fn metrics(&self) -> Vec<Option<EpisodeMetrics>> {
         self.runs.iter().map(|r| r.outcome).collect()
+    }
+
+    /// What each scenario's controller reported of its episode (`None`
+    /// where it reports nothing or the scenario was stepped from outside).
+    pub fn reports(&self) -> Vec<Option<ControllerReport>> {
+        self.runs.iter().map(|r| r.report).collect()
     }
 
     /// The trace of scenario `index`, if it was traced.
