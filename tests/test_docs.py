@@ -20,6 +20,7 @@ from pathlib import Path
 import pytest
 from _pytest.mark import ParameterSet
 from codeblocks import ROOT, Block, bind_last_expression, blocks, commands, environment, run_command, run_python, shrink
+from conftest import tiny_preset
 
 import cranegym
 
@@ -88,9 +89,12 @@ COMMANDS: dict[str, tuple[dict[str, str], Callable[[Path, subprocess.CompletedPr
         {"500": "8"},
         lambda cwd, done: (cwd / "results/residual/results.md").is_file(),
     ),
+    # The tutorial's search space (its [tune] block) over conftest's tiny preset, one trial.
     "python -m agents.tune --preset ppo --samples 8": (
-        {"8": "1 --timesteps 1024 --out tune"},
-        lambda cwd, done: "best" in done.stdout.lower() and any((cwd / "tune").rglob("policy.json")),
+        {"--preset ppo": "--preset tiny.toml", "--samples 8": "--samples 1 --out tune"},
+        lambda cwd, done: (
+            "Best configuration: {'hyperparameters.learning_rate'" in done.stdout and any((cwd / "tune").rglob("policy.json"))
+        ),
     ),
 }
 # `cranegym serve` serves until stopped: test_serve_tutorial starts it.
@@ -159,6 +163,10 @@ def test_python_block_runs(name: str, tmp_path: Path) -> None:
 @pytest.mark.parametrize("page", [on_ray(str(p.relative_to(ROOT))) for p in sorted({b.path for b in ALL if b.language == "bash"})])
 def test_shell_commands_run(page: str, tmp_path: Path) -> None:
     # A page's commands run in order in one folder: a resume finds the run its page trained.
+    search_space = next(b for b in ALL if b.name == "docs/tutorials/ray.md:toml:0").code
+    (tmp_path / "tiny.toml").write_text(
+        tiny_preset(1024).replace("[hyperparameters]", "log_std_init = -2.0\n[hyperparameters]", 1) + search_space
+    )
     for block in (b for b in ALL if b.path == ROOT / page and b.language == "bash"):
         for command in commands(block.code):
             if command not in COMMANDS:
