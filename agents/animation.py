@@ -89,7 +89,7 @@ def render(policy: Path, out: Path, suite: str, search: int, every: int, fps: in
     target = np.asarray(envs.episode(0)["target"])
     panels = []
     for label, controller in (("agent (PPO corrections on ZV)", str(policy)), ("ZV", "zv")):
-        metrics, _, trace, _ = evaluation.run_controller(suite, controller, 1, seed, num_threads=1, traced=1)
+        metrics, _, trace, _, _ = evaluation.run_controller(suite, controller, 1, seed, num_threads=1, traced=1)
         assert trace is not None, "traced=1 traces scenario 0"
         panels.append((f"{label}: {outcome(metrics[0])}", trace))
     steps = max(len(trace) for _, trace in panels)

@@ -84,7 +84,7 @@ def evaluate(model: Any, normalization: VecNormalize, preset: dict[str, Any], su
     repeat = controller.get("task", {}).get("action_repeat", 1)
     for suite in suites:
         policy = Deterministic(model, normalization, repeat)
-        metrics, causes, trace, scenarios = run_controller(suite, policy, episodes, seed, overrides=controller)
+        metrics, causes, trace, scenarios, _ = run_controller(suite, policy, episodes, seed, overrides=controller)
         results.outcomes.append(Outcome(suite, "agent", metrics, causes, trace, scenarios))
     return results
 

@@ -241,7 +241,7 @@ def evaluate_candidate(policy: Path, suites: list[str], episodes: int) -> list[d
     """Success rate and mean settle time of an exported policy on ``episodes`` selection scenarios of each suite."""
     results = []
     for suite in suites:
-        metrics, _, _, _ = evaluation.run_controller(suite, policy, episodes, SELECTION_SEED, traced=0)
+        metrics, *_ = evaluation.run_controller(suite, policy, episodes, SELECTION_SEED, traced=0)
         settle = metrics[:, evaluation.METRIC_NAMES.index("settle_time")]
         results.append(
             {

@@ -19,7 +19,7 @@ def run_to_end(evaluation_, act):
 
 def test_zero_residual_equals_the_shaper_bit_for_bit():
     for shaper in ("zv", "zvd", "ei2"):
-        metrics, causes, trace, _ = evaluation.run_controller("hoisting", shaper, 24, 3)
+        metrics, causes, trace, _, _ = evaluation.run_controller("hoisting", shaper, 24, 3)
         residual = _native.Evaluation(
             "polar_crane",
             24,
@@ -94,7 +94,7 @@ def test_selection_keeps_the_best_evaluated_policy(tmp_path):
     # The run folder's policy is the best one: evaluated again, it scores the best row's score.
     again = []
     for suite in ("nominal", "initial_sway"):
-        metrics, _, _, _ = evaluation.run_controller(suite, tmp_path, 16, train.SELECTION_SEED, traced=0)
+        metrics, _, _, _, _ = evaluation.run_controller(suite, tmp_path, 16, train.SELECTION_SEED, traced=0)
         settle = metrics[:, evaluation.METRIC_NAMES.index("settle_time")]
         again.append({"success_rate": metrics[:, 0].mean(), "settle_time": np.nanmean(settle) if np.isfinite(settle).any() else np.nan})
     assert train.selection_score(again) == scores[best]
@@ -144,7 +144,7 @@ def test_exported_policy_holds_its_action_for_the_repeat_it_was_trained_with(tmp
 
     sb3.__name__ = "sb3"
     # The callable runs on the suite's config with the same controller settings.
-    _, _, trace, _ = evaluation.run_controller("nominal", sb3, 6, 5, overrides=controller)
+    _, _, trace, _, _ = evaluation.run_controller("nominal", sb3, 6, 5, overrides=controller)
     rust_trace = rust.outcomes[0].trace
     assert rust_trace is not None and trace is not None and rust_trace.shape[0] > 30
     np.testing.assert_allclose(rust_trace[:, 8:10], trace[:, 8:10], atol=1e-5)

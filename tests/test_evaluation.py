@@ -180,7 +180,7 @@ def test_render_rollout_writes_a_gif(tmp_path):
 
     path = render_rollout("zv", tmp_path / "rollout.gif", every=60)
     # One frame per 60 control steps of the episode's trace, each a moment of it.
-    _, _, trace, _ = evaluation.run_controller("nominal", "zv", 1, 0, num_threads=1, traced=1)
+    _, _, trace, _, _ = evaluation.run_controller("nominal", "zv", 1, 0, num_threads=1, traced=1)
     assert trace is not None
     with Image.open(path) as gif:
         frames = [np.asarray(frame.convert("RGB")) for frame in ImageSequence.Iterator(gif)]

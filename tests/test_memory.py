@@ -34,7 +34,7 @@ def test_the_recurrent_policy_carries_its_state_and_restarts_it_per_evaluation()
     again = memory.evaluate(model, venv, preset, ["push"], EPISODES, SEED).outcomes[0]
     np.testing.assert_array_equal(first.metrics, again.metrics)  # a new state at each evaluation's first step
     # The same network without memory (its state restarted at every decision) commands otherwise.
-    _, _, trace, _ = evaluation.run_controller("push", Forgetful(model, venv, repeat=5), EPISODES, SEED, overrides=preset["controller"])
+    _, _, trace, _, _ = evaluation.run_controller("push", Forgetful(model, venv, repeat=5), EPISODES, SEED, overrides=preset["controller"])
     assert trace is not None and first.trace is not None
     rows = min(len(trace), len(first.trace))
     assert not np.allclose(trace[:rows, 8:10], first.trace[:rows, 8:10], atol=1e-3)

@@ -158,7 +158,7 @@ def test_a_two_trial_sweep_writes_both_run_folders_with_their_scores(tmp_path):
         # The reported score is the kept row of the folder's selection, and re-evaluating the kept policy gives it again.
         kept = [row for row in csv.DictReader((folder / "selection.csv").open()) if row["kept"] == "True"][-1]
         assert result.metrics["success_rate"] == float(kept["nominal_success_rate"])
-        metrics, _, _, _ = evaluation.run_controller("nominal", folder, 8, train.SELECTION_SEED, traced=0)
+        metrics, _, _, _, _ = evaluation.run_controller("nominal", folder, 8, train.SELECTION_SEED, traced=0)
         assert result.metrics["success_rate"] == float(np.mean(metrics[:, evaluation.METRIC_NAMES.index("success_rate")]))
     best = sweeps.best_result(results)
 

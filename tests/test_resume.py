@@ -139,7 +139,7 @@ def test_a_killed_run_resumes_to_the_planned_schedule_and_a_finished_one_is_left
     for i, row in enumerate(rows):
         assert (row["kept"] == "True") == all(score(row) > score(earlier) for earlier in rows[:i]), i
     kept = [r for r in rows if r["kept"] == "True"][-1]
-    metrics, _, _, _ = evaluation.run_controller("nominal", run, 8, train.SELECTION_SEED, traced=0)
+    metrics, *_ = evaluation.run_controller("nominal", run, 8, train.SELECTION_SEED, traced=0)
     assert float(np.mean(metrics[:, evaluation.METRIC_NAMES.index("success_rate")])) == float(kept["nominal_success_rate"])
     results = evaluation.evaluate([str(run)], ["nominal"], episodes=4)
     assert results.get("nominal", "run").metrics.shape[0] == 4

@@ -1,22 +1,25 @@
-"""The time-optimal baseline: its LP commands settle the linear model, beat ZV, and run in the evaluation."""
+"""The time-optimal plans of the Rust core: against the SciPy oracle, the linear and the nonlinear model, and their failures by cause."""
 
 import math
 
 import numpy as np
 import pytest
 import scipy.integrate
+import scipy_time_optimal as oracle
+from scipy_time_optimal import AxisProblem
 
 from cranegym import _native, evaluation
 from cranegym._config import resolve
-from cranegym.evaluation import time_optimal
-from cranegym.evaluation.time_optimal import AxisProblem
+from cranegym.evaluation.scenarios import suite_definition
 
-# Few scenarios: each plan solves about twenty LPs.
-SCENARIOS = 5
+# The oracle's sample: 20 scenarios in all (SciPy takes about 3 s a nominal
+# plan and 10 s a robust one), the 200-scenario run is `make bench-plan`'s.
+ORACLE_NOMINAL = 16
+ORACLE_ROBUST = 4
 
 
 def _rhs(axis: AxisProblem, rope: float, u: float):
-    """The linearised pendulum under its drive, from the physics (not the module's matrices): for an ODE solver."""
+    """The linearised pendulum under its drive, from the physics (not the planner's matrices): for an ODE solver."""
     g, m1, m2 = axis.gravity, axis.base_mass, axis.load
 
     def derivative(_t, s):
@@ -42,34 +45,57 @@ def _simulate(axis: AxisProblem, rope: float, references: np.ndarray, dt: float,
         w = state[2] if axis.force else state[1]
         # The setpoint's rate stays within the drive's limit: the rate limiter of the env never engages.
         assert abs(u - w) / axis.lag <= axis.max_accel * (1 + 1e-6), (k, u, w)
+        assert abs(u) <= axis.max_speed * (1 + 1e-6), (k, u)
         state = scipy.integrate.solve_ivp(_rhs(axis, rope, u), (0.0, dt), state, rtol=1e-10, atol=1e-12).y[:, -1]
         states.append(state)
     return np.array(states)
 
 
+def _oracle_plans(suite: str, episodes: int, robust: bool):
+    """The suite's first scenarios planned by SciPy and by Rust (an evaluation of each), with the metrics of both."""
+    overrides = suite_definition(suite).get("overrides") or {}
+    scipy_run = _native.Evaluation("polar_crane", episodes, 0, None, 0, overrides)
+    plan = oracle.plan_scenarios(resolve("polar_crane", overrides), scipy_run.scenarios(), scipy_run.plan_inputs(), robust=robust)
+    scipy_run.run_playback(plan.tables)
+    rust_run = _native.Evaluation("polar_crane", episodes, 0, None, 0, overrides)
+    rust_run.run_time_optimal(robust)
+    return plan, scipy_run.metrics()[0], rust_run.reports(), rust_run.metrics()[0]
+
+
+@pytest.mark.parametrize(("suite", "episodes", "robust"), [("nominal", ORACLE_NOMINAL, False), ("length_error", ORACLE_ROBUST, True)])
+def test_the_rust_plan_matches_the_scipy_oracle(suite, episodes, robust):
+    plan, scipy_metrics, reports, rust_metrics = _oracle_plans(suite, episodes, robust)
+    assert (plan.horizons > 0).all() and all(cause is None for cause in reports["fallback"])
+    # The same bound within one control period (the Rust plan's success set
+    # has second-order cones where SciPy's has 16-gons).
+    assert np.abs(reports["horizon"] - plan.horizons).max() <= 1, (reports["horizon"], plan.horizons)
+    # The Rust plan settles the nonlinear crane wherever SciPy's does.
+    success = evaluation.METRIC_NAMES.index("success_rate")
+    assert (rust_metrics[:, success] >= scipy_metrics[:, success]).all()
+
+
 @pytest.fixture(scope="module")
 def nominal():
-    """The first scenarios of the nominal suite, their plans and ZV's metrics on them."""
+    """The first nominal scenarios, their Rust plans, the oracle's axis models of them and ZV's metrics."""
     document = resolve("polar_crane")
-    run = _native.Evaluation("polar_crane", SCENARIOS, 0, None, 0)
-    scenarios, inputs = run.scenarios(), run.plan_inputs()
-    plan = time_optimal.plan_scenarios(document, scenarios, inputs)
-    zv = _native.Evaluation("polar_crane", SCENARIOS, 0, None, 0)
+    run = _native.Evaluation("polar_crane", 5, 0, None, 0)
+    plans = [run.plan(i, False) for i in range(5)]
+    zv = _native.Evaluation("polar_crane", 5, 0, None, 0)
     zv.run_operator("zv")
-    return document, scenarios, inputs, plan, zv.metrics()[0]
+    return document, run.scenarios(), run.plan_inputs(), plans, zv.metrics()[0]
 
 
 def test_the_plan_settles_every_nominal_scenario_in_the_linear_model(nominal):
-    document, scenarios, inputs, plan, _ = nominal
+    document, scenarios, inputs, plans, _ = nominal
     task, dt = document["task"], document["sim"]["dt"]
     hold = round(task["hold_time"] / dt)
-    assert (plan.horizons > 0).all()
-    for i, scenario in enumerate(scenarios):
+    for i, (scenario, (table, horizon, bound)) in enumerate(zip(scenarios, plans, strict=True)):
+        assert table.shape == (horizon, 2) and bound == pytest.approx((horizon - 1) * dt)
         row = {key: np.asarray(value)[i] for key, value in inputs.items()}
-        axes = time_optimal.axis_problems(document, scenario, row)
-        rope, horizon = scenario[2], plan.horizons[i]
+        axes = oracle.axis_problems(document, scenario, row)
+        rope = scenario[2]
         # Each axis' references: the table times its top speed along the axis.
-        runs = [_simulate(axis, rope, plan.tables[i, :horizon, j] * axis.max_speed, dt, horizon + hold) for j, axis in enumerate(axes)]
+        runs = [_simulate(axis, rope, table[:, j] * axis.max_speed, dt, horizon + hold) for j, axis in enumerate(axes)]
         window = [r[horizon:] for r in runs]
         omega = math.sqrt(axes[0].gravity / rope)
         offsets = np.stack([w[:, 0] - axis.distance + rope * w[:, -2] for w, axis in zip(window, axes, strict=True)])
@@ -78,7 +104,7 @@ def test_the_plan_settles_every_nominal_scenario_in_the_linear_model(nominal):
         # The task's success set at every sample of the hold, in 2-D.
         assert np.hypot(*offsets).max() <= task["position_tolerance"], i
         assert amplitude.max() <= task["swing_tolerance"], i
-        assert speeds.max() <= time_optimal.AT_REST, i
+        assert speeds.max() <= oracle.AT_REST, i
         # Each axis' payload offset swings within |x − d| + l A_axis after
         # the hold, so the free swing keeps the 2-D distance inside forever.
         reach = [
@@ -90,45 +116,98 @@ def test_the_plan_settles_every_nominal_scenario_in_the_linear_model(nominal):
 def test_the_plan_is_no_slower_than_zv(nominal):
     # ZV is a swing-free move within the same limits, so the minimum time
     # cannot exceed its settle time (up to the linearisation; measured margin > 1 s).
-    _, _, _, plan, zv = nominal
+    *_, plans, zv = nominal
     zv_settle = zv[:, evaluation.METRIC_NAMES.index("settle_time")]
-    assert (plan.settle_time <= zv_settle).all(), (plan.settle_time, zv_settle)
+    bounds = np.array([bound for _, _, bound in plans])
+    assert (bounds <= zv_settle).all(), (bounds, zv_settle)
 
 
-def test_the_robust_plan_is_no_faster_and_bounds_the_swing_across_the_band():
+def test_the_robust_plan_bounds_the_swing_across_the_band():
+    # A kinematic crane: the oracle's axis model of a plan's references at the
+    # told rope and at the band's ends, integrated independently.
     document = resolve("polar_crane_kinematic")
-    tol = time_optimal.tolerances(document)
-    axis = AxisProblem(False, 0.5, 1 / 6, 0.1, 0.0, 0.0, 0.0, 1.0, 1.0, 9.81, 1.0, (0.0, 0.0))
-    rope = 12.0
-    nominal_horizon, _ = time_optimal.min_horizon(axis, tol, [rope], -1, 120)
-    ropes = [rope, 0.8 * rope, 1.2 * rope]
-    robust_horizon, references = time_optimal.min_horizon(axis, tol, ropes, nominal_horizon - 1, nominal_horizon + 20)
-    assert robust_horizon > nominal_horizon > 0 and references is not None
-    for length in ropes:
-        final = _simulate(axis, length, references, tol.dt, robust_horizon + tol.hold)[-1]
-        amplitude = math.hypot(final[-2], final[-1] / math.sqrt(9.81 / length))
-        assert amplitude <= tol.swing, length
+    run = _native.Evaluation("polar_crane_kinematic", 3, 0, None, 0)
+    tol, dt = oracle.tolerances(document), document["sim"]["dt"]
+    for i, scenario in enumerate(run.scenarios()):
+        row = {key: np.asarray(value)[i] for key, value in run.plan_inputs().items()}
+        axes = oracle.axis_problems(document, scenario, row)
+        (_, nominal_horizon, _), (table, horizon, _) = run.plan(i, False), run.plan(i, True)
+        assert horizon >= nominal_horizon
+        rope = scenario[2]
+        for factor in (1.0 - _native.ROBUST_BAND, 1.0, 1.0 + _native.ROBUST_BAND):
+            for j, axis in enumerate(axes):
+                final = _simulate(axis, rope * factor, table[:, j] * axis.max_speed, dt, horizon + tol.hold)[-1]
+                amplitude = math.hypot(final[-2], final[-1] / math.sqrt(axis.gravity / (rope * factor)))
+                assert amplitude <= tol.swing * (1 + 1e-6), (i, factor, j)
+
+
+def _rigid_bound(document: dict, scenario: np.ndarray, target: np.ndarray) -> float:
+    """No plan can settle before both axes' rigid trapezoids over their distance less the position tolerance [s]."""
+    drives, tolerance = document["drives"], document["task"]["position_tolerance"]
+    arc = 0.5 * (scenario[1] + target[1])
+    distances = {"slew": arc * abs(math.remainder(target[0] - scenario[0], 2 * math.pi)), "trolley": abs(target[1] - scenario[1])}
+    times = []
+    for name, distance in distances.items():
+        scale = arc if name == "slew" else 1.0
+        speed, accel = drives[name]["max_speed"] * scale, drives[name]["max_accel"] * scale
+        length = max(distance - tolerance, 0.0)
+        times.append(length / speed + speed / accel if length * accel >= speed * speed else 2 * math.sqrt(length / accel))
+    return max(times)
+
+
+@pytest.mark.parametrize("suite", ["hoisting", "hook", "tower", "heavy_payload", "initial_sway"])
+def test_where_the_oracle_cannot_plan_the_plan_settles_the_nonlinear_crane(suite):
+    # The time-varying model along the hoist, the double pendulum, the fast
+    # slew corrected along its trajectory: the simulation is the check.
+    definition = suite_definition(suite)
+    overrides = definition.get("overrides") or {}
+    run = _native.Evaluation(definition["config"], 6, 0, None, 0, overrides)
+    run.run_time_optimal(False)
+    metrics, causes = run.metrics()
+    reports = run.reports()
+    assert all(cause is None for cause in reports["fallback"])
+    # The hoisting suite's longest hoists do not finish within the time limit, whatever the plan.
+    settled = metrics[:, evaluation.METRIC_NAMES.index("success_rate")]
+    assert settled.mean() >= (5 / 6 if suite == "hoisting" else 1.0), causes
+    document = resolve(definition["config"], overrides)
+    targets = run.plan_inputs()["target"]
+    for i, scenario in enumerate(run.scenarios()):
+        assert reports["bound"][i] >= _rigid_bound(document, scenario, targets[i]) - document["sim"]["dt"], i
+
+
+def test_a_scenario_without_a_plan_names_its_cause_and_moves_as_zv_does():
+    short = {"task": {"time_limit": 12.0, "target": {"trolley": 14.0, "slew_offset": 0.0}, "start": {"trolley": 8.0}}}
+    run = _native.Evaluation("polar_crane", 2, 0, None, 0, short)
+    with pytest.raises(_native.ConfigError, match=r"horizon cap reached: no trolley plan of at most 90 control periods"):
+        run.plan(0, False)
+    run.run_time_optimal(False)
+    assert run.reports()["fallback"] == ["horizon_cap", "horizon_cap"]
+    zv = _native.Evaluation("polar_crane", 2, 0, None, 0, short)
+    zv.run_operator("zv")
+    np.testing.assert_array_equal(run.metrics()[0], zv.metrics()[0])
+    # A trolley drive too weak for the payload: with its force limit lifted it would plan.
+    weak = {"drives": {"trolley": {"max_force": 500.0}}, **short}
+    weak["task"] = {**short["task"], "time_limit": 60.0}
+    with pytest.raises(_native.ConfigError, match=r"limit too tight: `drives.trolley.max_force` keeps the trolley from settling"):
+        _native.Evaluation("polar_crane", 1, 0, None, 0, weak).plan(0, False)
+    # Acceleration references are not a model the planner plans.
+    accelerations = {"task": {"action_mode": "acceleration"}}
+    with pytest.raises(_native.ConfigError, match=r"unsupported model: `task.action_mode` = acceleration"):
+        _native.Evaluation("polar_crane", 1, 0, None, 0, accelerations).plan(0, False)
+    with pytest.raises(_native.ConfigError, match=r"unsupported model"):
+        _native.Evaluation("polar_crane", 1, 0, None, 0, accelerations).run_time_optimal(True)
+    with pytest.raises(_native.ConfigError, match=r"`index`: expected a scenario index below 1, got 1"):
+        _native.Evaluation("polar_crane", 1, 0, None, 0).plan(1, False)
 
 
 def test_time_optimal_runs_in_the_paired_evaluation():
-    results = evaluation.evaluate(["zv", "time_optimal"], ["nominal"], episodes=3)
-    zv, best = (o.metrics for o in results.outcomes)
-    assert best[:, 0].all()
+    results = evaluation.evaluate(["zv", "time_optimal", "time_optimal_robust"], ["nominal"], episodes=3)
+    zv, best, robust = (o.metrics for o in results.outcomes)
+    assert best[:, 0].all() and robust[:, 0].all()
     settle = evaluation.METRIC_NAMES.index("settle_time")
     assert (best[:, settle] < zv[:, settle]).all()
-
-
-@pytest.mark.parametrize(
-    ("suite", "field"),
-    [
-        ("hoisting", "task.target.rope_offset"),
-        ("hook", "rigging_length"),
-        ("tower", r"centrifugal acceleration .* 0\.351 m/s², must stay within 10%"),
-    ],
-)
-def test_configs_it_is_not_exact_for_are_refused(suite, field):
-    with pytest.raises(_native.ConfigError, match=field):
-        evaluation.evaluate(["time_optimal"], [suite], episodes=1)
+    assert results.outcomes[1].reports["horizon"].min() > 0 and not results.outcomes[0].reports
+    assert "What the planners and the MPC reported" in evaluation.markdown(results)
 
 
 def test_playback_tables_are_checked():

@@ -112,6 +112,20 @@ impl Evaluation {
         this.run_chunked(py, |_| Ok(Box::new(controller.clone())))
     }
 
+    /// The time-optimal plan of scenario `index` from its start (`robust`:
+    /// over the band of rope lengths): its speed references, shape
+    /// `(horizon, 2)` (fractions of each axis' `max_speed`), its horizon
+    /// [control periods] and its linear settle time [s]. A scenario without a
+    /// plan raises `ConfigError` naming the cause (`horizon_cap`,
+    /// `limit_too_tight`, `unsupported_model`).
+    fn plan<'py>(&self, py: Python<'py>, index: usize, robust: bool) -> Result<(Bound<'py, PyArray2<f32>>, usize, f64)> {
+        let kind = if robust { PlanKind::Robust } else { PlanKind::Nominal };
+        let inner = &self.inner;
+        let plan = py.detach(|| guard(|| inner.plan(index, kind)))?;
+        let horizon = plan.horizon;
+        Ok((matrix(py, horizon, 2, plan.table)?, horizon, plan.bound))
+    }
+
     /// What the planners and the MPC reported of each scenario, by name,
     /// shape `(episodes,)` each: `horizon` (the plan's, control periods; 0
     /// without one), `bound` (its linear settle time [s]; NaN without one),

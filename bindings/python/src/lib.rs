@@ -57,6 +57,7 @@ mod native {
         m.add("TRACE_FIELDS", TRACE_FIELDS.to_vec())?;
         m.add("SHAPERS", ShaperKind::ALL.map(ShaperKind::name).to_vec())?;
         m.add("TWO_MODE_SHAPERS", ShaperKind::ALL.map(|kind| ShaperSpec { kind, two_mode: true }.name()).to_vec())?;
+        m.add("ROBUST_BAND", cranegym_env::planning::ROBUST_BAND)?;
         m.add("MAX_ENVS", MAX_ENVS)?;
         m.add("MAX_EPISODES", MAX_EPISODES)?;
         m.add("MAX_THREADS", MAX_THREADS)?;

@@ -12,6 +12,7 @@ use rayon::prelude::*;
 
 use crate::batch::check_seed;
 use crate::config::{EnvConfig, ValidConfig};
+use crate::control::plan::{Plan, PlanKind, plan};
 use crate::control::{Controller, ControllerReport};
 use crate::env::{CraneEnv, SharedConfig, Transition};
 use crate::error::{CraneError, Result};
@@ -137,6 +138,7 @@ impl Run {
 /// A set of scenarios for one configuration and seed.
 pub struct Evaluation {
     config: Arc<EnvConfig>,
+    seed: u64,
     runs: Vec<Run>,
     pool: rayon::ThreadPool,
 }
@@ -177,7 +179,7 @@ impl Evaluation {
             .num_threads(threads)
             .build()
             .map_err(|e| CraneError::State(format!("cannot start {threads} threads: {e}")))?;
-        Ok(Self { config: shared.config().clone(), runs, pool })
+        Ok(Self { config: shared.config().clone(), seed, runs, pool })
     }
 
     /// Number of scenarios.
@@ -285,6 +287,16 @@ impl Evaluation {
     /// Metrics of each scenario (`None` while it runs).
     pub fn metrics(&self) -> Vec<Option<EpisodeMetrics>> {
         self.runs.iter().map(|r| r.outcome).collect()
+    }
+
+    /// The time-optimal plan of scenario `index` from its start
+    /// (`docs/planning.md`), or the cause it has none.
+    pub fn plan(&self, index: usize, kind: PlanKind) -> Result<Plan> {
+        if index >= self.runs.len() {
+            return Err(CraneError::invalid("index", index, format!("a scenario index below {}", self.runs.len())));
+        }
+        let env = CraneEnv::new(self.config.clone(), self.seed + index as u64);
+        Ok(plan(&env, kind)?)
     }
 
     /// What each scenario's controller reported of its episode (`None`

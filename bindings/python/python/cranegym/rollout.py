@@ -25,7 +25,7 @@ def render_rollout(controller: Any, out: Path, suite: str = "nominal", seed: int
     fps = _native.check_count(fps, "fps", 1, 1000)
     every = _native.check_count(every, "every", 1, 1_000_000)
     definition = suite_definition(suite)
-    _, _, trace, _ = run_controller(suite, controller, 1, seed, num_threads=1, traced=1)
+    _, _, trace, _, _ = run_controller(suite, controller, 1, seed, num_threads=1, traced=1)
     assert trace is not None, "traced=1 traces scenario 0"
     batch = BatchAdapter(InProcess(num_threads=1), definition["config"], 1, seed, "disabled", definition.get("overrides") or {})
     target = batch.targets()[0]

@@ -16,9 +16,9 @@ Controllers, by spec:
 - ``"lqr"``: the gain-scheduled LQR of :mod:`cranegym.evaluation.lqr` tracking the
   unshaped trapezoid, in Rust;
 - ``"time_optimal"``, ``"time_optimal_robust"``: the physical limit, the
-  minimum-time command of the linearised crane into the success set, one
-  LP per scenario and axis (:mod:`cranegym.evaluation.time_optimal`, SciPy's
-  HiGHS), played back in Rust; the robust one over ±20 % of rope length;
+  minimum-time command of the linearised crane into the success set,
+  planned in Rust when each scenario starts (``docs/planning.md``); the
+  robust one over a band of rope lengths around the told one;
 - a path to a ``policy.json`` written by ``agents/train.py``: its MLP, in
   Rust (with the document's ``env_overrides``, the controller-side settings
   it was trained with, such as a residual agent's ``task.action_mode`` and

@@ -33,7 +33,8 @@ SHAPERS: list[str] = list(_native.SHAPERS)
 TWO_MODE_SHAPERS: list[str] = list(_native.TWO_MODE_SHAPERS)
 RUST_OPERATORS = ["unshaped", *SHAPERS]
 # The physical limit: the minimum-time command of the linearised crane per
-# scenario, nominal and over a band of rope lengths (evaluation.time_optimal).
+# scenario, at the told rope and over a band of rope lengths
+# (env/src/control/plan/, docs/planning.md).
 TIME_OPTIMAL = ["time_optimal", "time_optimal_robust"]
 BASELINES = [*RUST_OPERATORS, *TWO_MODE_SHAPERS, "lqr", *TIME_OPTIMAL]
 # The settings a controller may bring to a suite's config: how its actions
@@ -43,8 +44,8 @@ Policy = Callable[[np.ndarray], np.ndarray]
 
 
 def baselines(suite: str) -> list[str]:
-    """The classical controllers of a suite: unshaped, the shapers, their two-mode designs where the suite has a hook block, the LQR."""
-    return [*RUST_OPERATORS, *(TWO_MODE_SHAPERS if has_hook_block(suite) else []), "lqr"]
+    """The classical controllers of a suite: unshaped, the shapers (two-mode too, with a hook block), the LQR and the time-optimal plans."""
+    return [*RUST_OPERATORS, *(TWO_MODE_SHAPERS if has_hook_block(suite) else []), "lqr", *TIME_OPTIMAL]
 
 
 def _sb3_policy(run: Path) -> Policy:

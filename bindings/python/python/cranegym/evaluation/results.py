@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -24,6 +25,9 @@ class Outcome:
     causes: list[str]
     trace: np.ndarray | None
     scenarios: np.ndarray
+    # What a planner or the MPC reported per scenario (`Evaluation.reports`):
+    # arrays by name, empty for the other controllers.
+    reports: dict[str, Any] = field(default_factory=dict)
 
     def column(self, name: str) -> np.ndarray:
         """One metric over the episodes."""

@@ -10,7 +10,7 @@ import numpy as np
 
 from cranegym import _native
 from cranegym._buffers import as_actions
-from cranegym._config import merge_overrides, resolve
+from cranegym._config import merge_overrides
 from cranegym._seeding import check_seed
 from cranegym.evaluation.controllers import RUST_OPERATORS, named_controllers, refuse_string, resolve_controller
 from cranegym.evaluation.results import METRIC_NAMES, Outcome, Results
@@ -29,8 +29,12 @@ def run_controller(
     num_threads: int | None = None,
     traced: int = 1,
     overrides: Mapping[str, Any] | None = None,
-) -> tuple[np.ndarray, list[str], np.ndarray | None, np.ndarray]:
-    """Runs one controller on ``episodes`` scenarios of ``suite``; returns metrics, causes, trace 0, scenarios.
+) -> tuple[np.ndarray, list[str], np.ndarray | None, np.ndarray, dict[str, Any]]:
+    """Runs one controller on ``episodes`` scenarios of ``suite``; returns metrics, causes, trace 0, scenarios and reports.
+
+    The reports are what a planner or the MPC reported per scenario
+    (``Evaluation.reports``: plan horizons and times, fallbacks), empty for
+    the other controllers.
 
     ``overrides`` are merged into the suite's own (e.g. a fixed
     ``task.rope_estimate_error`` for a sensitivity study).
@@ -46,11 +50,7 @@ def run_controller(
 
         evaluation.run_lqr(*gain_schedule(definition["config"], merged))
     elif kind == "time_optimal":
-        from cranegym.evaluation.time_optimal import plan_scenarios
-
-        document = resolve(definition["config"], merged)
-        plan = plan_scenarios(document, evaluation.scenarios(), evaluation.plan_inputs(), robust=payload)
-        evaluation.run_playback(plan.tables)
+        evaluation.run_time_optimal(payload)
     elif kind == "mlp":
         evaluation.run_policy(payload)
     else:
@@ -58,7 +58,7 @@ def run_controller(
             actions = as_actions(payload(evaluation.observations()), episodes, evaluation.action_size)
             evaluation.step(actions)
     metrics, causes = evaluation.metrics()
-    return metrics, causes, evaluation.trace(0), evaluation.scenarios()
+    return metrics, causes, evaluation.trace(0), evaluation.scenarios(), evaluation.reports()
 
 
 def evaluate(
@@ -94,9 +94,9 @@ def evaluate(
     for suite in suites:
         for name, spec in named.items():
             start = time.perf_counter()
-            metrics, causes, trace, scenarios = run_controller(suite, spec, episodes, seed, num_threads, 1)
+            metrics, causes, trace, scenarios, reports = run_controller(suite, spec, episodes, seed, num_threads, 1)
             results.seconds[f"{suite}/{name}"] = time.perf_counter() - start
-            results.outcomes.append(Outcome(suite, name, metrics, causes, trace, scenarios))
+            results.outcomes.append(Outcome(suite, name, metrics, causes, trace, scenarios, reports))
             if shown is not None:
                 success = float(np.mean(results.outcomes[-1].column("success_rate")))
                 shown.update(len(results.outcomes) * episodes, success, f"{suite}/{name}")

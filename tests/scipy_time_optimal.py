@@ -1,4 +1,11 @@
-"""The time-optimal baseline: the physical limit of a swing-free move, one LP per scenario and axis.
+"""The test oracle of the Rust planner (`env/src/control/plan/`): the time-optimal plan in SciPy, one LP per scenario and axis.
+
+This is the first implementation of `time_optimal`, kept as the oracle the
+Rust planner is checked against where both plan (a fixed rope, a single
+pendulum, a slow slew: the polar crane's nominal and length_error suites;
+`tests/test_time_optimal.py`). It formulates the success set with
+16-gons where the Rust plan has second-order cones, and bisects the
+horizon, so it is an independent construction of the same bound.
 
 Each horizontal axis — the slew as an arc at the mean of the start and
 target trolley radii with the tangential swing ``β``, the trolley with the
