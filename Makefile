@@ -60,10 +60,11 @@ test-rust: $(BIN)/activate
 	cargo package --workspace --allow-dirty --quiet
 
 # The Python style gates (configured in pyproject.toml), pinned: ruff's
-# linter and formatter, and mypy, on the package, the agents and the tests.
+# linter and formatter, and mypy, on the package, the agents, the tests and
+# the docs' code (whose page generator needs the docs' requirements).
 PY_SOURCES := bindings/python/python/cranegym agents tests docs
 lint-python: install
-	$(PY) -m pip install --quiet "ruff==0.17.5" "mypy==2.4.1" "types-tqdm==4.70.0.20261217"
+	$(PY) -m pip install --quiet "ruff==0.17.5" "mypy==2.4.1" "types-tqdm==4.70.0.20261217" -r docs/requirements.txt
 	$(BIN)/ruff check $(PY_SOURCES)
 	$(BIN)/ruff format --check $(PY_SOURCES)
 	$(BIN)/mypy $(PY_SOURCES)
