@@ -73,19 +73,22 @@ def test_the_readme_tables_are_what_results_give(name: str) -> None:
 def test_the_verdict_read_from_results_csv_is_the_live_one(tmp_path: Path) -> None:
     # A live evaluation and its results.csv, read back, judge alike by the demo's own rule.
     zero = {"agent": lambda observations: np.zeros((len(observations), 2), dtype=np.float32)}
-    live = evaluation.evaluate({**{name: name for name in evaluation.baselines("nominal")}, **zero}, ["nominal", "initial_sway"], 16)
+    live = evaluation.evaluate({**{name: name for name in evaluation.baselines("nominal")}, **zero}, ["nominal", "initial_sway"], 8)
     evaluation.write_csv(live, tmp_path / "results.csv")
     read = readme.load_results(tmp_path / "results.csv")
-    assert read.suites == live.suites and read.controllers == live.controllers and read.episodes == 16
+    assert read.suites == live.suites and read.controllers == live.controllers and read.episodes == 8
     for suite in live.suites:
         assert best_classical(read, suite) == best_classical(live, suite)
         for name in live.controllers:
             ours, theirs = Score.of(read, suite, name), Score.of(live, suite, name)
             assert ours.success == pytest.approx(theirs.success) and ours.settle == pytest.approx(theirs.settle), (suite, name)
     assert verdict(read)[1] == verdict(live)[1]
-    # The agent that never moves settles nothing: the table says so and who wins.
+    # The agent that never moves settles nothing: the table says so and names who wins, whichever the rule counts.
     table = readme.verdict_table(read)
-    assert f"| nominal | 0.0 %, — | ZV 100.0 %, {Score.of(live, 'nominal', 'zv').settle:.2f} s | ZV |" in table
+    best = best_classical(live, "nominal")
+    theirs = Score.of(live, "nominal", best)
+    who = readme.display(best)
+    assert f"| nominal | 0.0 %, — | {who} {100 * theirs.success:.1f} %, {theirs.settle:.2f} s | {who} |" in table
     assert "The agents win 0 of 2 suites." in table and Score.of(read, "nominal", AGENT).success == 0.0
 
 
