@@ -46,6 +46,7 @@ pub use config::{
     TASK_SECTIONS, TargetConfig, TaskConfig, ValidConfig, merge_overrides, preset_names, preset_text,
 };
 pub use config::{DisturbanceConfig, PushConfig, Spectrum, WindConfig};
+pub use control::mpc::Mpc;
 pub use control::operator::Operator;
 pub use control::plan::TimeOptimal;
 pub use control::playback::Playback;
@@ -85,9 +86,11 @@ pub mod disturbances {
     };
 }
 
-/// Minimum-time swing-free plans (`docs/planning.md`): the planner behind
-/// [`TimeOptimal`], its settings and its causes of failure.
+/// Minimum-time swing-free plans and receding-horizon control
+/// (`docs/planning.md`): the planner behind [`TimeOptimal`], its settings
+/// and its causes of failure, and the settings of [`Mpc`].
 pub mod planning {
+    pub use crate::control::mpc::{BLOCKS, HEADROOM, HORIZON};
     pub use crate::control::plan::{CENTRIFUGAL_SHARE, Plan, PlanFailure, PlanKind, ROBUST_BAND, SCP_ITERATIONS, plan, plan_from};
 }
 

@@ -6,7 +6,7 @@ use cranegym_env::limits::MAX_EPISODES;
 use cranegym_env::observation_size;
 use cranegym_env::planning::PlanKind;
 use cranegym_env::shaping::ShaperSpec;
-use cranegym_env::{Controller, Lqr, LqrGains, Operator, Playback, PolicyController, TimeOptimal};
+use cranegym_env::{Controller, Lqr, LqrGains, Mpc, Operator, Playback, PolicyController, TimeOptimal};
 use cranegym_env::{Evaluation as CoreEvaluation, TRACE_FIELDS};
 use numpy::{IntoPyArray, PyArray1, PyArray2, PyReadonlyArray1, PyReadonlyArray2, PyReadonlyArray3, PyUntypedArrayMethods};
 use pyo3::prelude::*;
@@ -112,6 +112,20 @@ impl Evaluation {
         this.run_chunked(py, |_| Ok(Box::new(controller.clone())))
     }
 
+    /// Runs every scenario to its end under the MPC (`docs/planning.md`,
+    /// "MPC"): its reports count the decisions, the QPs solved and the
+    /// fallbacks (`reports()`). `rebuild`: build each QP anew instead of
+    /// updating it in place (the same decisions within the solver's
+    /// tolerance; for tests).
+    #[pyo3(signature = (rebuild = false))]
+    fn run_mpc(slf: &Bound<'_, Self>, py: Python<'_>, rebuild: bool) -> Result<()> {
+        let mut this = exclusive(slf, "evaluation")?;
+        let config = this.inner.config().clone();
+        let controller = Mpc::new(&config)?;
+        let controller = if rebuild { controller.rebuilding() } else { controller };
+        this.run_chunked(py, |_| Ok(Box::new(controller.clone())))
+    }
+
     /// The time-optimal plan of scenario `index` from its start (`robust`:
     /// over the band of rope lengths): its speed references, shape
     /// `(horizon, 2)` (fractions of each axis' `max_speed`), its horizon
@@ -129,7 +143,9 @@ impl Evaluation {
     /// What the planners and the MPC reported of each scenario, by name,
     /// shape `(episodes,)` each: `horizon` (the plan's, control periods; 0
     /// without one), `bound` (its linear settle time [s]; NaN without one),
-    /// `solves` (LPs or QPs), `seconds` (planning or deciding), `fallbacks`
+    /// `solves` (LPs or QPs), `seconds` (planning when the episode
+    /// started), `decision_seconds` (deciding, summed; the MPC) and
+    /// `slowest_decision`, `fallbacks`
     /// (decisions that fell back), `decisions`, and `fallback` (a list: the
     /// cause's name, or None). Empty for controllers that report nothing.
     fn reports<'py>(&self, py: Python<'py>) -> Result<Bound<'py, PyDict>> {
@@ -144,6 +160,8 @@ impl Evaluation {
         out.set_item("bound", column(&|r| r.bound))?;
         out.set_item("solves", column(&|r| f64::from(r.solves)))?;
         out.set_item("seconds", column(&|r| r.seconds))?;
+        out.set_item("decision_seconds", column(&|r| r.decision_seconds))?;
+        out.set_item("slowest_decision", column(&|r| r.slowest_decision))?;
         out.set_item("fallbacks", column(&|r| f64::from(r.fallbacks)))?;
         out.set_item("decisions", column(&|r| f64::from(r.decisions)))?;
         out.set_item("fallback", all.iter().map(|r| r.fallback).collect::<Vec<_>>())?;

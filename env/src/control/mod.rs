@@ -6,6 +6,7 @@
 //! ([`policy`]).
 
 pub(crate) mod lqr;
+pub(crate) mod mpc;
 pub(crate) mod operator;
 pub(crate) mod plan;
 pub(crate) mod playback;
@@ -41,8 +42,12 @@ pub struct ControllerReport {
     pub bound: f64,
     /// LPs or QPs solved.
     pub solves: u32,
-    /// Wall time planning or deciding [s].
+    /// Wall time planning when the episode started [s].
     pub seconds: f64,
+    /// Wall time deciding, summed over the episode's decisions (the MPC) [s].
+    pub decision_seconds: f64,
+    /// The slowest decision's wall time [s].
+    pub slowest_decision: f64,
     /// Why the controller fell back (the plan's failure, or an MPC's solve).
     pub fallback: Option<&'static str>,
     /// Decisions that fell back.
@@ -53,6 +58,16 @@ pub struct ControllerReport {
 
 impl Default for ControllerReport {
     fn default() -> Self {
-        Self { horizon: 0, bound: f64::NAN, solves: 0, seconds: 0.0, fallback: None, fallbacks: 0, decisions: 0 }
+        Self {
+            horizon: 0,
+            bound: f64::NAN,
+            solves: 0,
+            seconds: 0.0,
+            decision_seconds: 0.0,
+            slowest_decision: 0.0,
+            fallback: None,
+            fallbacks: 0,
+            decisions: 0,
+        }
     }
 }

@@ -131,6 +131,9 @@ pub struct Plan {
     /// Whether the plan settled the nonlinear crane where it was simulated
     /// (`None`: not simulated, the linearisation being exact enough).
     pub holds: Option<bool>,
+    /// Each axis' offsets of the linear model along the nonlinear crane's
+    /// trajectory that the plan was solved with (empty: none).
+    pub(crate) offsets: [Vec<DVector<f64>>; 2],
 }
 
 /// What the planner is asked for.
@@ -176,7 +179,7 @@ pub fn plan_from(config: &EnvConfig, episode: &Episode, state: &EnvState, kind: 
 }
 
 /// Refuses what the planner does not model.
-fn check_plannable(config: &EnvConfig) -> Result<(), PlanFailure> {
+pub(crate) fn check_plannable(config: &EnvConfig) -> Result<(), PlanFailure> {
     if config.task.action_mode != ActionMode::Speed {
         return Err(PlanFailure::Unsupported {
             field: "task.action_mode",
@@ -206,63 +209,13 @@ struct Scenario {
     hold: usize,
     cap: usize,
     dt: f64,
-    /// The arc radius of the slew axis [m] and the start's slew angle and radius.
-    arc: f64,
-    start: [f64; 2],
+    axes: Axes,
 }
 
 impl Scenario {
     fn new(config: &EnvConfig, episode: &Episode, state: &EnvState, kind: PlanKind) -> Self {
-        let (p, crane, target) = (&episode.params, &state.crane, &episode.target);
-        let (q, qd) = (&crane.q, &crane.qd);
-        let d = &config.drives;
-        let arc = 0.5 * (q[R] + target.trolley);
-        let hook = p.has_rigging().then_some(Hook { hook_mass: p.hook_mass, payload_mass: p.payload_mass, rigging: p.rigging_length });
-        let rigging = state.rigging.unwrap_or_default();
-        let axis = |i: usize| {
-            let (drive, scale) = if i == 0 { (&d.slew, arc) } else { (&d.trolley, 1.0) };
-            let (swing, rate, swing2, rate2) = if i == 0 {
-                (q[BETA], qd[BETA], rigging.angles[1], rigging.rates[1])
-            } else {
-                (q[ALPHA], qd[ALPHA], rigging.angles[0], rigging.rates[0])
-            };
-            let force = drive.kind == crate::model::params::DriveKind::Force;
-            // The PI gains were designed for the rigid inertias at the start
-            // radius; along the axis they act on m1 (the slew: J / arc² + m1).
-            let (gain, base_mass) =
-                if i == 0 { (1.0 / (arc * arc), p.bridge_inertia / (arc * arc) + p.trolley_mass) } else { (1.0, p.trolley_mass) };
-            let plant = AxisPlant {
-                force,
-                lag: drive.time_constant,
-                max_speed: drive.max_speed * scale,
-                max_accel: drive.max_accel * scale,
-                max_force: drive.max_force / scale,
-                kp: episode.gains.kp[i] * gain,
-                ki: episode.gains.ki[i] * gain,
-                base_mass,
-                load: p.suspended_mass(),
-                gravity: p.gravity,
-                distance: if i == 0 { arc * wrap_angle(target.slew - q[PHI]) } else { target.trolley - q[R] },
-                hook,
-                start: DVector::zeros(0),
-            };
-            let mut start = DVector::zeros(plant.states());
-            let setpoint = if force { state.drives.setpoint[i] } else { qd[i] };
-            start[1] = qd[i] * scale;
-            start[plant.setpoint()] = setpoint * scale;
-            let t1 = plant.swing();
-            start[t1] = swing;
-            start[t1 + 1] = rate;
-            if hook.is_some() {
-                start[t1 + 2] = swing2;
-                start[t1 + 3] = rate2;
-            }
-            if force {
-                start[3] = state.drives.integral[i] / scale / base_mass;
-            }
-            AxisPlant { start, ..plant }
-        };
-        let plants = [axis(0), axis(1)];
+        let axes = Axes::of(config, episode, state);
+        let plants = axes.plants.clone();
         let task = &config.task;
         let shares = [0, 1].map(|i| Share::of(task.position_tolerance, task.swing_tolerance, plants[i].max_speed));
         let dt = config.sim.dt;
@@ -273,7 +226,7 @@ impl Scenario {
             PlanKind::Robust => ROBUST_ROPES.to_vec(),
         };
         let ropes = rope_profile(config, episode, state, cap + hold + 1);
-        Self { plants, shares, ropes, band, hold, cap, dt, arc, start: [q[PHI], q[R]] }
+        Self { plants, shares, ropes, band, hold, cap, dt, axes }
     }
 
     /// Whether the slew is fast enough for its centrifugal acceleration to
@@ -293,22 +246,14 @@ impl Scenario {
         std::iter::once(1.0)
             .chain(self.band.iter().map(|b| 1.0 + b))
             .map(|factor| {
-                let rope = |k: usize| self.ropes[k.min(self.ropes.len() - 1)] * factor;
-                let mut steps = Vec::with_capacity(periods);
-                let mut last: Option<(f64, f64, nalgebra::DMatrix<f64>, DVector<f64>)> = None;
-                for k in 0..periods {
-                    let (l0, l1) = (rope(k), rope(k + 1));
-                    let (mean, rate) = (0.5 * (l0 + l1), (l1 - l0) / self.dt);
-                    // A fixed rope repeats the same exponential.
-                    let (a, b) = match &last {
-                        Some((m, r, a, b)) if *m == mean && *r == rate => (a.clone(), b.clone()),
-                        _ => plant.discrete(mean, rate, self.dt),
-                    };
-                    last = Some((mean, rate, a.clone(), b.clone()));
-                    let d = offsets.get(k).cloned().unwrap_or_else(|| DVector::zeros(n));
-                    steps.push((a, b, d));
-                }
-                RopeModel { steps, ropes: (0..=periods).map(rope).collect(), start: plant.start.clone() }
+                let ropes: Vec<f64> = (0..=periods).map(|k| self.ropes[k.min(self.ropes.len() - 1)] * factor).collect();
+                let steps = plant
+                    .along(&ropes, self.dt, periods)
+                    .into_iter()
+                    .enumerate()
+                    .map(|(k, m)| (m.a, m.b, offsets.get(k).cloned().unwrap_or_else(|| DVector::zeros(n))))
+                    .collect();
+                RopeModel { steps, ropes, start: plant.start.clone() }
             })
             .collect()
     }
@@ -386,7 +331,7 @@ impl Scenario {
             }
         }
         let bound = horizon.saturating_sub(1) as f64 * self.dt;
-        Ok(Plan { table, horizon, bound, solves, corrections: 0, holds: None })
+        Ok(Plan { table, horizon, bound, solves, corrections: 0, holds: None, offsets: offsets.clone() })
     }
 
     /// Axis `i` at `horizon`, building its LP where it has none or the
@@ -463,35 +408,102 @@ impl Scenario {
     /// `s_{k+1} − (A s_k + B u_k)` of the linear model along the trajectory.
     fn simulate(&self, config: &EnvConfig, episode: &Episode, state: &EnvState, plan: &Plan) -> (bool, [Vec<DVector<f64>>; 2]) {
         let mut state = state.clone();
-        let mut trajectory = vec![self.measure(&state)];
+        let mut trajectory = vec![self.axes.measure(&state)];
         let mut inputs = vec![];
         let success = loop {
             let k = trajectory.len() - 1;
             let row = plan.table.get(2 * k..2 * k + 2).map_or([0.0, 0.0], |r| [r[0], r[1]]);
             let transition = crate::env::step(config, episode, &mut state, &row);
             inputs.push(row);
-            trajectory.push(self.measure(&state));
+            trajectory.push(self.axes.measure(&state));
             if transition.cause != crate::task::Cause::Running {
                 break transition.cause == crate::task::Cause::Success;
             }
         };
         let offsets = [0, 1].map(|i| {
             let plant = &self.plants[i];
+            let models = plant.along(&self.ropes, self.dt, inputs.len());
             (0..inputs.len())
                 .map(|k| {
-                    let l0 = self.ropes[k.min(self.ropes.len() - 1)];
-                    let l1 = self.ropes[(k + 1).min(self.ropes.len() - 1)];
-                    let (a, b) = plant.discrete(0.5 * (l0 + l1), (l1 - l0) / self.dt, self.dt);
                     let u = f64::from(inputs[k][i]) * plant.max_speed;
-                    &trajectory[k + 1][i] - (a * &trajectory[k][i] + b * u)
+                    &trajectory[k + 1][i] - (&models[k].a * &trajectory[k][i] + &models[k].b * u)
                 })
                 .collect()
         });
         (success, offsets)
     }
+}
+
+/// A scenario's two horizontal axes as the planners model them: the slew
+/// (as an arc at the mean of the start and target trolley radii, with the
+/// tangential swing) and the trolley (with the radial swing), from the
+/// state they start in.
+#[derive(Debug, Clone)]
+pub(crate) struct Axes {
+    /// Slew and trolley.
+    pub plants: [AxisPlant; 2],
+    /// The slew's arc radius [m].
+    pub arc: f64,
+    /// The slew angle [rad] and trolley radius [m] the axes' positions count from.
+    pub start: [f64; 2],
+}
+
+impl Axes {
+    pub(crate) fn of(config: &EnvConfig, episode: &Episode, state: &EnvState) -> Self {
+        let (p, crane, target) = (&episode.params, &state.crane, &episode.target);
+        let (q, qd) = (&crane.q, &crane.qd);
+        let d = &config.drives;
+        let arc = 0.5 * (q[R] + target.trolley);
+        let hook = p.has_rigging().then_some(Hook { hook_mass: p.hook_mass, payload_mass: p.payload_mass, rigging: p.rigging_length });
+        let rigging = state.rigging.unwrap_or_default();
+        let axis = |i: usize| {
+            let (drive, scale) = if i == 0 { (&d.slew, arc) } else { (&d.trolley, 1.0) };
+            let (swing, rate, swing2, rate2) = if i == 0 {
+                (q[BETA], qd[BETA], rigging.angles[1], rigging.rates[1])
+            } else {
+                (q[ALPHA], qd[ALPHA], rigging.angles[0], rigging.rates[0])
+            };
+            let force = drive.kind == crate::model::params::DriveKind::Force;
+            // The PI gains were designed for the rigid inertias at the start
+            // radius; along the axis they act on m1 (the slew: J / arc² + m1).
+            let (gain, base_mass) =
+                if i == 0 { (1.0 / (arc * arc), p.bridge_inertia / (arc * arc) + p.trolley_mass) } else { (1.0, p.trolley_mass) };
+            let plant = AxisPlant {
+                force,
+                lag: drive.time_constant,
+                max_speed: drive.max_speed * scale,
+                max_accel: drive.max_accel * scale,
+                max_force: drive.max_force / scale,
+                kp: episode.gains.kp[i] * gain,
+                ki: episode.gains.ki[i] * gain,
+                base_mass,
+                load: p.suspended_mass(),
+                gravity: p.gravity,
+                distance: if i == 0 { arc * wrap_angle(target.slew - q[PHI]) } else { target.trolley - q[R] },
+                hook,
+                start: DVector::zeros(0),
+            };
+            let mut start = DVector::zeros(plant.states());
+            let setpoint = if force { state.drives.setpoint[i] } else { qd[i] };
+            start[1] = qd[i] * scale;
+            start[plant.setpoint()] = setpoint * scale;
+            let t1 = plant.swing();
+            start[t1] = swing;
+            start[t1 + 1] = rate;
+            if hook.is_some() {
+                start[t1 + 2] = swing2;
+                start[t1 + 3] = rate2;
+            }
+            if force {
+                start[3] = state.drives.integral[i] / scale / base_mass;
+            }
+            AxisPlant { start, ..plant }
+        };
+        Self { plants: [axis(0), axis(1)], arc, start: [q[PHI], q[R]] }
+    }
 
     /// Each axis' state vector of the linear model, read off the crane.
-    fn measure(&self, state: &EnvState) -> [DVector<f64>; 2] {
+    pub(crate) fn measure(&self, state: &EnvState) -> [DVector<f64>; 2] {
         let (q, qd) = (&state.crane.q, &state.crane.qd);
         let rigging = state.rigging.unwrap_or_default();
         [0, 1].map(|i| {
@@ -599,7 +611,7 @@ impl Probes {
 /// length (`crate::env::hoist_speed` shaped by its drive's lag), integrated
 /// by RK4 with the config's substeps. A kinematic hoist tracks it whatever
 /// the load does, so the profile is known before the move.
-fn rope_profile(config: &EnvConfig, episode: &Episode, state: &EnvState, samples: usize) -> Vec<f64> {
+pub(crate) fn rope_profile(config: &EnvConfig, episode: &Episode, state: &EnvState, samples: usize) -> Vec<f64> {
     let hoist = &config.drives.hoist;
     let told = 1.0 + episode.rope_estimate_error;
     let (mut l, mut v) = (state.crane.q[L], state.crane.qd[L]);

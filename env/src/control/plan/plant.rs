@@ -64,6 +64,17 @@ pub(crate) struct AxisPlant {
     pub start: DVector<f64>,
 }
 
+/// One period's discrete model: `s_{k+1} = A s_k + B u_k + E a_d`.
+#[derive(Debug, Clone, PartialEq)]
+pub(crate) struct Discrete {
+    /// State transition.
+    pub a: DMatrix<f64>,
+    /// The reference's input [per m/s].
+    pub b: DVector<f64>,
+    /// A horizontal acceleration of the payload's input [per m/s²].
+    pub e: DVector<f64>,
+}
+
 /// The axis' share of the success set: `tol / √2` of each 2-D tolerance
 /// (the box inscribed in its disc), `MARGIN` of that and of the rest speed.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -206,15 +217,43 @@ impl AxisPlant {
     }
 
     /// The zero-order-hold discretisation over `dt` [s]: the exponential of
-    /// the augmented matrix `[[A, B], [0, 0]] dt`.
-    pub(crate) fn discrete(&self, rope: f64, rope_rate: f64, dt: f64) -> (DMatrix<f64>, DVector<f64>) {
+    /// the augmented matrix `[[A, B, E], [0, 0, 0]] dt`, with `E` the input
+    /// of a horizontal acceleration of the payload (a disturbance `a_d`:
+    /// `θ̈1 += a_d / l`, the steady wind's drag per unit of mass, say).
+    pub(crate) fn discrete(&self, rope: f64, rope_rate: f64, dt: f64) -> Discrete {
         let (a, b) = self.continuous(rope, rope_rate);
         let n = a.nrows();
-        let mut augmented = DMatrix::zeros(n + 1, n + 1);
+        let mut augmented = DMatrix::zeros(n + 2, n + 2);
         augmented.view_mut((0, 0), (n, n)).copy_from(&(a * dt));
         augmented.view_mut((0, n), (n, 1)).copy_from(&(b * dt));
+        augmented[(self.swing() + 1, n + 1)] = dt / rope;
         let phi = augmented.exp();
-        (phi.view((0, 0), (n, n)).into_owned(), phi.view((0, n), (n, 1)).column(0).into_owned())
+        Discrete {
+            a: phi.view((0, 0), (n, n)).into_owned(),
+            b: phi.view((0, n), (n, 1)).column(0).into_owned(),
+            e: phi.view((0, n + 1), (n, 1)).column(0).into_owned(),
+        }
+    }
+
+    /// The discrete models of `periods` periods along the rope lengths
+    /// `ropes` at the period boundaries (held at the last): each period's
+    /// model at its mean rope and rope rate. A fixed rope repeats the same
+    /// exponential.
+    pub(crate) fn along(&self, ropes: &[f64], dt: f64, periods: usize) -> Vec<Discrete> {
+        let rope = |k: usize| ropes[k.min(ropes.len() - 1)];
+        let mut out: Vec<Discrete> = Vec::with_capacity(periods);
+        let mut last = (f64::NAN, f64::NAN);
+        for k in 0..periods {
+            let (l0, l1) = (rope(k), rope(k + 1));
+            let key = (0.5 * (l0 + l1), (l1 - l0) / dt);
+            let model = match out.last() {
+                Some(previous) if key == last => previous.clone(),
+                _ => self.discrete(key.0, key.1, dt),
+            };
+            last = key;
+            out.push(model);
+        }
+        out
     }
 
     /// The axis' success set at rope length `rope` (`docs/planning.md`,

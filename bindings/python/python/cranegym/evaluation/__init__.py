@@ -19,6 +19,9 @@ Controllers, by spec:
   minimum-time command of the linearised crane into the success set,
   planned in Rust when each scenario starts (``docs/planning.md``); the
   robust one over a band of rope lengths around the told one;
+- ``"mpc"``: receding-horizon control of each axis from the estimated state,
+  tracking the robust plan under a headroom of the drives' limits, in Rust
+  (``docs/planning.md``, "MPC");
 - a path to a ``policy.json`` written by ``agents/train.py``: its MLP, in
   Rust (with the document's ``env_overrides``, the controller-side settings
   it was trained with, such as a residual agent's ``task.action_mode`` and

@@ -15,6 +15,7 @@ from cranegym.evaluation.scenarios import has_hook_block
 __all__ = [
     "BASELINES",
     "CONTROLLER_SETTINGS",
+    "MPC",
     "RUST_OPERATORS",
     "SHAPERS",
     "TIME_OPTIMAL",
@@ -36,7 +37,9 @@ RUST_OPERATORS = ["unshaped", *SHAPERS]
 # scenario, at the told rope and over a band of rope lengths
 # (env/src/control/plan/, docs/planning.md).
 TIME_OPTIMAL = ["time_optimal", "time_optimal_robust"]
-BASELINES = [*RUST_OPERATORS, *TWO_MODE_SHAPERS, "lqr", *TIME_OPTIMAL]
+# Receding-horizon control tracking the robust plan (env/src/control/mpc.rs).
+MPC = "mpc"
+BASELINES = [*RUST_OPERATORS, *TWO_MODE_SHAPERS, "lqr", *TIME_OPTIMAL, MPC]
 # The settings a controller may bring to a suite's config: how its actions
 # are applied, never the scenarios or the success definition.
 CONTROLLER_SETTINGS = {"action_mode", "residual", "action_repeat"}
@@ -44,8 +47,8 @@ Policy = Callable[[np.ndarray], np.ndarray]
 
 
 def baselines(suite: str) -> list[str]:
-    """The classical controllers of a suite: unshaped, the shapers (two-mode too, with a hook block), the LQR and the time-optimal plans."""
-    return [*RUST_OPERATORS, *(TWO_MODE_SHAPERS if has_hook_block(suite) else []), "lqr", *TIME_OPTIMAL]
+    """The classical controllers of a suite: unshaped, the shapers (two-mode too, with a hook block), the LQR, the plans and the MPC."""
+    return [*RUST_OPERATORS, *(TWO_MODE_SHAPERS if has_hook_block(suite) else []), "lqr", *TIME_OPTIMAL, MPC]
 
 
 def _sb3_policy(run: Path) -> Policy:
@@ -87,7 +90,7 @@ def _policy_document(path: Path) -> tuple[str, dict[str, Any]]:
 def resolve_controller(spec: Any) -> tuple[str, Any, dict[str, Any]]:
     """(kind, payload, overrides) of a controller spec.
 
-    ("operator", shaper), ("lqr", None), ("time_optimal", robust), ("mlp", json) or ("python", callable).
+    ("operator", shaper), ("lqr", None), ("time_optimal", robust), ("mpc", None), ("mlp", json) or ("python", callable).
     """
     if callable(spec):
         return "python", spec, {}
@@ -95,6 +98,8 @@ def resolve_controller(spec: Any) -> tuple[str, Any, dict[str, Any]]:
         return "operator", None if spec == "unshaped" else spec, {}
     if spec == "lqr":
         return "lqr", None, {}
+    if spec == MPC:
+        return "mpc", None, {}
     if isinstance(spec, str) and spec in TIME_OPTIMAL:
         return "time_optimal", spec == "time_optimal_robust", {}
     if not isinstance(spec, (str, Path)):

@@ -51,32 +51,28 @@ def markdown(results: Results) -> str:
 
 
 def _reports_table(results: Results, suite: str) -> list[str]:
-    """The markdown lines of what the suite's planners and MPC reported: their time per plan or decision, solves and fallbacks."""
+    """The markdown lines of what the suite's planners and MPC reported: their time per plan and per decision, solves and fallbacks."""
     reported = [o for o in results.outcomes if o.suite == suite and o.reports]
     if not reported:
         return []
     lines = [
-        "What the planners and the MPC reported (time per plan, or per decision of the MPC, on one core; fallbacks by cause):",
+        "What the planners and the MPC reported, on one core each (fallbacks by cause):",
         "",
-        "| controller | plans or decisions | mean [ms] | median [ms] | p99 [ms] | solves per scenario | fallbacks |",
-        "|---|---|---|---|---|---|---|",
+        "| controller | plan per scenario, mean [ms] | decision, mean [ms] | slowest decision [ms] | solves per scenario | fallbacks |",
+        "|---|---|---|---|---|---|",
     ]
     for outcome in reported:
         r = outcome.reports
-        decisions = np.asarray(r["decisions"], dtype=float)
-        # A planner plans once a scenario; the MPC decides every period.
-        per_call = np.asarray(r["seconds"], dtype=float) / np.maximum(decisions, 1.0)
+        decisions = float(np.sum(r["decisions"]))
         causes: dict[str, int] = {}
         for cause, count in zip(r["fallback"], r["fallbacks"], strict=True):
             if cause is not None:
-                causes[cause] = causes.get(cause, 0) + int(count)
+                causes[cause] = causes.get(cause, 0) + max(int(count), 1)
         fallbacks = ", ".join(f"{cause} {count}" for cause, count in sorted(causes.items())) or "none"
-        calls = int(decisions.sum()) if decisions.any() else len(decisions)
-        ms = per_call * 1e3
-        lines.append(
-            f"| {outcome.controller} | {calls} | {np.mean(ms):.2f} | {np.median(ms):.2f} | {np.percentile(ms, 99):.2f} | "
-            f"{np.mean(r['solves']):.1f} | {fallbacks} |"
-        )
+        decision = f"{1e3 * np.sum(r['decision_seconds']) / decisions:.3f}" if decisions else "—"
+        slowest = f"{1e3 * np.max(r['slowest_decision']):.2f}" if decisions else "—"
+        plan = 1e3 * np.mean(r["seconds"])
+        lines.append(f"| {outcome.controller} | {plan:.1f} | {decision} | {slowest} | {np.mean(r['solves']):.1f} | {fallbacks} |")
     return [*lines, ""]
 
 

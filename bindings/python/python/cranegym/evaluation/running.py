@@ -51,6 +51,8 @@ def run_controller(
         evaluation.run_lqr(*gain_schedule(definition["config"], merged))
     elif kind == "time_optimal":
         evaluation.run_time_optimal(payload)
+    elif kind == "mpc":
+        evaluation.run_mpc()
     elif kind == "mlp":
         evaluation.run_policy(payload)
     else:
