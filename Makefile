@@ -49,6 +49,13 @@ benchmark: install
 reproduce: install
 	$(PY) -m agents.reproduce_paper --out results/paper
 
+# cargo package --workspace builds each crate against the others' packages,
+# which cargo unpacks under its home once per name and version (registry/src/
+# -<hash of target/package/tmp-registry>/) and never again: a later run at the
+# same version would build against the first run's sources. Our crates'
+# unpacked copies go first.
+UNPACK_AFRESH = rm -rf $${CARGO_HOME:-$$HOME/.cargo}/registry/src/-*/cranegym-*
+
 # The style gates first: rustfmt (rustfmt.toml) and clippy, warnings as errors;
 # then the tests (built with Cargo.toml's `ci` profile), and every crate
 # packaged and built from its own package (no file outside a crate, no
@@ -57,6 +64,7 @@ test-rust: $(BIN)/activate
 	cargo fmt --all --check
 	cargo clippy --workspace --all-targets --release -- -D warnings
 	cargo test --workspace --profile ci
+	$(UNPACK_AFRESH)
 	cargo package --workspace --allow-dirty --quiet
 
 # The Python style gates (configured in pyproject.toml), pinned: ruff's
@@ -107,6 +115,7 @@ dist: $(BIN)/activate
 	rm -rf dist target/package
 	cd bindings/python && $(abspath $(BIN))/maturin build --release --quiet --out $(abspath dist)
 	cd bindings/python && $(abspath $(BIN))/maturin sdist --out $(abspath dist)
+	$(UNPACK_AFRESH)
 	cargo package --workspace --quiet $(if $(ALLOW_DIRTY),--allow-dirty)
 	cp target/package/cranegym-env-*.crate target/package/cranegym-shm-*.crate dist/
 	ls -l dist
