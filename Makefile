@@ -51,10 +51,11 @@ reproduce: install
 
 # cargo package --workspace builds each crate against the others' packages,
 # which cargo unpacks under its home once per name and version (registry/src/
-# -<hash of target/package/tmp-registry>/) and never again: a later run at the
-# same version would build against the first run's sources. Our crates'
-# unpacked copies go first.
-UNPACK_AFRESH = rm -rf $${CARGO_HOME:-$$HOME/.cargo}/registry/src/-*/cranegym-*
+# -<hash of target/package/tmp-registry>/) and, like any registry crate,
+# builds once per name and version (target/debug/): a later run at the same
+# version would build against the first run's sources. Our crates' unpacked
+# copies, the packaging's output and their verification builds go first.
+UNPACK_AFRESH = rm -rf $${CARGO_HOME:-$$HOME/.cargo}/registry/src/-*/cranegym-* target/package && cargo clean -p cranegym-env -p cranegym-shm --quiet
 
 # The style gates first: rustfmt (rustfmt.toml) and clippy, warnings as errors;
 # then the tests (built with Cargo.toml's `ci` profile), and every crate
@@ -112,7 +113,7 @@ test:
 # is Cargo.toml's workspace version. cargo refuses uncommitted changes
 # (ALLOW_DIRTY=1 packages them anyway, for a try).
 dist: $(BIN)/activate
-	rm -rf dist target/package
+	rm -rf dist
 	cd bindings/python && $(abspath $(BIN))/maturin build --release --quiet --out $(abspath dist)
 	cd bindings/python && $(abspath $(BIN))/maturin sdist --out $(abspath dist)
 	$(UNPACK_AFRESH)
