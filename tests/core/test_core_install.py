@@ -94,9 +94,10 @@ def test_cli_evaluate_writes_and_prints_tables_then_names_the_plot_extra(tmp_pat
     # Without --no-plots: the same tables, then one line naming the extra.
     done = cli(*common, "--out", "b", cwd=tmp_path)
     assert done.returncode == 2 and "| zv |" in done.stdout and (tmp_path / "b" / "results.csv").is_file()
-    assert done.stderr.strip().splitlines() == [
-        "cranegym: error: plotting needs matplotlib, which is not installed: pip install 'cranegym[plot]'"
-    ]
+    # The run's progress lines (off a terminal, tqdm being a core dependency), then one line naming the extra.
+    *progress, error = done.stderr.strip().splitlines()
+    assert progress and all(line.startswith("evaluate: ") for line in progress), progress
+    assert error == "cranegym: error: plotting needs matplotlib, which is not installed: pip install 'cranegym[plot]'"
 
 
 def test_cli_render_names_the_plot_extra(tmp_path):
