@@ -186,6 +186,52 @@ def test_configs_and_overrides(overrides, num_envs, actions):
     usable(venv)
 
 
+# The planners' and the MPC's configs: the limits, tolerances and times
+# they plan with, the action modes they refuse, a hook block; every config
+# keeps the default's moves so that a plan is asked for.
+limits = st.one_of(numbers, st.floats(1e-6, 1e6))
+planner_overrides = st.fixed_dictionaries(
+    {},
+    optional={
+        # Episodes of at most two minutes: an episode's own length is the
+        # env's to bound (its fuzzing above), not the planners'.
+        "task": st.dictionaries(
+            st.sampled_from(["hold_time", "position_tolerance", "swing_tolerance", "swing_limit", "axes", "action_mode"]),
+            st.one_of(limits, st.sampled_from(["all", "slew_trolley", "speed", "acceleration", "residual"])),
+            max_size=3,
+        ).flatmap(lambda task: st.fixed_dictionaries({}, optional={"time_limit": st.floats(0.05, 120.0)}).map(lambda t: {**task, **t})),
+        "drives": st.dictionaries(
+            st.sampled_from(["slew", "trolley"]),
+            st.dictionaries(
+                st.sampled_from(["kind", "max_speed", "max_accel", "max_force", "time_constant", "bandwidth"]),
+                st.one_of(limits, st.sampled_from(["force", "kinematic"])),
+                max_size=2,
+            ),
+            max_size=2,
+        ),
+        "crane": st.fixed_dictionaries({}, optional={"hook_mass": st.floats(1e3, 2e4), "rigging_length": st.floats(0.5, 8.0)}),
+        "sim": st.dictionaries(st.sampled_from(["dt", "substeps"]), st.sampled_from([0.05, 0.1, 0.2, 1, 2]), max_size=1),
+    },
+)
+
+
+@settings(FUZZ, max_examples=150)
+@given(overrides=planner_overrides, robust=st.booleans())
+def test_planner_and_mpc_configs(overrides, robust):
+    # A plan, an MPC episode and one scenario's plan: each finishes (the
+    # planners' horizon is capped) or refuses with a named cause.
+    for run in (lambda e: e.run_time_optimal(robust), lambda e: e.run_mpc(), lambda e: e.plan(0, robust)):
+        evaluation = built(lambda: _native.Evaluation("polar_crane", 1, 0, 1, 0, overrides))
+        if evaluation is None:
+            return
+        try:
+            run(evaluation)
+            event("ran")
+        except cranegym.ConfigError as error:
+            assert any(cause in str(error) for cause in ("horizon cap", "limit too tight", "unsupported model", "action_mode")), error
+            event("refused by the planner")
+
+
 @settings(FUZZ, max_examples=400)
 @given(overrides=hook_overrides, num_envs=st.sampled_from([1, 3]), actions=st.lists(st.floats(-1, 1), min_size=2, max_size=2))
 def test_hook_block_configs(overrides, num_envs, actions):

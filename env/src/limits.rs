@@ -46,6 +46,18 @@ pub const MIN_SUBSTEPS_PER_SWING: f64 = 10.0;
 /// bits.
 pub const MAX_EPISODE_STEPS: f64 = 1.0e7;
 
+/// The longest horizon the planners plan and the MPC predicts its
+/// reference over [control periods]: 400 s at the default 0.1 s. An LP
+/// grows with its horizon (about five rows a period), so a longer one would
+/// take seconds a plan; a scenario that needs more is a horizon-cap failure.
+pub const MAX_PLAN_PERIODS: usize = 4000;
+
+/// The longest part of the hold the planners impose the success set over
+/// [control periods]: 20 s at 0.1 s. Once the drive has come to rest (within
+/// about `2τ` of the last reference) the set is invariant under the free
+/// swing, so a longer hold adds no condition.
+pub const MAX_PLAN_HOLD: usize = 200;
+
 /// Most rows kept by the traces of one evaluation: 2^24 rows of 11 `f64`,
 /// 1.5 GB (the default keeps one trace of at most 600 rows).
 pub const MAX_TRACE_ROWS: usize = 1 << 24;

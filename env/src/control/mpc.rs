@@ -36,6 +36,7 @@ use crate::control::plan::{Axes, PlanKind, check_plannable, plan_from, rope_prof
 use crate::control::{Controller, ControllerReport};
 use crate::env::CraneEnv;
 use crate::error::Result;
+use crate::limits::{MAX_PLAN_HOLD, MAX_PLAN_PERIODS};
 
 /// Control periods the MPC predicts over (4 s at the default 0.1 s).
 pub const HORIZON: usize = 40;
@@ -110,8 +111,10 @@ impl Controller for Mpc {
         let plan = plan_from(&reference, episode, state, PlanKind::Robust);
         let axes = Axes::of(config, episode, state);
         let dt = config.sim.dt;
-        let hold = (config.task.hold_time / dt).ceil() as usize;
-        let periods = (config.task.time_limit / dt).ceil() as usize + hold + HORIZON + 1;
+        // The reference spans the planners' longest horizon and hold and a
+        // prediction beyond; later periods hold its last state and model.
+        let hold = ((config.task.hold_time / dt).ceil() as usize).min(MAX_PLAN_HOLD);
+        let periods = ((config.task.time_limit / dt).ceil() as usize).min(MAX_PLAN_PERIODS) + hold + HORIZON + 1;
         let ropes = rope_profile(config, episode, state, periods + 1);
         let (table, offsets) = match &plan {
             Ok(plan) => {

@@ -14,6 +14,7 @@ mod drives;
 mod hook;
 mod hostile;
 mod lagrangian;
+mod planning;
 mod playback;
 mod shaping;
 mod snapshot;

@@ -29,6 +29,7 @@ use crate::control::shaper::ShaperSpec;
 use crate::control::{Controller, ControllerReport};
 use crate::env::{CraneEnv, hoist_speed};
 use crate::error::CraneError;
+use crate::limits::{MAX_PLAN_HOLD, MAX_PLAN_PERIODS};
 use crate::model::drive::shaped_rate;
 use crate::model::dynamics::{ALPHA, BETA, L, PHI, R, wrap_angle};
 use crate::task::episode::Episode;
@@ -220,7 +221,8 @@ impl Scenario {
         let shares = [0, 1].map(|i| Share::of(task.position_tolerance, task.swing_tolerance, plants[i].max_speed));
         let dt = config.sim.dt;
         let hold = (task.hold_time / dt - 1e-9).ceil() as usize;
-        let cap = ((task.time_limit / dt + 1e-9).floor() as usize).saturating_sub(hold);
+        let cap = ((task.time_limit / dt + 1e-9).floor() as usize).saturating_sub(hold).min(MAX_PLAN_PERIODS);
+        let hold = hold.min(MAX_PLAN_HOLD);
         let band = match kind {
             PlanKind::Nominal => vec![],
             PlanKind::Robust => ROBUST_ROPES.to_vec(),
@@ -279,6 +281,10 @@ impl Scenario {
     /// Plans both axes with `offsets` (per axis, per period; empty: none).
     fn solve(&self, offsets: &[Vec<DVector<f64>>; 2]) -> Result<Plan, PlanFailure> {
         let brackets = [self.bracket(0), self.bracket(1)];
+        // A rigid move alone longer than the cap needs no LP to fail.
+        if let Some(i) = (0..2).find(|&i| brackets[i].0 >= self.cap as i64) {
+            return Err(PlanFailure::HorizonCap { axis: AXES[i], cap: self.cap });
+        }
         // The slower axis first: the other is then usually feasible at its horizon.
         let order = if brackets[1].1 > brackets[0].1 { [1, 0] } else { [0, 1] };
         // The first axis' LP spans the part of its bracket the shortest lies
@@ -290,7 +296,7 @@ impl Scenario {
         let base = low.max(0) as usize;
         searches[first].lp =
             Some(self.lp(first, (base + (11 * (high - base.min(high))).div_ceil(20)).clamp(1, self.cap.max(1)), &offsets[first]));
-        let below = match usize::try_from(low).ok().filter(|&n| n >= 1) {
+        let below = match usize::try_from(low).ok().filter(|&n| n >= 1 && n < self.cap) {
             Some(n) => {
                 let outcome = self.at(first, &mut searches[first], n, &offsets[first]);
                 // A feasible low end: the shortest lies below the bracket.
@@ -607,8 +613,9 @@ impl Probes {
 }
 
 /// The rope length the controllers are told at each of `samples` control
-/// instants: the hoist's own profile towards the target
-/// length (`crate::env::hoist_speed` shaped by its drive's lag), integrated
+/// instants (at most the planners' longest horizon and hold; fewer where
+/// the hoist comes to rest on its target: the length holds after them):
+/// the hoist's own profile towards the target length (`crate::env::hoist_speed` shaped by its drive's lag), integrated
 /// by RK4 with the config's substeps. A kinematic hoist tracks it whatever
 /// the load does, so the profile is known before the move.
 pub(crate) fn rope_profile(config: &EnvConfig, episode: &Episode, state: &EnvState, samples: usize) -> Vec<f64> {
@@ -618,10 +625,16 @@ pub(crate) fn rope_profile(config: &EnvConfig, episode: &Episode, state: &EnvSta
     let substeps = config.sim.substeps.max(1);
     let h = config.sim.dt / substeps as f64;
     let rate = hoist.time_constant.recip();
+    let samples = samples.min(MAX_PLAN_PERIODS + MAX_PLAN_HOLD + 1);
     let mut out = Vec::with_capacity(samples);
     for _ in 0..samples {
         out.push(l * told);
         let command = hoist_speed(hoist, episode.target.rope - l);
+        // At rest on its target (to a micrometre) the hoist stays there:
+        // the callers hold the last length.
+        if (episode.target.rope - l).abs() < 1e-6 && v.abs() < 1e-6 {
+            break;
+        }
         let accel = |v: f64| shaped_rate(hoist, rate, ActionMode::Speed, command, v);
         for _ in 0..substeps {
             let (k1v, k1a) = (v, accel(v));
