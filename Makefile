@@ -14,7 +14,7 @@ export PATH := $(abspath $(BIN)):$(PATH)
 # disk that CI shares.
 export PIP_NO_CACHE_DIR := 1
 
-.PHONY: all install dist docs docs-rust animation demo curves benchmark test test-rust lint-python test-python test-core bench bench-baseline bench-remote bench-ray tune soak reproduce clean
+.PHONY: all install dist docs docs-rust animation demo curves benchmark test test-rust lint-python test-python test-core bench bench-baseline bench-remote bench-plan bench-oracle bench-ray tune soak reproduce clean
 
 all: demo
 
@@ -145,6 +145,16 @@ bench: install
 
 bench-remote: install
 	$(PY) -m agents.bench.remote
+
+# The planners' and the MPC's time per call on every suite, on 2 cores,
+# beside their budgets (results/benchmark/planning.md).
+bench-plan: install
+	$(PY) -m agents.bench.planning
+
+# The Rust planner against its SciPy oracle on 200 nominal scenarios and
+# 20 robust length_error ones (results/benchmark/oracle.md; about 15 min).
+bench-oracle: install
+	$(PY) -m agents.bench.oracle --episodes 200 --robust-episodes 20
 
 # The raw batch against 5044b1f (issue 15's reference, before the hook model,
 # wind and pushes), built from git archive; COMMIT= another.

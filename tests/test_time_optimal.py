@@ -5,9 +5,9 @@ import math
 import numpy as np
 import pytest
 import scipy.integrate
-import scipy_time_optimal as oracle
-from scipy_time_optimal import AxisProblem
 
+from agents.bench import scipy_time_optimal as oracle
+from agents.bench.scipy_time_optimal import AxisProblem
 from cranegym import _native, evaluation
 from cranegym._config import resolve
 from cranegym.evaluation.scenarios import suite_definition

@@ -156,7 +156,7 @@ pub fn plan_from(config: &EnvConfig, episode: &Episode, state: &EnvState, kind: 
     check_plannable(config)?;
     let scenario = Scenario::new(config, episode, state, kind);
     if !scenario.needs_correction(config) {
-        return scenario.solve(&[vec![], vec![]]);
+        return scenario.solve(&[vec![], vec![]], None);
     }
     // The fast slew: correct the linear model along the nonlinear crane's
     // trajectory until the plan holds on it (or keep the last).
@@ -164,7 +164,7 @@ pub fn plan_from(config: &EnvConfig, episode: &Episode, state: &EnvState, kind: 
     let mut solves = 0;
     let mut best: Option<Plan> = None;
     for iteration in 0..SCP_ITERATIONS {
-        let mut plan = scenario.solve(&offsets)?;
+        let mut plan = scenario.solve(&offsets, best.as_ref().map(|p: &Plan| p.horizon))?;
         solves += plan.solves;
         let (holds, next) = scenario.simulate(config, episode, state, &plan);
         plan.solves = solves;
@@ -278,8 +278,9 @@ impl Scenario {
         ((low / self.dt).floor() as i64 - 1, ((high / self.dt).ceil() as usize).clamp(1, self.cap.max(1)))
     }
 
-    /// Plans both axes with `offsets` (per axis, per period; empty: none).
-    fn solve(&self, offsets: &[Vec<DVector<f64>>; 2]) -> Result<Plan, PlanFailure> {
+    /// Plans both axes with `offsets` (per axis, per period; empty: none),
+    /// starting the search at `hint` (a previous plan's horizon) if given.
+    fn solve(&self, offsets: &[Vec<DVector<f64>>; 2], hint: Option<usize>) -> Result<Plan, PlanFailure> {
         let brackets = [self.bracket(0), self.bracket(1)];
         // A rigid move alone longer than the cap needs no LP to fail.
         if let Some(i) = (0..2).find(|&i| brackets[i].0 >= self.cap as i64) {
@@ -293,26 +294,29 @@ impl Scenario {
         let mut searches: [Search; 2] = [0, 1].map(|_| Search { lp: None, solves: 0, found: None });
         let first = order[0];
         let (low, high) = brackets[first];
-        let base = low.max(0) as usize;
-        searches[first].lp =
-            Some(self.lp(first, (base + (11 * (high - base.min(high))).div_ceil(20)).clamp(1, self.cap.max(1)), &offsets[first]));
-        let below = match usize::try_from(low).ok().filter(|&n| n >= 1 && n < self.cap) {
-            Some(n) => {
-                let outcome = self.at(first, &mut searches[first], n, &offsets[first]);
-                // A feasible low end: the shortest lies below the bracket.
-                if outcome.references.is_some() { Err(n) } else { Ok(Some((n, outcome.sigma))) }
+        let mut probes = Probes::default();
+        let (span, guess) = match hint {
+            // The previous correction's horizon: the shortest is usually there
+            // or a period or two away.
+            Some(h) => (h + h / 10, h),
+            None => {
+                let base = low.max(0) as usize;
+                // From the bracket's low end, the first probe is 30 % into it
+                // (the mean of the shortest's place in it on 100 nominal
+                // scenarios).
+                (base + (11 * (high - base.min(high))).div_ceil(20), base + (3 * (high - base.min(high))).div_ceil(10))
             }
-            None => Ok(None),
         };
-        // From the bracket's low end, the first probe is 30 % into it (the
-        // mean of the shortest's place in it on 100 nominal scenarios).
-        let mut horizon = match below {
-            Ok(below) => {
-                let guess = below.map_or(high, |(n, _)| n + (3 * (high - n.min(high))).div_ceil(10));
-                self.shortest(first, &mut searches[first], below, guess, high, &offsets[first])?
-            }
-            Err(feasible) => self.shortest(first, &mut searches[first], None, feasible, feasible, &offsets[first])?,
+        searches[first].lp = Some(self.lp(first, span.clamp(1, self.cap.max(1)), &offsets[first]));
+        let opening = match hint {
+            Some(h) => vec![h.clamp(1, self.cap.max(1)), h.saturating_sub(1)],
+            None => usize::try_from(low).ok().into_iter().collect(),
         };
+        for n in opening.into_iter().filter(|&n| n >= 1 && n < self.cap) {
+            let outcome = self.at(first, &mut searches[first], n, &offsets[first]);
+            probes.record(n, outcome.sigma, outcome.references.is_some());
+        }
+        let mut horizon = self.shortest(first, &mut searches[first], probes, guess, high.max(guess), &offsets[first])?;
         'combine: loop {
             for &i in &order {
                 if searches[i].found.as_ref().is_some_and(|(h, _)| *h == horizon) {
@@ -322,7 +326,9 @@ impl Scenario {
                 if outcome.references.is_none() {
                     let high = brackets[i].1.max(horizon + 1);
                     let guess = (horizon + high).div_ceil(2);
-                    horizon = self.shortest(i, &mut searches[i], Some((horizon, outcome.sigma)), guess, high, &offsets[i])?;
+                    let mut probes = Probes::default();
+                    probes.record(horizon, outcome.sigma, false);
+                    horizon = self.shortest(i, &mut searches[i], probes, guess, high, &offsets[i])?;
                     continue 'combine;
                 }
             }
@@ -358,8 +364,8 @@ impl Scenario {
         outcome
     }
 
-    /// Axis `i`'s shortest feasible horizon above `below` (a horizon known
-    /// to be infeasible, with its violation `σ`), probing `guess` first.
+    /// Axis `i`'s shortest feasible horizon, from the horizons `probes`
+    /// holds (and `guess`, where they leave the boundary open).
     ///
     /// The LP's `σ(N)` is continuous in the horizon: positive (the
     /// violation) below the shortest, negative (the margin) above it, down
@@ -373,14 +379,13 @@ impl Scenario {
         &self,
         i: usize,
         search: &mut Search,
-        below: Option<(usize, f64)>,
+        mut probes: Probes,
         guess: usize,
         high: usize,
         offsets: &[DVector<f64>],
     ) -> Result<usize, PlanFailure> {
         let cap = self.cap.max(1);
         let high = high.clamp(1, cap);
-        let mut probes = Probes { infeasible: below.into_iter().collect(), feasible: None, kept: 0, scale: [1.0; 2] };
         loop {
             let a = probes.infeasible.last().map_or(0, |p| p.0);
             match probes.feasible {
@@ -551,6 +556,7 @@ const SATURATED: f64 = -0.9;
 
 /// The horizons a search probed: the infeasible ones (increasing) and the
 /// shortest feasible one, each with `σ`, and the Illinois bookkeeping.
+#[derive(Debug)]
 struct Probes {
     infeasible: Vec<(usize, f64)>,
     feasible: Option<(usize, f64)>,
@@ -558,6 +564,12 @@ struct Probes {
     kept: i8,
     /// The Illinois factors on the two sides' `σ`.
     scale: [f64; 2],
+}
+
+impl Default for Probes {
+    fn default() -> Self {
+        Self { infeasible: vec![], feasible: None, kept: 0, scale: [1.0; 2] }
+    }
 }
 
 impl Probes {
@@ -604,9 +616,11 @@ impl Probes {
             self.scale = [1.0; 2];
         }
         self.kept = side;
-        if feasible {
+        // Only what narrows the boundary: a shorter feasible horizon, a
+        // longer infeasible one.
+        if feasible && self.feasible.is_none_or(|(b, _)| horizon < b) {
             self.feasible = Some((horizon, sigma));
-        } else {
+        } else if !feasible && self.infeasible.last().is_none_or(|(a, _)| horizon > *a) {
             self.infeasible.push((horizon, sigma));
         }
     }
