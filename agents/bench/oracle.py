@@ -25,9 +25,8 @@ import numpy as np
 
 from agents.bench import scipy_time_optimal as oracle
 from agents.bench.raw import ROOT
-from cranegym import _native
-from cranegym._config import resolve
-from cranegym.evaluation.scenarios import suite_definition
+from cranegym import load_config
+from cranegym.evaluation import METRIC_NAMES, Evaluation, suite_definition
 
 __all__ = ["compare", "main"]
 
@@ -35,17 +34,17 @@ __all__ = ["compare", "main"]
 def compare(suite: str, episodes: int, seed: int, robust: bool) -> list[str]:
     """The markdown lines of one suite's comparison."""
     overrides = suite_definition(suite).get("overrides") or {}
-    scipy_run = _native.Evaluation("polar_crane", episodes, seed, None, 0, overrides)
+    scipy_run = Evaluation("polar_crane", episodes, seed, None, 0, overrides)
     start = time.perf_counter()
-    plan = oracle.plan_scenarios(resolve("polar_crane", overrides), scipy_run.scenarios(), scipy_run.plan_inputs(), robust=robust)
+    plan = oracle.plan_scenarios(load_config("polar_crane", overrides), scipy_run.scenarios(), scipy_run.plan_inputs(), robust=robust)
     scipy_seconds = time.perf_counter() - start
     scipy_run.run_playback(plan.tables)
-    rust_run = _native.Evaluation("polar_crane", episodes, seed, 1, 0, overrides)
+    rust_run = Evaluation("polar_crane", episodes, seed, 1, 0, overrides)
     rust_run.run_time_optimal(robust)
     reports = rust_run.reports()
     difference = reports["horizon"] - plan.horizons
     values, counts = np.unique(difference, return_counts=True)
-    success = _native.METRIC_NAMES.index("success_rate")
+    success = METRIC_NAMES.index("success_rate")
     rust_success, scipy_success = rust_run.metrics()[0][:, success], scipy_run.metrics()[0][:, success]
     name = "time_optimal_robust" if robust else "time_optimal"
     return [

@@ -58,7 +58,7 @@ import scipy.linalg
 import scipy.optimize
 import scipy.sparse as sp
 
-from cranegym import _native
+from cranegym import ConfigError
 
 __all__ = [
     "AxisProblem",
@@ -437,7 +437,7 @@ def check_plannable(document: Mapping[str, Any]) -> None:
     }
     for field, (value, allowed, rule) in rules.items():
         if value != allowed:
-            raise _native.ConfigError(
+            raise ConfigError(
                 f"time_optimal plans the linearised single pendulum on a fixed rope: {field} = {value!r}, expected {allowed!r} ({rule})"
             )
     # The linearisation drops the slew's centrifugal acceleration r φ̇²,
@@ -447,7 +447,7 @@ def check_plannable(document: Mapping[str, Any]) -> None:
     centrifugal = radius * document["drives"]["slew"]["max_speed"] ** 2
     limit = CENTRIFUGAL_SHARE * document["drives"]["trolley"]["max_accel"]
     if centrifugal > limit:
-        raise _native.ConfigError(
+        raise ConfigError(
             f"time_optimal linearises about a slow slew: the centrifugal acceleration at top slew speed and the largest radius, "
             f"{centrifugal:.3g} m/s², must stay within {CENTRIFUGAL_SHARE:.0%} of drives.trolley.max_accel ({limit:.3g} m/s²)"
         )

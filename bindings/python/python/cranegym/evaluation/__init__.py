@@ -36,9 +36,26 @@ Metrics per episode (``METRIC_NAMES``): ``success_rate``, ``settle_time``,
 ``residual_swing_mm``, ``final_pos_error_m``, ``ise``, ``effort``, ``ctv`` —
 defined in ``env/src/task/metrics.rs``. Reports give means with percentile
 bootstrap confidence intervals.
+
+``Evaluation`` is the native set of paired scenarios itself, for a driver
+that plans or steps them on its own: ``plan_inputs()`` gives each scenario's
+start, target and model, ``run_playback(tables)`` runs precomputed command
+tables, ``step(actions)`` advances every scenario by one control period
+(``agents/bench/oracle.py`` plays SciPy's plans through it).
 """
 
-from cranegym.evaluation.controllers import BASELINES, CONTROLLER_SETTINGS, RUST_OPERATORS, SHAPERS, TWO_MODE_SHAPERS, Policy, baselines
+from cranegym._native import Evaluation
+from cranegym.evaluation.controllers import (
+    BASELINES,
+    CONTROLLER_SETTINGS,
+    MPC,
+    RUST_OPERATORS,
+    SHAPERS,
+    TIME_OPTIMAL,
+    TWO_MODE_SHAPERS,
+    Policy,
+    baselines,
+)
 from cranegym.evaluation.report import UNITS, markdown, write_csv, write_report, write_tables
 from cranegym.evaluation.results import METRIC_NAMES, TRACE_FIELDS, Outcome, Results
 from cranegym.evaluation.running import evaluate, run_controller, sensitivity
@@ -49,11 +66,14 @@ __all__ = [
     "BASELINES",
     "CONTROLLER_SETTINGS",
     "METRIC_NAMES",
+    "MPC",
     "RUST_OPERATORS",
     "SHAPERS",
+    "TIME_OPTIMAL",
     "TRACE_FIELDS",
     "TWO_MODE_SHAPERS",
     "UNITS",
+    "Evaluation",
     "Outcome",
     "Policy",
     "Results",
