@@ -7,10 +7,12 @@
    (folders ``cranegym evaluate --controllers`` accepts), as many at a time
    as there are cores;
 3. evaluate them with the unshaped operator, every input shaper (and its
-   two-mode design where a suite has a hook block) and the LQR on every
-   scenario suite, paired, on seeds no training or selection used;
-4. print the per-suite verdict against the best classical controller and write the report
-   and the plots into ``results/evaluation/``.
+   two-mode design where a suite has a hook block), the LQR, the
+   time-optimal plans and the MPC on every scenario suite, paired, on seeds
+   no training or selection used;
+4. print the per-suite verdict against the best classical controller, and
+   the plans against the shapers and the MPC against the LQR, and write the
+   report and the plots into ``results/evaluation/``.
 
 Run: ``python -m agents.demo [--timesteps N] [--episodes N] [--seed S] [--jobs N]``.
 """
@@ -85,7 +87,7 @@ class Score:
 
 
 def best_classical(results: evaluation.Results, suite: str) -> str:
-    """The classical controller (any shaper, two-mode shaper or the LQR) with the highest success rate, then the lowest mean settle time."""
+    """The classical controller (a shaper, the LQR, a plan or the MPC) with the highest success rate, then the lowest mean settle time."""
     classical = [name for name in results.controllers if name in evaluation.baselines(suite) and name != "unshaped"]
     return max(classical, key=lambda name: (Score.of(results, suite, name).success, -Score.of(results, suite, name).settle))
 
@@ -101,6 +103,24 @@ def verdict(results: evaluation.Results, agent: str = AGENT) -> tuple[list[str],
             f"- {suite}: {agent} {ours}; best classical {best} {theirs} — {'the agent wins' if ours.beats(theirs) else f'{best} wins'}"
         )
     return lines, won
+
+
+def planners_verdict(results: evaluation.Results) -> list[str]:
+    """Per suite: the better of the two plans against every shaper, and the MPC against the LQR, by the suites' win rule."""
+    shapers = set(evaluation.SHAPERS) | set(evaluation.TWO_MODE_SHAPERS)
+    lines = []
+    for suite in results.suites:
+        names = [o.controller for o in results.outcomes if o.suite == suite]
+        plans = {name: Score.of(results, suite, name) for name in evaluation.TIME_OPTIMAL}
+        plan = max(plans, key=lambda name: (plans[name].success, -plans[name].settle))
+        shaped = [name for name in names if name in shapers]
+        unbeaten = [name for name in shaped if not plans[plan].beats(Score.of(results, suite, name))]
+        mpc, lqr = Score.of(results, suite, evaluation.MPC), Score.of(results, suite, "lqr")
+        against = f"beats every shaper ({len(shaped)})" if not unbeaten else f"does not beat {', '.join(unbeaten)}"
+        lines.append(
+            f"- {suite}: {plan} {plans[plan]} {against}; mpc {mpc} {'beats' if mpc.beats(lqr) else 'does not beat'} the LQR ({lqr})"
+        )
+    return lines
 
 
 def evaluate_agents(runs: dict[str, Path], episodes: int, seed: int) -> evaluation.Results:
@@ -156,7 +176,7 @@ def main() -> None:
         train.print_curve(result)
     runs = {name: folder / name for name in AGENTS}
 
-    print("\n## 3. Evaluation against input shaping and LQR\n")
+    print("\n## 3. Evaluation against the classical controllers\n")
     results = evaluate_agents(runs, args.episodes, args.seed)
     curves = evaluation.sensitivity(
         {name: name for name in evaluation.baselines("nominal")} | {AGENT: str(runs["polar_crane"])}, episodes=100, seed=args.seed
@@ -169,6 +189,8 @@ def main() -> None:
     lines, won = verdict(results)
     print("\n".join(lines))
     print(f"\nThe agents win {won} of {len(results.suites)} suites.")
+    print("\n## 5. The plans against the shapers, the MPC against the LQR\n")
+    print("\n".join(planners_verdict(results)))
     # The README's verdict and performance tables from results/ (agents.readme,
     # run as its command: it imports this module's verdict rule).
     subprocess.run([sys.executable, "-m", "agents.readme"], cwd=ROOT, check=True)

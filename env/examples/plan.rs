@@ -24,7 +24,16 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         times.push(seconds);
         match result {
             Ok(p) => {
-                println!("{seed}: horizon {} ({:.1} s), {} LPs, {:.1} ms, holds {:?}", p.horizon, p.bound, p.solves, seconds * 1e3, p.holds)
+                println!(
+                    "{seed}: horizon {} ({:.1} s), {} LPs ({} failed), {} corrections, {:.1} ms, holds {:?}",
+                    p.horizon,
+                    p.bound,
+                    p.solves,
+                    p.solver_failures,
+                    p.corrections,
+                    seconds * 1e3,
+                    p.holds
+                )
             }
             Err(e) => println!("{seed}: {e} ({:.1} ms)", seconds * 1e3),
         }

@@ -127,6 +127,9 @@ pub struct Plan {
     pub bound: f64,
     /// LPs solved.
     pub solves: usize,
+    /// LPs the solver did not finish (numerical trouble), counted as
+    /// infeasible horizons.
+    pub solver_failures: usize,
     /// Solves corrected along the nonlinear crane (0 where none was needed).
     pub corrections: usize,
     /// Whether the plan settled the nonlinear crane where it was simulated
@@ -161,13 +164,15 @@ pub fn plan_from(config: &EnvConfig, episode: &Episode, state: &EnvState, kind: 
     // The fast slew: correct the linear model along the nonlinear crane's
     // trajectory until the plan holds on it (or keep the last).
     let mut offsets = [vec![], vec![]];
-    let mut solves = 0;
+    let (mut solves, mut failures) = (0, 0);
     let mut best: Option<Plan> = None;
     for iteration in 0..SCP_ITERATIONS {
         let mut plan = scenario.solve(&offsets, best.as_ref().map(|p: &Plan| p.horizon))?;
         solves += plan.solves;
+        failures += plan.solver_failures;
         let (holds, next) = scenario.simulate(config, episode, state, &plan);
         plan.solves = solves;
+        plan.solver_failures = failures;
         plan.corrections = iteration;
         plan.holds = Some(holds);
         if holds {
@@ -291,7 +296,7 @@ impl Scenario {
         // The first axis' LP spans the part of its bracket the shortest lies
         // in (the lowest 55 %: at most 51 % on 100 nominal scenarios), the
         // other's the first's horizon; a longer horizon rebuilds an LP.
-        let mut searches: [Search; 2] = [0, 1].map(|_| Search { lp: None, solves: 0, found: None });
+        let mut searches: [Search; 2] = [0, 1].map(|_| Search { lp: None, solves: 0, failures: 0, found: None });
         let first = order[0];
         let (low, high) = brackets[first];
         let mut probes = Probes::default();
@@ -335,6 +340,7 @@ impl Scenario {
             break;
         }
         let solves = searches.iter().map(|s| s.solves + s.lp.as_ref().map_or(0, |lp| lp.solves)).sum();
+        let solver_failures = searches.iter().map(|s| s.failures + s.lp.as_ref().map_or(0, |lp| lp.failures)).sum();
         let mut table = vec![0.0f32; 2 * horizon];
         for (i, search) in searches.iter().enumerate() {
             let (_, u) = search.found.as_ref().unwrap_or_else(|| unreachable!("both axes were solved at the horizon"));
@@ -343,7 +349,7 @@ impl Scenario {
             }
         }
         let bound = horizon.saturating_sub(1) as f64 * self.dt;
-        Ok(Plan { table, horizon, bound, solves, corrections: 0, holds: None, offsets: offsets.clone() })
+        Ok(Plan { table, horizon, bound, solves, solver_failures, corrections: 0, holds: None, offsets: offsets.clone() })
     }
 
     /// Axis `i` at `horizon`, building its LP where it has none or the
@@ -353,6 +359,7 @@ impl Scenario {
         let span = search.lp.as_ref().map(HorizonLp::max_horizon);
         if span.is_none_or(|m| horizon > m) {
             search.solves += search.lp.as_ref().map_or(0, |lp| lp.solves);
+            search.failures += search.lp.as_ref().map_or(0, |lp| lp.failures);
             let span = if span.is_none() { horizon } else { (horizon + horizon / 10).min(self.cap.max(horizon)) };
             search.lp = Some(self.lp(i, span, offsets));
         }
@@ -541,11 +548,12 @@ impl Axes {
     }
 }
 
-/// One axis' LP, the LPs its earlier ones solved, and its last feasible
-/// horizon and references.
+/// One axis' LP, the LPs its earlier ones solved (and failed), and its
+/// last feasible horizon and references.
 struct Search {
     lp: Option<HorizonLp>,
     solves: usize,
+    failures: usize,
     found: Option<(usize, Vec<f64>)>,
 }
 
