@@ -40,6 +40,13 @@ def test_off_a_terminal_it_writes_a_line_at_the_first_update_every_interval_and_
     assert found[0]["rest"] == ", success 87.5%" and found[1]["rest"] == ", nominal/zv, success 87.5%"
 
 
+def test_a_count_past_the_total_reads_as_done():
+    stream = io.StringIO()
+    with Progress(4_000_000, "train polar_residual", interval=0, stream=stream) as shown:
+        shown.update(4_014_080, 0.97)
+    assert [(m["percent"], m["done"], m["total"]) for m in lines(stream.getvalue())] == [("100", "4.01M", "4.01M")]
+
+
 def test_within_the_interval_only_the_first_and_last_updates_are_written():
     stream = io.StringIO()
     with Progress(100, "evaluate", unit="episodes", stream=stream) as shown:

@@ -109,9 +109,11 @@ class Progress:
         if self._bar is not None:
             return
         elapsed = time.monotonic() - self._start
+        # A training's last rollout overshoots its total: tqdm would show
+        # the count past it as 0 % of an unknown total, so the total grows.
         line = tqdm.format_meter(
             self.done,
-            self.total,
+            max(self.total, self.done),
             elapsed,
             prefix=self.description,
             unit=f" {self.unit}",
