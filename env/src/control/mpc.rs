@@ -3,7 +3,9 @@
 //!
 //! When an episode starts the MPC plans its move with the time-optimal
 //! planner under [`HEADROOM`] of the drives' speed and acceleration limits
-//! (the reference, whose last share of the limits the corrections may use),
+//! (the reference, whose last share of the limits the corrections may use;
+//! the robust plan where `task.rope_estimate_error` declares the told rope
+//! uncertain),
 //! and at every control period it solves, per axis, a QP over the next
 //! [`HORIZON`] periods on the planner's linear model (time-varying along
 //! the hoist, the double pendulum below a hook block, corrected along the
@@ -102,13 +104,19 @@ impl Controller for Mpc {
         let (config, episode, state) = (env.config(), env.episode(), env.state());
         self.report = ControllerReport::default();
         self.period = 0;
-        // The reference: the time-optimal plan under HEADROOM of the limits.
+        // The reference: the time-optimal plan under HEADROOM of the limits,
+        // robust over the planner's band where the config declares the told
+        // rope uncertain (the nominal plan of a wrong rope leaves the
+        // feedback more to correct than it can; where the rope is known the
+        // robust plan only costs seconds, and on the tower four times the
+        // planning).
         let mut reference = config.clone();
         for drive in [&mut reference.drives.slew, &mut reference.drives.trolley] {
             drive.max_speed *= HEADROOM;
             drive.max_accel *= HEADROOM;
         }
-        let plan = plan_from(&reference, episode, state, PlanKind::Robust);
+        let kind = if config.task.rope_estimate_error.support() == (0.0, 0.0) { PlanKind::Nominal } else { PlanKind::Robust };
+        let plan = plan_from(&reference, episode, state, kind);
         let axes = Axes::of(config, episode, state);
         let dt = config.sim.dt;
         // The reference spans the planners' longest horizon and hold and a
@@ -257,8 +265,11 @@ impl AxisMpc {
         };
         let rope = ropes[ropes.len() - 1];
         let weight = stage_weight(plant, rope, config);
-        // Bryson's on the correction, per period: the top speed.
-        let input_weight = 1.0 / (plant.max_speed * plant.max_speed);
+        // Bryson's on the correction, per period: an eighth of the top
+        // speed. Bolder corrections, fed by a mis-told rope's model, keep
+        // the payload in a small swing the drives chase (length_error);
+        // gentler ones answer a push a little later.
+        let input_weight = 64.0 / (plant.max_speed * plant.max_speed);
         let last = &models[periods - 1];
         let terminal = riccati(&last.a, &last.b, &weight, input_weight);
         Self {
@@ -602,6 +613,8 @@ impl Observer {
         let mut process = DMatrix::from_diagonal_element(n + 1, n + 1, 1e-10);
         process[(1, 1)] = 1e-6;
         process[(t1 + 1, t1 + 1)] = 1e-6;
+        // The swing angle too: the model of a mis-told rope drifts from it.
+        process[(t1, t1)] = 1e-7;
         process[(n, n)] = (0.01 * plant.gravity / rope.max(1.0)).powi(2);
         // Measurement noise: millimetres, millimetres a second, 0.1 mrad.
         let mut noise = DMatrix::zeros(measured.len(), measured.len());

@@ -20,7 +20,8 @@ Controllers, by spec:
   planned in Rust when each scenario starts (``docs/planning.md``); the
   robust one over a band of rope lengths around the told one;
 - ``"mpc"``: receding-horizon control of each axis from the estimated state,
-  tracking the robust plan under a headroom of the drives' limits, in Rust
+  tracking the plan (the robust one where the config declares the told rope
+  uncertain) under a headroom of the drives' limits, in Rust
   (``docs/planning.md``, "MPC");
 - a path to a ``policy.json`` written by ``agents/train.py``: its MLP, in
   Rust (with the document's ``env_overrides``, the controller-side settings

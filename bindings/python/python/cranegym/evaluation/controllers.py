@@ -37,7 +37,7 @@ RUST_OPERATORS = ["unshaped", *SHAPERS]
 # scenario, at the told rope and over a band of rope lengths
 # (env/src/control/plan/, docs/planning.md).
 TIME_OPTIMAL = ["time_optimal", "time_optimal_robust"]
-# Receding-horizon control tracking the robust plan (env/src/control/mpc.rs).
+# Receding-horizon control tracking a plan (robust where the rope is uncertain; env/src/control/mpc.rs).
 MPC = "mpc"
 BASELINES = [*RUST_OPERATORS, *TWO_MODE_SHAPERS, "lqr", *TIME_OPTIMAL, MPC]
 # The settings a controller may bring to a suite's config: how its actions
