@@ -62,6 +62,10 @@ AGENT = "agent"
 # sooner on average, or settled at least five points more often.
 SUCCESS_MARGIN = 0.005
 SUCCESS_LEAD = 0.05
+# The sensitivity sweep: the told rope's relative errors, and the nominal
+# scenarios at each (the plans and the MPC plan every one anew).
+SENSITIVITY_ERRORS = (-0.3, -0.15, 0.0, 0.15, 0.3)
+SENSITIVITY_EPISODES = 50
 
 
 @dataclass(frozen=True)
@@ -145,15 +149,17 @@ def train_agents(presets: dict[str, dict[str, Any]], out: Path, timesteps: int |
     """
     context = multiprocessing.get_context("spawn")  # torch and the Rust pools do not survive a fork
     with ProcessPoolExecutor(max_workers=jobs, mp_context=context) as pool:
-        # Lines, not bars: the trainings share the terminal.
-        futures = {name: pool.submit(train.train, preset, out / name, timesteps, progress="lines") for name, preset in presets.items()}
-        return {name: future.result() for name, future in futures.items()}
+        # The longest first, so that the last to end ends soonest; lines, not
+        # bars: the trainings share the terminal.
+        order = sorted(presets, key=lambda name: -(timesteps or presets[name]["total_timesteps"]))
+        futures = {name: pool.submit(train.train, presets[name], out / name, timesteps, progress="lines") for name in order}
+        return {name: futures[name].result() for name in presets}
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--timesteps", type=int, default=None, help="training steps per agent (default: the presets')")
-    parser.add_argument("--episodes", type=int, default=500, help="scenarios per suite")
+    parser.add_argument("--episodes", type=int, default=400, help="scenarios per suite")
     parser.add_argument(
         "--seed", type=int, default=0, help="evaluation seed: scenarios seed..seed+episodes-1 (training uses none below 10000)"
     )
@@ -179,7 +185,10 @@ def main() -> None:
     print("\n## 3. Evaluation against the classical controllers\n")
     results = evaluate_agents(runs, args.episodes, args.seed)
     curves = evaluation.sensitivity(
-        {name: name for name in evaluation.baselines("nominal")} | {AGENT: str(runs["polar_crane"])}, episodes=100, seed=args.seed
+        {name: name for name in evaluation.baselines("nominal")} | {AGENT: str(runs["polar_crane"])},
+        SENSITIVITY_ERRORS,
+        episodes=SENSITIVITY_EPISODES,
+        seed=args.seed,
     )
     out = ROOT / "results" / "evaluation"
     paths = evaluation.write_report(results, out, curves)
