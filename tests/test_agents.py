@@ -189,6 +189,27 @@ def test_the_verdict_judges_the_agent_against_the_best_classical_controller():
     assert lines[0].endswith("the agent wins") and lines[1].endswith("zv wins")
 
 
+def test_the_planners_verdict_takes_the_better_plan_and_names_the_shapers_it_does_not_beat():
+    from agents import demo
+
+    results = evaluation.Results(episodes=100)
+    # The robust plan settles more often than the nominal one, so it is the
+    # one judged: it beats ZV (as often, sooner) but not 2-hump EI (five
+    # points more often); the MPC settles less often than the LQR.
+    for controller, success, settle in [
+        ("zv", 0.95, 22.0),
+        ("ei2", 1.0, 30.0),
+        ("lqr", 0.99, 30.0),
+        ("time_optimal", 0.90, 18.0),
+        ("time_optimal_robust", 0.95, 19.0),
+        ("mpc", 0.97, 20.0),
+    ]:
+        results.outcomes.append(_outcome("tower", controller, success, settle))
+    (line,) = demo.planners_verdict(results)
+    assert line.startswith("- tower: time_optimal_robust 95.0% settled, 19.00 s does not beat ei2;")
+    assert line.endswith("mpc 97.0% settled, 20.00 s does not beat the LQR (99.0% settled, 30.00 s)")
+
+
 def test_the_demo_judges_every_suite():
     from agents import demo
 
