@@ -20,8 +20,11 @@ It writes into ``--out`` (default ``results/benchmark/``):
 - ``benchmark.md``: per preset, the training (steps, end-to-end
   throughput, steps and wall time to 99 % success on its first selection
   suite) and per suite the success rate and settle time, each as the mean
-  and the range over the seeds; the classical controllers' rows; and each
-  controller's settle time in excess of ``time_optimal`` on nominal;
+  and the range over the seeds; the classical controllers' rows; the
+  default agents' seeds × suites table, each cell won, within or lost
+  against the suite's best classical controller (``agents.demo.Score``),
+  with 95 % intervals; and each controller's settle time in excess of
+  ``time_optimal`` on nominal;
 - ``benchmark.csv``: one row per preset, seed and suite;
 - ``curves_<preset>.png``: the selection's learning curves (mean and range
   over the seeds).
@@ -217,6 +220,40 @@ def suite_table(entries: list[Entry], rows: list[dict[str, Any]], results: evalu
     return lines
 
 
+def interval(outcome: evaluation.Outcome) -> str:
+    """Success rate and mean settle time, each with its bootstrap 95 % interval."""
+    success, s_low, s_high = evaluation.bootstrap(outcome.column("success_rate"))
+    settle, t_low, t_high = evaluation.bootstrap(outcome.column("settle_time"))
+    return f"{100 * success:.1f} % [{100 * s_low:.1f}, {100 * s_high:.1f}], {settle:.2f} s [{t_low:.2f}, {t_high:.2f}]"
+
+
+def seeds_table(plan: Plan, results: evaluation.Results) -> list[str]:
+    """The default agents' seeds × suites: each run won, within or lost against the suite's best classical controller.
+
+    A suite counts as won only if every seed wins it; the intervals show
+    which margins are inside the noise.
+    """
+    defaults = {agent.preset for agent in demo.AGENTS.values()}
+    entries = [e for e in plan.entries if e.preset in defaults]
+    if not entries:
+        return ["No default agent's preset was benchmarked."]
+    header = " | ".join(f"seed {k}" for k in plan.seeds)
+    lines = [f"| suite | best classical | {header} | suite |", "|---|---|" + "---|" * len(plan.seeds) + "---|"]
+    for entry in entries:
+        for suite in entry.suites:
+            best = demo.best_classical(results, suite)
+            theirs = demo.Score.of(results, suite, best)
+            cells, standings = [], []
+            for k in plan.seeds:
+                name = f"{entry.preset}/seed{k}"
+                standing = demo.Score.of(results, suite, name).standing(theirs)
+                standings.append(standing)
+                cells.append(f"**{standing}**: {interval(results.get(suite, name))}")
+            counted = "won" if all(s == "won" for s in standings) else "within" if "lost" not in standings else "lost"
+            lines.append(f"| {suite} | {best}: {interval(results.get(suite, best))} | {' | '.join(cells)} | **{counted}** |")
+    return lines
+
+
 def limit_table(plan: Plan, results: evaluation.Results, limit: evaluation.Results) -> list[str]:
     """Each controller's settle time less ``time_optimal``'s on the nominal scenarios both settled."""
     bound = limit.get(LIMIT_SUITE, LIMIT).column("settle_time")
@@ -265,6 +302,15 @@ def report(plan: Plan, results: evaluation.Results, limit: evaluation.Results, o
         "",
         *suite_table(plan.entries, rows, results),
         "",
+        "## The default agents over training seeds",
+        "",
+        "Each cell: the run against the suite's best classical controller (any shaper, the LQR, a plan or the MPC) by "
+        "the verdict's rule (docs/evaluation.md): **won**; **within** (settled as often within half a point, mean "
+        "settle time at most 3 % longer); or **lost**. A suite counts as won only if every seed wins it, as within "
+        "if none loses it. Success rate and mean settle time with their bootstrap 95 % intervals.",
+        "",
+        *seeds_table(plan, results),
+        "",
         "## The physical limit",
         "",
         *limit_table(plan, results, limit),
@@ -280,9 +326,11 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--presets", nargs="+", default=train.preset_names(), help="training presets (default: every one)")
     parser.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
     parser.add_argument("--jobs", type=int, default=2, help="training runs at a time")
-    parser.add_argument("--episodes", type=int, default=200, help="evaluation scenarios per suite")
+    parser.add_argument("--episodes", type=int, default=500, help="evaluation scenarios per suite")
     parser.add_argument("--limit-episodes", type=int, default=100, help="nominal scenarios time_optimal plans")
-    parser.add_argument("--seed", type=int, default=0, help="evaluation seed (training and selection use none below 10000)")
+    parser.add_argument(
+        "--seed", type=int, default=7000, help="evaluation seed (training and selection use none below 10000; the demo judges from 0)"
+    )
     parser.add_argument("--timesteps", type=int, default=None, help="steps per run (default: each preset's own)")
     parser.add_argument("--runs", type=Path, default=ROOT / "runs" / "benchmark", help="folder of the run folders")
     parser.add_argument("--out", type=Path, default=ROOT / "results" / "benchmark")

@@ -62,6 +62,9 @@ AGENT = "agent"
 # sooner on average, or settled at least five points more often.
 SUCCESS_MARGIN = 0.005
 SUCCESS_LEAD = 0.05
+# Within reach of a suite, where it is not won: as often settled (within
+# half a point) and at most this much slower on average.
+SETTLE_WITHIN = 0.03
 # The sensitivity sweep: the told rope's relative errors, and the nominal
 # scenarios at each (the plans and the MPC plan every one anew).
 SENSITIVITY_ERRORS = (-0.3, -0.15, 0.0, 0.15, 0.3)
@@ -85,6 +88,14 @@ class Score:
         """The suite's win rule."""
         as_often = self.success >= other.success - SUCCESS_MARGIN and self.settle < other.settle
         return as_often or self.success >= other.success + SUCCESS_LEAD
+
+    def standing(self, other: Score) -> str:
+        """``"won"`` by the suite's win rule, ``"within"`` reach (as often settled, at most ``SETTLE_WITHIN`` slower), else ``"lost"``."""
+        if self.beats(other):
+            return "won"
+        if self.success >= other.success - SUCCESS_MARGIN and self.settle <= other.settle * (1.0 + SETTLE_WITHIN):
+            return "within"
+        return "lost"
 
     def __str__(self) -> str:
         return f"{self.success:.1%} settled, {self.settle:.2f} s"

@@ -11,7 +11,7 @@ from cranegym import evaluation
 
 PRESETS = ["polar_residual", "td3"]
 SEEDS = [0, 1]
-EPISODES, LIMIT_EPISODES = 4, 2
+EPISODES, LIMIT_EPISODES, SEED = 4, 2, 0
 
 
 @pytest.fixture(scope="module")
@@ -19,7 +19,7 @@ def tiny_benchmark(tmp_path_factory):
     """Two presets (a residual PPO and a pure TD3), two seeds, a few thousand steps each."""
     root = tmp_path_factory.mktemp("benchmark")
     argv = ["--presets", *PRESETS, "--seeds", *map(str, SEEDS), "--timesteps", "2500", "--episodes", str(EPISODES)]
-    argv += ["--limit-episodes", str(LIMIT_EPISODES), "--runs", str(root / "runs"), "--out", str(root / "out")]
+    argv += ["--limit-episodes", str(LIMIT_EPISODES), "--seed", str(SEED), "--runs", str(root / "runs"), "--out", str(root / "out")]
     benchmark.main(argv)
     return root, argv
 
@@ -46,7 +46,7 @@ def test_the_reported_scores_are_the_paired_evaluation_of_the_kept_policy(tiny_b
     root, _ = tiny_benchmark
     row = next(r for r in read_rows(root) if r["preset"] == "polar_residual" and r["seed"] == "1" and r["suite"] == "initial_sway")
     run = root / "runs" / "polar_residual" / "seed1"
-    again = evaluation.evaluate({"agent": str(run)}, ["initial_sway"], EPISODES, 0)
+    again = evaluation.evaluate({"agent": str(run)}, ["initial_sway"], EPISODES, SEED)
     success, settle = benchmark.score(again, "initial_sway", "agent")
     assert float(row["success_rate"]) == success
     assert float(row["settle_time"]) == pytest.approx(settle, nan_ok=True)
@@ -57,11 +57,30 @@ def test_the_reported_scores_are_the_paired_evaluation_of_the_kept_policy(tiny_b
 
 def test_the_limit_table_is_each_controllers_excess_over_time_optimal(tiny_benchmark):
     root, _ = tiny_benchmark
-    both = evaluation.evaluate({"zv": "zv", "time_optimal": "time_optimal"}, ["nominal"], LIMIT_EPISODES, 0)
+    both = evaluation.evaluate({"zv": "zv", "time_optimal": "time_optimal"}, ["nominal"], LIMIT_EPISODES, SEED)
     excess = both.get("nominal", "zv").column("settle_time") - both.get("nominal", "time_optimal").column("settle_time")
     assert np.isfinite(excess).all() and (excess > 0).all()  # ZV waits half a period the limit does not
     line = next(t for t in (root / "out" / "benchmark.md").read_text().splitlines() if t.startswith("| zv |") and "of 2)" in t)
     assert line == f"| zv | {excess.mean():.2f} ({LIMIT_EPISODES} of {LIMIT_EPISODES}) |"
+
+
+def test_the_seeds_table_judges_each_default_run_against_the_best_classical_controller(tiny_benchmark):
+    root, _ = tiny_benchmark
+    lines = (root / "out" / "benchmark.md").read_text().splitlines()
+    rows = {line.split(" | ")[0][2:]: line for line in lines if line.startswith("| ") and " | seed " not in line and "**" in line}
+    suites = demo.AGENTS["polar_crane"].suites
+    assert sorted(rows) == sorted(suites)  # td3 is no default agent
+    runs = {f"seed{k}": str(root / "runs" / "polar_residual" / f"seed{k}") for k in SEEDS}
+    for suite in suites:
+        names = [n for n in evaluation.baselines(suite) if n != "unshaped"]
+        again = evaluation.evaluate({**{n: n for n in names}, **runs}, [suite], EPISODES, SEED)
+        best = demo.best_classical(again, suite)
+        standings = [demo.Score.of(again, suite, f"seed{k}").standing(demo.Score.of(again, suite, best)) for k in SEEDS]
+        cells = rows[suite].split(" | ")
+        assert cells[1].startswith(f"{best}: ")
+        assert [cell.split("**")[1] for cell in cells[2:-1]] == standings
+        counted = "won" if set(standings) == {"won"} else "lost" if "lost" in standings else "within"
+        assert cells[-1] == f"**{counted}** |"
 
 
 def test_a_second_call_keeps_the_finished_runs(tiny_benchmark):
@@ -106,3 +125,14 @@ def test_a_preset_that_is_no_default_agent_must_train_on_the_polar_cranes_suites
             benchmark.Entry.of(str(path))
     # The pure PPO agent trains on two of the polar suites: judged on all five.
     assert benchmark.Entry.of("ppo").suites == demo.AGENTS["polar_crane"].suites
+
+
+def test_a_standing_is_won_by_the_verdicts_rule_within_three_percent_else_lost():
+    best = demo.Score(0.99, 20.0)
+    assert demo.Score(0.99, 19.9).standing(best) == "won"  # as often, sooner
+    assert demo.Score(0.986, 19.9).standing(best) == "won"  # inside the half point, sooner
+    assert demo.Score(0.80, 40.0).standing(demo.Score(0.70, 10.0)) == "won"  # five points more often
+    assert demo.Score(0.99, 20.5).standing(best) == "within"  # 2.5 % slower
+    assert demo.Score(0.986, 20.6).standing(best) == "within"  # the half point, 3 % slower
+    assert demo.Score(0.99, 20.7).standing(best) == "lost"  # 3.5 % slower
+    assert demo.Score(0.98, 19.0).standing(best) == "lost"  # a point less often

@@ -89,7 +89,7 @@ pub fn sample_episode(config: &EnvConfig, rng: &mut Pcg64) -> (Episode, EnvState
     let rigging = params.has_rigging().then_some(Rigging { angles: [alpha, beta], rates: [0.0; 2] });
     let trig = crane.swing_trig();
     let sling_trig = rigging.as_ref().map(Rigging::swing_trig);
-    let state = EnvState {
+    let mut state = EnvState {
         crane,
         rigging,
         drives: DriveState::at_rest(&params),
@@ -101,9 +101,13 @@ pub fn sample_episode(config: &EnvConfig, rng: &mut Pcg64) -> (Episode, EnvState
         episode_return: 0.0,
         peak_swing: task::swing_angle(&crane, rigging.as_ref()),
         payload_error: task::payload_error(&params, &crane, sling_trig.as_ref(), &episode.target, &trig),
+        error_filter: [0.0; 2],
         operator: residual_operator(config, &episode, &crane),
         trig: KnownTrig::of(&crane, trig, rigging.as_ref().zip(sling_trig)),
     };
+    if config.task.error_filter.enabled {
+        state.error_filter = task::fine_payload_error(config, &episode, &state);
+    }
     (episode, state)
 }
 
@@ -203,6 +207,7 @@ pub fn step_disturbed(config: &EnvConfig, episode: &Episode, state: &mut EnvStat
     let reward = reward(config, state, cause, assessment.as_ref());
     state.episode_return += reward;
     state.payload_error = assessment.map_or((f64::NAN, f64::NAN), |a| a.payload_error);
+    task::filter_errors(config, episode, state);
     state.trig =
         assessment.map_or_else(KnownTrig::default, |a| KnownTrig::of(&state.crane, a.trig, state.rigging.as_ref().zip(a.sling_trig)));
     Transition {
@@ -425,6 +430,7 @@ impl CraneEnv {
         let (episode, state) = sample_episode(config, &mut rng);
         let mut disturbances = Disturbances::new(seed);
         disturbances.start_episode(&config.disturbance, config.sim.dt);
+        disturbances.start_anemometer(&config.task.anemometer, config.sim.dt);
         Self { shared, rng, disturbances, episode, state, task_version: 0, pending: None }
     }
 
@@ -461,6 +467,7 @@ impl CraneEnv {
         }
         let config = &self.shared.config;
         self.disturbances.start_episode(&config.disturbance, config.sim.dt);
+        self.disturbances.start_anemometer(&config.task.anemometer, config.sim.dt);
         let (episode, state) = sample_episode(config, &mut self.rng);
         self.episode = episode;
         self.state = state;
@@ -485,13 +492,14 @@ impl CraneEnv {
     pub fn step_period(&mut self, action: &[f32]) -> Transition {
         let config = &self.shared.config;
         let period = self.disturbances.period(&config.disturbance, config.sim.dt);
+        self.disturbances.read_anemometer(&config.task.anemometer);
         step_disturbed(config, &self.episode, &mut self.state, &period, action)
     }
 
     /// Writes the current observation (with the configured noise).
     pub fn observe(&mut self, out: &mut [f32]) {
         let SharedConfig { config, scales } = &self.shared;
-        task::observe(config, scales, &self.episode, &self.state, out);
+        task::observe(config, scales, &self.episode, &self.state, self.disturbances.anemometer(), out);
         let noise = config.task.observation_noise;
         if noise > 0.0 {
             for value in out.iter_mut() {

@@ -42,8 +42,8 @@ pub use batch::{
 };
 pub use config::dist::Dist;
 pub use config::{
-    ActionAxes, ActionMode, DEFAULT_PRESET, DEFAULT_SUBSTEPS, EnvConfig, PRESETS, ResidualConfig, RewardConfig, SimConfig, StartConfig,
-    TASK_SECTIONS, TargetConfig, TaskConfig, ValidConfig, merge_overrides, preset_names, preset_text,
+    ActionAxes, ActionMode, AnemometerConfig, DEFAULT_PRESET, DEFAULT_SUBSTEPS, EnvConfig, ErrorFilterConfig, PRESETS, ResidualConfig,
+    RewardConfig, SimConfig, StartConfig, TASK_SECTIONS, TargetConfig, TaskConfig, ValidConfig, merge_overrides, preset_names, preset_text,
 };
 pub use config::{DisturbanceConfig, PushConfig, Spectrum, WindConfig};
 pub use control::mpc::Mpc;
@@ -77,12 +77,12 @@ pub mod physics {
 }
 
 /// Wind and pushes (`docs/model.md`, "Disturbances"): the seeded
-/// generators, the drag and the jump of a push.
+/// generators, the drag, the jump of a push and the anemometer's reading.
 pub mod disturbances {
     pub use crate::model::disturbance::{
-        Disturbances, KAIMAL_TIME_CONSTANTS, KAIMAL_WEIGHTS, PUSH_STREAM_JUMP, Period, PeriodPushes, WIND_STREAM_JUMP, apply_hook_push,
-        apply_push, drag_force, drag_forces, generalised_force, hook_push_velocity_jump, hook_wind_forces, push_velocity_jump,
-        target_spectrum, to_bridge, wind_forces,
+        ANEMOMETER_STREAM_JUMP, AnemometerReading, Disturbances, KAIMAL_TIME_CONSTANTS, KAIMAL_WEIGHTS, PUSH_STREAM_JUMP, Period,
+        PeriodPushes, WIND_STREAM_JUMP, apply_hook_push, apply_push, drag_force, drag_forces, generalised_force, hook_push_velocity_jump,
+        hook_wind_forces, push_velocity_jump, target_spectrum, to_bridge, wind_forces,
     };
 }
 

@@ -123,6 +123,60 @@ impl ResidualConfig {
     }
 }
 
+/// `[task.anemometer]`: a wind sensor at the jib, as an observation option
+/// (`docs/task.md`, "Anemometer"). It reads the horizontal wind velocity
+/// of the disturbance model (one air velocity over the crane), `delay`
+/// control periods late, with Gaussian noise of standard deviation
+/// `noise` on each component, and keeps a running mean of its readings
+/// over `averaging_time`, an estimate of the steady wind. It draws its
+/// noise from a stream of its own, so turning it on changes no scenario,
+/// wind or push.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct AnemometerConfig {
+    /// Append the four anemometer entries to the observation. Default
+    /// `false`.
+    pub enabled: bool,
+    /// Standard deviation of the noise on each horizontal component of a
+    /// reading [m/s]. Default `0.1`: a class-1 cup anemometer's accuracy
+    /// (IEC 61400-12-1 annex I) at the speeds cranes work in.
+    pub noise: f64,
+    /// Control periods between the wind and its reading. Default `1`.
+    pub delay: usize,
+    /// Time constant of the running mean [s] (a first-order filter of the
+    /// readings, started at the first one). Default `10.0`: a few gusts of
+    /// Kaimal's spectrum at 6 m/s and a 283.5 m length scale (`T = L/U`
+    /// = 47 s), and about the settling of a move.
+    pub averaging_time: f64,
+}
+
+impl Default for AnemometerConfig {
+    fn default() -> Self {
+        Self { enabled: false, noise: 0.1, delay: 1, averaging_time: 10.0 }
+    }
+}
+
+/// `[task.error_filter]`: a disturbance estimate as an observation option
+/// (`docs/task.md`, "Error filter"): a first-order low-pass of the fine
+/// payload errors (observation entries 17 and 18), in which a swing
+/// averages out and a steady offset, the one a steady wind leaves, stays.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ErrorFilterConfig {
+    /// Append the two filtered errors to the observation. Default `false`.
+    pub enabled: bool,
+    /// Time constant of the filter [s], started at the episode's first
+    /// error. Default `5.0`: about half the swing period of a 25 m rope,
+    /// the middle of the tower crane's.
+    pub time_constant: f64,
+}
+
+impl Default for ErrorFilterConfig {
+    fn default() -> Self {
+        Self { enabled: false, time_constant: 5.0 }
+    }
+}
+
 /// Start of an episode: where the payload hangs and how it swings.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -265,6 +319,12 @@ pub struct TaskConfig {
     /// per episode: the observation, the operator's shaper design and the
     /// LQR schedule use `l (1 + e)`, the physics the true `l`. Default `0`.
     pub rope_estimate_error: Dist,
+    /// The wind sensor of the observation. Default
+    /// [`AnemometerConfig::default`]: off.
+    pub anemometer: AnemometerConfig,
+    /// The disturbance estimate of the observation. Default
+    /// [`ErrorFilterConfig::default`]: off.
+    pub error_filter: ErrorFilterConfig,
     /// The operator under a residual agent. Default
     /// [`ResidualConfig::default`].
     pub residual: ResidualConfig,
@@ -292,6 +352,8 @@ impl Default for TaskConfig {
             privileged: false,
             fine_scale: 0.5,
             rope_estimate_error: Dist::Fixed(0.0),
+            anemometer: AnemometerConfig::default(),
+            error_filter: ErrorFilterConfig::default(),
             residual: ResidualConfig::default(),
             start: StartConfig::default(),
             target: TargetConfig::default(),

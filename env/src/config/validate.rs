@@ -185,6 +185,9 @@ impl EnvConfig {
         for (field, value) in [
             ("task.hold_time", t.hold_time),
             ("task.observation_noise", t.observation_noise),
+            ("task.anemometer.noise", t.anemometer.noise),
+            ("task.anemometer.averaging_time", t.anemometer.averaging_time),
+            ("task.error_filter.time_constant", t.error_filter.time_constant),
             ("task.reward.time_weight", t.reward.time_weight),
             ("task.reward.position_weight", t.reward.position_weight),
             ("task.reward.progress_weight", t.reward.progress_weight),
@@ -205,6 +208,9 @@ impl EnvConfig {
         }
         if t.action_delay > 100 {
             return Err(CraneError::invalid("task.action_delay", t.action_delay, "at most 100 control periods"));
+        }
+        if t.anemometer.delay > 100 {
+            return Err(CraneError::invalid("task.anemometer.delay", t.anemometer.delay, "at most 100 control periods"));
         }
         if !(1..=100).contains(&t.action_repeat) {
             return Err(CraneError::invalid("task.action_repeat", t.action_repeat, "1 to 100 control periods"));

@@ -11,7 +11,10 @@
 //! three never overlap; the env's own stream is never touched, so a config
 //! without disturbances runs as before, and a record depends on the seed
 //! alone, whatever the thread count. The wind and the pushes keep separate
-//! streams so that turning pushes on leaves the wind record unchanged.
+//! streams so that turning pushes on leaves the wind record unchanged, and
+//! the anemometer (`task.anemometer`) draws its noise from a fourth,
+//! advanced by [`ANEMOMETER_STREAM_JUMP`], so that turning it on leaves
+//! every scenario, wind and push as they were.
 //!
 //! The wind is sampled at the control instants and held over each control
 //! period (as the drives' commands are), so the turbulence is an exact
@@ -23,7 +26,7 @@ use rand_distr::{Distribution, StandardNormal};
 use rand_pcg::Pcg64;
 use serde::{Deserialize, Serialize};
 
-use crate::config::{DisturbanceConfig, PushConfig, Spectrum, WindConfig};
+use crate::config::{AnemometerConfig, DisturbanceConfig, PushConfig, Spectrum, WindConfig};
 use crate::model::dynamics::hook::{self, BodyForces, HookState, HookTrig, Vec7};
 use crate::model::dynamics::{CraneState, PHI, SwingTrig, Vec5, mass_matrix_and_bias, payload_kinematics, solve_partitioned};
 use crate::model::integrator::Advance;
@@ -33,6 +36,8 @@ use crate::model::params::{CraneParams, DriveKind};
 pub const WIND_STREAM_JUMP: u128 = 1 << 96;
 /// Draws by which the pushes' stream is ahead of the env's (2⁹⁷).
 pub const PUSH_STREAM_JUMP: u128 = 1 << 97;
+/// Draws by which the anemometer's stream is ahead of the env's (2⁹⁷ + 2⁹⁶).
+pub const ANEMOMETER_STREAM_JUMP: u128 = 3 << 96;
 
 /// Time constants of the Kaimal approximation, in units of `T = L / U`.
 ///
@@ -186,15 +191,61 @@ pub struct Period {
     pub pushes: PeriodPushes,
 }
 
-/// An env's disturbances: their two streams and the episode's wind and
-/// next push. Built for any config; with disturbances off it draws nothing
-/// and every [`Period`] is zero.
+/// What the anemometer reads now: the delayed, noisy wind and the running
+/// mean of those readings, horizontal building-frame components [m/s].
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct AnemometerReading {
+    /// The reading of `task.anemometer.delay` periods ago.
+    pub wind: [f64; 2],
+    /// The first-order running mean of the readings.
+    pub mean: [f64; 2],
+}
+
+/// The anemometer of an episode: its readings still to be delivered and its
+/// running mean.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+struct Anemometer {
+    /// The last `delay + 1` readings, oldest first.
+    line: Vec<[f64; 2]>,
+    /// What it reads now.
+    reading: AnemometerReading,
+    /// The running mean's factor per period, `1 − exp(−dt / averaging_time)`
+    /// (1 without averaging).
+    gain: f64,
+}
+
+impl Anemometer {
+    /// Starts on the reading `first`, as if it had read it for `delay` periods.
+    fn start(config: &AnemometerConfig, dt: f64, first: [f64; 2]) -> Self {
+        let gain = if config.averaging_time > 0.0 { -(-dt / config.averaging_time).exp_m1() } else { 1.0 };
+        Self { line: vec![first; config.delay + 1], reading: AnemometerReading { wind: first, mean: first }, gain }
+    }
+
+    /// Takes a new reading, delivering the one `delay` periods old.
+    fn read(&mut self, reading: [f64; 2]) {
+        self.line.remove(0);
+        self.line.push(reading);
+        let wind = self.line[0];
+        let mean = &mut self.reading.mean;
+        for i in 0..2 {
+            mean[i] += self.gain * (wind[i] - mean[i]);
+        }
+        self.reading.wind = wind;
+    }
+}
+
+/// An env's disturbances: their streams, the episode's wind and next push,
+/// and the anemometer reading the wind. Built for any config; with
+/// disturbances off it draws nothing and every [`Period`] is zero.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Disturbances {
     wind_rng: Pcg64,
     push_rng: Pcg64,
+    anemometer_rng: Pcg64,
     /// Boxed, as only windy configs have one (an env of a batch stays small).
     wind: Option<Box<Wind>>,
+    /// With `task.anemometer.enabled`; boxed likewise.
+    anemometer: Option<Box<Anemometer>>,
     /// Arrival time of the next push, from the episode's start [s].
     next_push: f64,
     /// Control periods since the episode started.
@@ -208,7 +259,9 @@ impl Disturbances {
         Self {
             wind_rng: stream(seed, WIND_STREAM_JUMP),
             push_rng: stream(seed, PUSH_STREAM_JUMP),
+            anemometer_rng: stream(seed, ANEMOMETER_STREAM_JUMP),
             wind: None,
+            anemometer: None,
             next_push: f64::INFINITY,
             periods: 0,
         }
@@ -220,6 +273,47 @@ impl Disturbances {
         self.periods = 0;
         self.wind = config.wind.enabled().then(|| Box::new(Wind::start(&config.wind, dt, &mut self.wind_rng)));
         self.next_push = if config.push.rate > 0.0 { exponential(&mut self.push_rng, config.push.rate) } else { f64::INFINITY };
+    }
+
+    /// Starts the episode's anemometer (after [`Disturbances::start_episode`]),
+    /// or none if `config` has it off.
+    pub fn start_anemometer(&mut self, config: &AnemometerConfig, dt: f64) {
+        self.anemometer = None;
+        if config.enabled {
+            let first = self.sample_wind(config);
+            self.anemometer = Some(Box::new(Anemometer::start(config, dt, first)));
+        }
+    }
+
+    /// Lets the anemometer read the wind now, after [`Disturbances::period`]
+    /// (no-op when it is off).
+    #[inline]
+    pub fn read_anemometer(&mut self, config: &AnemometerConfig) {
+        if self.anemometer.is_some() {
+            let reading = self.sample_wind(config);
+            if let Some(anemometer) = self.anemometer.as_mut() {
+                anemometer.read(reading);
+            }
+        }
+    }
+
+    /// What the anemometer reads now; `None` when it is off.
+    pub fn anemometer(&self) -> Option<&AnemometerReading> {
+        self.anemometer.as_deref().map(|a| &a.reading)
+    }
+
+    /// The horizontal wind now (zero without wind) plus the anemometer's
+    /// noise [m/s].
+    fn sample_wind(&mut self, config: &AnemometerConfig) -> [f64; 2] {
+        let wind = self.wind.as_deref().map_or(Vector3::zeros(), Wind::velocity);
+        let mut reading = [wind.x, wind.y];
+        if config.noise > 0.0 {
+            for value in &mut reading {
+                let z: f64 = StandardNormal.sample(&mut self.anemometer_rng);
+                *value += config.noise * z;
+            }
+        }
+        reading
     }
 
     /// The disturbances of the next control period of length `dt` (the wind

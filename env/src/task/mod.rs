@@ -27,7 +27,9 @@
 //! | 19.. | `previous_action_*` | the speed references applied at the last step, as fractions of `max_speed` (2 or 3 entries; in residual mode the operator's command plus the correction) |
 //! | next | `time_left` | `1 − steps / episode_steps` (`episode_steps = time_limit / dt`) |
 //! | next, if `privileged` | `mass_ratio` | `m2 / (m1 + m2)` |
-//! | last 4, with rigging | `payload_swing_radial`, `payload_swing_tangential`, `payload_swing_radial_rate`, `payload_swing_tangential_rate` | the payload's `α2, β2` and their rates, scaled as entries 9–12 |
+//! | next 4, with rigging | `payload_swing_radial`, `payload_swing_tangential`, `payload_swing_radial_rate`, `payload_swing_tangential_rate` | the payload's `α2, β2` and their rates, scaled as entries 9–12 |
+//! | next 2, with `error_filter.enabled` | `filtered_payload_error_radial`, `filtered_payload_error_tangential` | entries 17 and 18 low-passed with time constant `error_filter.time_constant` |
+//! | last 4, with `anemometer.enabled` | `wind_radial`, `wind_tangential`, `wind_mean_radial`, `wind_mean_tangential` | the anemometer's reading and its running mean along `e_r`, `e_t`, `/ wind_scale` |
 //!
 //! With rigging (`crane.rigging_length > 0` for some episode of the config,
 //! `docs/model.md`, "Hook block and rigging") entries 9–12 are the hook's
@@ -42,6 +44,14 @@
 //! measuring the rope angle would. Entries 15–18 resolve the last
 //! decimetres before the position tolerance, which the travel-wide scale of
 //! entries 1, 3, 13 and 14 compresses to a few thousandths.
+//!
+//! The filtered errors (`task.error_filter`, `docs/task.md`, "Error
+//! filter") estimate the steady part of the payload's offset: a swing
+//! averages out of them, the deflection of a steady wind stays.
+//! The anemometer's entries (`task.anemometer`, `docs/task.md`,
+//! "Anemometer") are in the bridge frame at the current slew; `wind_scale`
+//! is the largest mean wind speed the config draws times `1 + 3 σ_u / U`
+//! (a three-sigma gust), 1 m/s without wind.
 //!
 //! # Reward
 //!
@@ -92,8 +102,8 @@ use std::f64::consts::PI;
 
 use nalgebra::Vector3;
 
-use crate::config::EnvConfig;
-use crate::model::disturbance::{drag_forces, to_bridge};
+use crate::config::{EnvConfig, Spectrum};
+use crate::model::disturbance::{AnemometerReading, drag_forces, to_bridge};
 use crate::model::dynamics::hook::{HookTrig, Rigging};
 use crate::model::dynamics::{ALPHA, BETA, CraneState, L, PHI, R, SwingTrig, wrap_angle};
 use crate::model::modes::slow_mode_shape;
@@ -268,12 +278,41 @@ pub fn observation_names(config: &EnvConfig) -> Vec<String> {
     if has_rigging(config) {
         names.extend(payload::NAMES.iter().map(|name| (*name).to_owned()));
     }
+    if config.task.error_filter.enabled {
+        names.extend(ERROR_FILTER_NAMES.iter().map(|name| (*name).to_owned()));
+    }
+    if config.task.anemometer.enabled {
+        names.extend(ANEMOMETER_NAMES.iter().map(|name| (*name).to_owned()));
+    }
     names
 }
 
+/// The error filter's observation entries, with `task.error_filter.enabled`.
+const ERROR_FILTER_NAMES: [&str; 2] = ["filtered_payload_error_radial", "filtered_payload_error_tangential"];
+
+/// The anemometer's observation entries, last with `task.anemometer.enabled`.
+const ANEMOMETER_NAMES: [&str; 4] = ["wind_radial", "wind_tangential", "wind_mean_radial", "wind_mean_tangential"];
+
 /// Length of the observation vector for a config.
 pub fn observation_size(config: &EnvConfig) -> usize {
-    fixed::LEN + config.task.axes.count() + 1 + usize::from(config.task.privileged) + if has_rigging(config) { payload::LEN } else { 0 }
+    let t = &config.task;
+    fixed::LEN
+        + t.axes.count()
+        + 1
+        + usize::from(t.privileged)
+        + if has_rigging(config) { payload::LEN } else { 0 }
+        + if t.error_filter.enabled { ERROR_FILTER_NAMES.len() } else { 0 }
+        + if t.anemometer.enabled { ANEMOMETER_NAMES.len() } else { 0 }
+}
+
+/// The scale of the anemometer's entries [m/s] (the module docs): the
+/// largest mean wind the config draws with a three-sigma gust, 1 m/s
+/// without wind.
+fn wind_scale(config: &EnvConfig) -> f64 {
+    let wind = &config.disturbance.wind;
+    let mean = wind.mean_speed.support().1;
+    let gust = if wind.spectrum == Spectrum::None { 0.0 } else { 3.0 * wind.intensity };
+    if mean > 0.0 { mean * (1.0 + gust) } else { 1.0 }
 }
 
 /// The largest swing angle [rad]: `max(|α|, |β|)`, with rigging over the
@@ -432,6 +471,46 @@ pub(crate) fn payload_error_for_rope(
     (target.trolley * c - x, target.trolley * s - y)
 }
 
+/// The payload error a controller computes from the rope length it is told
+/// (the state's own when the told length is the true one).
+#[inline]
+pub(crate) fn told_payload_error(episode: &Episode, state: &EnvState) -> (f64, f64) {
+    if episode.rope_estimate_error == 0.0 {
+        return state.payload_error;
+    }
+    let sling = state.rigging.as_ref().map(Rigging::swing_trig);
+    let rope = episode.estimated_rope(&state.crane);
+    payload_error_for_rope(&episode.params, &state.crane, sling.as_ref(), &episode.target, &state.crane.swing_trig(), rope)
+}
+
+/// The fine payload errors `tanh(ê / fine_scale)` of the observation
+/// (entries 17 and 18), the input of `task.error_filter`.
+#[inline]
+pub(crate) fn fine_payload_error(config: &EnvConfig, episode: &Episode, state: &EnvState) -> [f64; 2] {
+    let (er, et) = told_payload_error(episode, state);
+    let scale = config.task.fine_scale;
+    [fine_tanh(er / scale), fine_tanh(et / scale)]
+}
+
+/// Advances the error filter of `task.error_filter` by one control period
+/// (no-op when it is off): `y += (1 − exp(−dt / T)) (x − y)`, the exact
+/// discretisation of `T ẏ = x − y` for an input held over the period.
+#[inline]
+pub(crate) fn filter_errors(config: &EnvConfig, episode: &Episode, state: &mut EnvState) {
+    let filter = &config.task.error_filter;
+    if !filter.enabled {
+        return;
+    }
+    let gain = -(-config.sim.dt / filter.time_constant).exp_m1();
+    let input = fine_payload_error(config, episode, state);
+    for (y, x) in state.error_filter.iter_mut().zip(input) {
+        // A state outside the model's domain (NaN error) keeps the filter.
+        if x.is_finite() {
+            *y += gain * (x - *y);
+        }
+    }
+}
+
 /// Reciprocals of a config's observation scales ([`fixed`]), computed once
 /// per batch so that an observation costs products, not divisions.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -443,6 +522,8 @@ pub(crate) struct ObservationScales {
     payload: Option<[f64; 4]>,
     /// `1 / episode_steps`.
     inverse_episode_steps: f64,
+    /// `1 / wind_scale`.
+    inverse_wind_scale: f64,
 }
 
 impl ObservationScales {
@@ -452,23 +533,26 @@ impl ObservationScales {
             inverse: fixed::scales(config).map(f64::recip),
             payload: has_rigging(config).then(|| payload::scales(config).map(f64::recip)),
             inverse_episode_steps: episode_steps(config).recip(),
+            inverse_wind_scale: wind_scale(config).recip(),
         }
     }
 }
 
-/// Writes the observation of `state` into `out` (length
-/// [`observation_size`]).
-pub(crate) fn observe(config: &EnvConfig, scales: &ObservationScales, episode: &Episode, state: &EnvState, out: &mut [f32]) {
+/// Writes the observation of `state` and of the anemometer's reading (with
+/// `task.anemometer.enabled`) into `out` (length [`observation_size`]).
+pub(crate) fn observe(
+    config: &EnvConfig,
+    scales: &ObservationScales,
+    episode: &Episode,
+    state: &EnvState,
+    anemometer: Option<&AnemometerReading>,
+    out: &mut [f32],
+) {
     let t = &config.task;
     let (params, target) = (&episode.params, &episode.target);
     let rope = episode.estimated_rope(&state.crane);
     let rigging = state.rigging.as_ref();
-    let payload_error = if episode.rope_estimate_error == 0.0 {
-        state.payload_error
-    } else {
-        let sling = rigging.map(Rigging::swing_trig);
-        payload_error_for_rope(params, &state.crane, sling.as_ref(), target, &state.crane.swing_trig(), rope)
-    };
+    let payload_error = told_payload_error(episode, state);
     let reading = Reading {
         state: &state.crane,
         target,
@@ -492,6 +576,21 @@ pub(crate) fn observe(config: &EnvConfig, scales: &ObservationScales, episode: &
     }
     if let Some(inverse) = &scales.payload {
         payload::write(&reading, inverse, &mut rest[next..]);
+        next += payload::LEN;
+    }
+    if t.error_filter.enabled {
+        for (slot, value) in rest[next..].iter_mut().zip(state.error_filter) {
+            *slot = bounded(value);
+        }
+        next += ERROR_FILTER_NAMES.len();
+    }
+    if let Some(anemometer) = anemometer {
+        let slew = state.crane.q[PHI];
+        let bridge = |v: [f64; 2]| to_bridge(Vector3::new(v[0], v[1], 0.0), slew);
+        let (wind, mean) = (bridge(anemometer.wind), bridge(anemometer.mean));
+        for (slot, value) in rest[next..].iter_mut().zip([wind.x, wind.y, mean.x, mean.y]) {
+            *slot = bounded(value * scales.inverse_wind_scale);
+        }
     }
 }
 

@@ -39,6 +39,10 @@ pub struct EnvState {
     /// Target minus payload in bridge components `(e_r, e_t)` [m], as of the
     /// last step (computed once for reward and observation).
     pub payload_error: (f64, f64),
+    /// The low-passed fine payload errors `tanh(ê / fine_scale)` of the
+    /// observation (`task.error_filter`; zero when it is off).
+    #[serde(default)]
+    pub error_filter: [f64; 2],
     /// The shaped operator whose command a residual action corrects
     /// (`action_mode = "residual"`; `None` otherwise). Boxed: only residual
     /// episodes have one, and held inline its 272 bytes were a fifth of

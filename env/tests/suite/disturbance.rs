@@ -367,6 +367,9 @@ fn bad_disturbance_values_are_config_errors_naming_the_field_value_and_range() {
         ("[disturbance.push]\nmagnitude = { uniform = [-10.0, 10.0] }", "disturbance.push.magnitude", "-10", "[0, 1e7]"),
         ("[disturbance.push]\nmagnitude = 1.0e8", "disturbance.push.magnitude", "100000000", "[0, 1e7]"),
         ("[disturbance.push]\ndirection = inf", "disturbance.push.direction", "inf", "finite"),
+        ("[task.anemometer]\nnoise = -0.1", "task.anemometer.noise", "-0.1", ">= 0"),
+        ("[task.anemometer]\naveraging_time = nan", "task.anemometer.averaging_time", "NaN", ">= 0"),
+        ("[task.anemometer]\ndelay = 500", "task.anemometer.delay", "500", "at most 100"),
     ];
     for (text, field, value, range) in cases {
         let msg = load(text).expect_err(text).to_string();
@@ -642,4 +645,127 @@ fn the_info_row_carries_the_wind_of_each_step_period() {
         }
         assert_eq!(resets, 2 * n, "{autoreset:?}: every env crossed two autoresets");
     }
+}
+
+/// An env of the polar crane in a Kaimal wind of 4-8 m/s whose anemometer
+/// is `anemometer` (a TOML inline table).
+fn anemometer_env(anemometer: &str, spectrum: &str, seed: u64) -> CraneEnv {
+    let text = format!(
+        "[task]\nanemometer = {anemometer}\n[disturbance.wind]\nmean_speed = {{ uniform = [4.0, 8.0] }}\nspectrum = \"{spectrum}\"\n\
+         length_scale = 200.0\nintensity = 0.2\n"
+    );
+    CraneEnv::new(Arc::new(load(&text).expect("valid").into_inner()), seed)
+}
+
+/// The last four observation entries times the wind scale [m/s], and the rest.
+fn read(env: &mut CraneEnv, scale: f64) -> ([f64; 4], Vec<f32>) {
+    let mut out = vec![0.0; cranegym_env::observation_size(env.config())];
+    env.observe(&mut out);
+    let (rest, wind) = out.split_at(out.len() - 4);
+    (std::array::from_fn(|i| f64::from(wind[i]) * scale), rest.to_vec())
+}
+
+#[test]
+fn the_anemometer_reads_the_wind_its_delay_late_in_the_bridge_frame_and_changes_nothing_else() {
+    let (delay, seed, dt) = (3, 8, 0.1);
+    let scale = 8.0 * (1.0 + 3.0 * 0.2);
+    let mut sensed = anemometer_env("{ enabled = true, noise = 0.0, delay = 3, averaging_time = 0.0 }", "kaimal", seed);
+    let mut plain = anemometer_env("{ enabled = false }", "kaimal", seed);
+    assert_eq!(cranegym_env::observation_size(sensed.config()), cranegym_env::observation_size(plain.config()) + 4);
+    assert_eq!(
+        &cranegym_env::observation_names(sensed.config())[22..],
+        ["wind_radial", "wind_tangential", "wind_mean_radial", "wind_mean_tangential"]
+    );
+    // The wind record of the env's own streams, as the period generator gives it.
+    let section = sensed.config().disturbance.clone();
+    let mut reference = Disturbances::new(seed);
+    reference.start_episode(&section, dt);
+    let record: Vec<Vector3<f64>> = (0..201).map(|_| reference.period(&section, dt).wind).collect();
+    let mut plain_observation = vec![0.0; cranegym_env::observation_size(plain.config())];
+    for k in 0..200 {
+        let (wind, rest) = read(&mut sensed, scale);
+        plain.observe(&mut plain_observation);
+        assert_eq!(rest, plain_observation, "step {k}: the other entries unchanged");
+        // After k periods the wind now is the record's k-th; read `delay` periods late.
+        let expected = to_bridge(record[k.max(delay) - delay], sensed.state().crane.q[PHI]);
+        for (i, value) in [expected.x, expected.y, expected.x, expected.y].into_iter().enumerate() {
+            assert!((wind[i] - value).abs() < 1e-5 * scale, "step {k}, entry {i}: {} against {value}", wind[i]);
+        }
+        let action = [(k as f32 * 0.07).sin(), 0.4];
+        assert_eq!(sensed.step(&action), plain.step(&action), "step {k}: the same transition");
+    }
+    assert_eq!(sensed.episode(), plain.episode());
+}
+
+#[test]
+fn the_anemometer_noise_and_running_mean_have_their_analytic_statistics() {
+    // A steady wind (no spectrum): every reading is the wind plus white noise
+    // of the configured deviation, and the first-order running mean of gain
+    // g = 1 − exp(−dt/T) has the stationary deviation σ √(g / (2 − g)).
+    let (noise, averaging, dt, scale): (f64, f64, f64, f64) = (0.4, 2.0, 0.1, 8.0);
+    let gain = -(-dt / averaging).exp_m1();
+    let expected_mean_sd = noise * (gain / (2.0 - gain)).sqrt();
+    let (mut errors, mut mean_errors) = (Vec::new(), Vec::new());
+    for seed in 0..40 {
+        let mut env =
+            anemometer_env(&format!("{{ enabled = true, noise = {noise}, delay = 0, averaging_time = {averaging} }}"), "none", seed);
+        for k in 0..600 {
+            let (wind, _) = read(&mut env, scale);
+            // The wind now is the one the next period is held at.
+            let truth = to_bridge(env.clone().step_period(&[0.0, 0.0]).wind, env.state().crane.q[PHI]);
+            errors.extend([wind[0] - truth.x, wind[1] - truth.y]);
+            if k >= 200 {
+                mean_errors.extend([wind[2] - truth.x, wind[3] - truth.y]);
+            }
+            env.step_period(&[0.0, 0.0]);
+        }
+    }
+    let moments = |x: &[f64]| {
+        let mean = x.iter().sum::<f64>() / x.len() as f64;
+        (mean, (x.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / x.len() as f64).sqrt())
+    };
+    let (bias, sd) = moments(&errors);
+    assert!(bias.abs() < 0.01 && (sd / noise - 1.0).abs() < 0.03, "reading: bias {bias}, deviation {sd} against {noise}");
+    let (bias, sd) = moments(&mean_errors);
+    assert!(bias.abs() < 0.02 && (sd / expected_mean_sd - 1.0).abs() < 0.1, "mean: bias {bias}, deviation {sd} against {expected_mean_sd}");
+}
+
+#[test]
+fn the_error_filter_attenuates_a_swing_as_a_first_order_lag() {
+    // A free swing of amplitude a = l α0 under a resting trolley at the
+    // target: the payload error is −a cos ωt (ω = √(g/l)), its fine entry
+    // tanh(−a cos ωt / fine_scale) linear to 1e-4 at a = 2 cm, and a first
+    // order lag of time constant T passes it with the gain 1 / √(1 + (ωT)²).
+    let (l, alpha0, time_constant, scale) = (10.0, 0.002, 5.0, 0.5);
+    let text = format!(
+        "[task]\ntime_limit = 200.0\nhold_time = 150.0\nerror_filter = {{ enabled = true, time_constant = {time_constant} }}\n\
+         [task.start]\ntrolley = 10.0\nrope = {l}\nswing_radial = {alpha0}\n[task.target]\ntrolley = 10.0\nslew_offset = 0.0\n"
+    );
+    let config = EnvConfig::load("polar_crane_kinematic", Some(text.parse::<toml::Table>().expect("toml"))).expect("valid");
+    let mut env = CraneEnv::new(Arc::new(config.into_inner()), 3);
+    let size = cranegym_env::observation_size(env.config());
+    assert_eq!(
+        &cranegym_env::observation_names(env.config())[size - 2..],
+        ["filtered_payload_error_radial", "filtered_payload_error_tangential"]
+    );
+    let mut out = vec![0.0; size];
+    env.observe(&mut out);
+    assert_eq!(out[size - 2..], out[17..19], "the filter starts at the first error");
+    let omega = (env.episode().params.gravity / l).sqrt();
+    let (mut peak, mut sum, mut n) = (0.0f64, 0.0, 0);
+    for k in 1..=1200 {
+        let t = env.step(&[0.0, 0.0]);
+        assert!(!t.terminated() && !t.truncated(), "step {k}: {t:?}");
+        env.observe(&mut out);
+        if k > 600 {
+            // 60 s = 12 T after the start: the transient is gone (e^-12).
+            let y = f64::from(out[size - 2]);
+            (peak, sum, n) = (peak.max(y.abs()), sum + y, n + 1);
+        }
+    }
+    let expected = (l * alpha0 / scale) / (1.0 + (omega * time_constant).powi(2)).sqrt();
+    assert!((peak / expected - 1.0).abs() < 0.02, "swing gain: {peak} against {expected}");
+    // The mean of 60 s, 9.5 swing periods: at most a half period's share,
+    // `expected / (9.5 π)`, from zero.
+    assert!((sum / n as f64).abs() < 0.04 * expected, "no steady part: mean {}", sum / n as f64);
 }

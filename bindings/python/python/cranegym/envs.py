@@ -88,8 +88,14 @@ class CraneEnv(gym.Env[np.ndarray, np.ndarray]):
     | 19-20 | ``previous_action_slew``, ``previous_action_trolley`` | last speed references / top speed (3 axes: 3) |
     | 21 | ``time_left`` | ``1 - steps / (time_limit / dt)`` |
     | 22 | ``mass_ratio`` (option ``privileged``) | ``m2 / (m1 + m2)`` |
+    | 23 | ``filtered_payload_error_radial`` (option ``error_filter``) | entry 17 through a first-order lag |
+    | 24 | ``filtered_payload_error_tangential`` (option ``error_filter``) | entry 18 likewise |
+    | 25-26 | ``wind_radial``, ``wind_tangential`` (option ``anemometer``) | the wind reading along, across the bridge ``/ wind_scale`` |
+    | 27-28 | ``wind_mean_radial``, ``wind_mean_tangential`` (option ``anemometer``) | its running mean, likewise |
 
-    In residual mode the previous action (19-20) is the operator's speed
+    The numbers are those with every option on; an option that is off
+    leaves its entries out and moves the later ones up. In residual mode
+    the previous action (19-20) is the operator's speed
     reference plus the correction. Swing angles are in the bridge frame.
     ``e`` is the episode's rope-length estimate error
     (``task.rope_estimate_error``, 0 by default; the ``length_error`` suite
@@ -98,7 +104,15 @@ class CraneEnv(gym.Env[np.ndarray, np.ndarray]):
     The fine errors (``task.fine_scale``, 0.5 m) resolve the last decimetres
     before the 0.2 m tolerance, which the travel-wide scale compresses.
     ``task={"observation_noise": σ}`` adds Gaussian noise of standard
-    deviation ``σ`` to every entry.
+    deviation ``σ`` to every entry. Two options append entries after the
+    hook block's (with rigging): ``task={"error_filter": {"enabled": True}}``
+    the fine payload errors through a first-order lag of ``time_constant``
+    (5 s by default), in which a swing averages out and the offset a steady
+    wind leaves stays; ``task={"anemometer": {"enabled": True}}`` a wind
+    sensor's reading, ``delay`` periods late with Gaussian ``noise`` (1
+    period, 0.1 m/s by default), and its running mean over
+    ``averaging_time`` (10 s), an estimate of the steady wind, divided by
+    ``wind_scale``, the config's largest mean wind with a three-sigma gust.
 
     ## Rewards
 

@@ -41,8 +41,9 @@ TIME_OPTIMAL = ["time_optimal", "time_optimal_robust"]
 MPC = "mpc"
 BASELINES = [*RUST_OPERATORS, *TWO_MODE_SHAPERS, "lqr", *TIME_OPTIMAL, MPC]
 # The settings a controller may bring to a suite's config: how its actions
-# are applied, never the scenarios or the success definition.
-CONTROLLER_SETTINGS = {"action_mode", "residual", "action_repeat"}
+# are applied and what it observes (the anemometer draws from a stream of
+# its own), never the scenarios or the success definition.
+CONTROLLER_SETTINGS = {"action_mode", "residual", "action_repeat", "anemometer", "error_filter"}
 Policy = Callable[[np.ndarray], np.ndarray]
 
 
