@@ -23,8 +23,10 @@ It writes into ``--out`` (default ``results/benchmark/``):
   and the range over the seeds; the classical controllers' rows; the
   default agents' seeds × suites table, each cell won, within or lost
   against the suite's best classical controller (``agents.demo.Score``),
-  with 95 % intervals; and each controller's settle time in excess of
-  ``time_optimal`` on nominal;
+  with 95 % intervals; each controller's settle time in excess of
+  ``time_optimal`` on nominal; and the tower agent's runs and a few
+  classical controllers on ``--light-episodes`` wind scenarios, split at
+  2.5 t of payload;
 - ``benchmark.csv``: one row per preset, seed and suite;
 - ``curves_<preset>.png``: the selection's learning curves (mean and range
   over the seeds).
@@ -54,6 +56,13 @@ from cranegym import evaluation
 ROOT = Path(__file__).resolve().parents[1]
 LIMIT = "time_optimal"
 LIMIT_SUITE = "nominal"
+# Light payloads in wind: the tower agent's failures were those below this
+# mass [kg] (results/wind.md). Column of the payload mass in a scenario row
+# (`Evaluation.scenarios`: the initial (q, q̇), then m2).
+LIGHT_SUITE, LIGHT_MASS, MASS_COLUMN = "wind", 2500.0, 10
+# The classical controllers the light payloads are also judged with: the
+# shapers that settle wind most often, the LQR and the MPC.
+LIGHT_BASELINES = ["zvd", "ei2", "lqr", "mpc"]
 
 
 @dataclass(frozen=True)
@@ -254,6 +263,36 @@ def seeds_table(plan: Plan, results: evaluation.Results) -> list[str]:
     return lines
 
 
+def light_payloads(plan: Plan, episodes: int, seed: int) -> evaluation.Results | None:
+    """The wind suite's agents and ``LIGHT_BASELINES`` on ``episodes`` scenarios (enough for hundreds below ``LIGHT_MASS``)."""
+    entries = [e for e in plan.entries if LIGHT_SUITE in e.suites]
+    if not entries or episodes == 0:
+        return None
+    controllers = {name: name for name in LIGHT_BASELINES} | {n: f for e in entries for n, f in plan.controllers(e).items()}
+    return evaluation.evaluate(controllers, [LIGHT_SUITE], episodes, seed)
+
+
+def light_table(results: evaluation.Results) -> list[str]:
+    """Success on the light and the heavy payloads of the wind suite, with bootstrap 95 % intervals."""
+    masses = results.outcomes[0].scenarios[:, MASS_COLUMN]
+    light = masses < LIGHT_MASS
+    lines = [
+        f"On {masses.size} `{LIGHT_SUITE}` scenarios from seed {results.seed}, {int(light.sum())} with a payload below "
+        f"{LIGHT_MASS / 1000:g} t:",
+        "",
+        f"| controller | success below {LIGHT_MASS / 1000:g} t | from {LIGHT_MASS / 1000:g} t | all |",
+        "|---|---|---|---|",
+    ]
+    for outcome in results.outcomes:
+        success = outcome.column("success_rate")
+        cells = []
+        for part in (success[light], success[~light], success):
+            mean, low, high = evaluation.bootstrap(part)
+            cells.append(f"{100 * mean:.1f} % [{100 * low:.1f}, {100 * high:.1f}]")
+        lines.append(f"| {outcome.controller} | {' | '.join(cells)} |")
+    return lines
+
+
 def limit_table(plan: Plan, results: evaluation.Results, limit: evaluation.Results) -> list[str]:
     """Each controller's settle time less ``time_optimal``'s on the nominal scenarios both settled."""
     bound = limit.get(LIMIT_SUITE, LIMIT).column("settle_time")
@@ -275,7 +314,9 @@ def limit_table(plan: Plan, results: evaluation.Results, limit: evaluation.Resul
     return lines
 
 
-def report(plan: Plan, results: evaluation.Results, limit: evaluation.Results, out: Path, minutes: float) -> Path:
+def report(
+    plan: Plan, results: evaluation.Results, limit: evaluation.Results, light: evaluation.Results | None, out: Path, minutes: float
+) -> Path:
     rows = run_rows(plan, results)
     write_csv(out / "benchmark.csv", rows)
     for entry in plan.entries:
@@ -316,6 +357,8 @@ def report(plan: Plan, results: evaluation.Results, limit: evaluation.Results, o
         *limit_table(plan, results, limit),
         "",
     ]
+    if light is not None:
+        text += ["## Light payloads in wind", "", *light_table(light), ""]
     path = out / "benchmark.md"
     write_text(path, "\n".join(text))
     return path
@@ -329,12 +372,17 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--episodes", type=int, default=500, help="evaluation scenarios per suite")
     parser.add_argument("--limit-episodes", type=int, default=100, help="nominal scenarios time_optimal plans")
     parser.add_argument(
+        "--light-episodes", type=int, default=2500, help=f"{LIGHT_SUITE} scenarios for the light payloads (0: none; 2500: about 530 light)"
+    )
+    parser.add_argument(
         "--seed", type=int, default=7000, help="evaluation seed (training and selection use none below 10000; the demo judges from 0)"
     )
     parser.add_argument("--timesteps", type=int, default=None, help="steps per run (default: each preset's own)")
     parser.add_argument("--runs", type=Path, default=ROOT / "runs" / "benchmark", help="folder of the run folders")
     parser.add_argument("--out", type=Path, default=ROOT / "results" / "benchmark")
     args = parser.parse_args(argv)
+    if args.light_episodes < 0:
+        parser.error(f"--light-episodes {args.light_episodes}: expected at least 0")
     for name in ("jobs", "episodes", "limit_episodes", "timesteps"):
         value = getattr(args, name)
         if value is not None and value < 1:
@@ -345,8 +393,9 @@ def main(argv: list[str] | None = None) -> None:
     plan = Plan([Entry.of(name) for name in args.presets], args.seeds, args.timesteps, args.runs)
     limit = run_jobs(plan, args.jobs, args.limit_episodes, args.seed)
     results = evaluate_runs(plan, args.episodes, args.seed)
+    light = light_payloads(plan, args.light_episodes, args.seed)
     args.out.mkdir(parents=True, exist_ok=True)
-    path = report(plan, results, limit, args.out, (time.perf_counter() - start) / 60)
+    path = report(plan, results, limit, light, args.out, (time.perf_counter() - start) / 60)
     print(path.read_text())
     print(f"Wrote {path}, {args.out / 'benchmark.csv'} and the curves_<preset>.png beside them")
 

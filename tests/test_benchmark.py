@@ -136,3 +136,18 @@ def test_a_standing_is_won_by_the_verdicts_rule_within_three_percent_else_lost()
     assert demo.Score(0.986, 20.6).standing(best) == "within"  # the half point, 3 % slower
     assert demo.Score(0.99, 20.7).standing(best) == "lost"  # 3.5 % slower
     assert demo.Score(0.98, 19.0).standing(best) == "lost"  # a point less often
+
+
+def test_the_light_payload_table_splits_the_wind_scenarios_by_the_drawn_mass():
+    results = evaluation.evaluate({"zvd": "zvd", "ei2": "ei2"}, [benchmark.LIGHT_SUITE], 40, SEED)
+    lines = benchmark.light_table(results)
+    masses = results.get(benchmark.LIGHT_SUITE, "zvd").scenarios[:, benchmark.MASS_COLUMN]
+    # The tower crane's payloads: U(0.5 t, 10 t), every one drawn per scenario.
+    assert 500.0 <= masses.min() and masses.max() <= 10000.0 and np.unique(masses).size == masses.size
+    light = masses < benchmark.LIGHT_MASS
+    assert f"{int(light.sum())} with a payload below 2.5 t" in lines[0]
+    for name in ("zvd", "ei2"):
+        success = results.get(benchmark.LIGHT_SUITE, name).column("success_rate")
+        cells = next(line for line in lines if line.startswith(f"| {name} |")).split(" | ")[1:]
+        for cell, part in zip(cells, (success[light], success[~light], success), strict=True):
+            assert cell.startswith(f"{100 * part.mean():.1f} % [")
