@@ -82,8 +82,8 @@ class Entry:
         task = preset.get("controller", {}).get("task", {})
         shaper = task["residual"]["shaper"] if task.get("action_mode") == "residual" else None
         polar = demo.AGENTS["polar_crane"].suites
-        training = preset.get("training_suites")
-        trains_on_polar = set(training) <= set(polar) if training else preset["env"] == "polar_crane"
+        training = {suite for suite, _ in train.training_parts(preset)}
+        trains_on_polar = training <= set(polar) if training else preset["env"] == "polar_crane"
         if name not in judged and not trains_on_polar:
             raise ValueError(f"preset {name!r}: not a default agent, so judged on the polar crane's suites {polar}, but trains elsewhere")
         suites = judged.get(name, polar)

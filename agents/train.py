@@ -160,6 +160,19 @@ def check_preset(preset: dict[str, Any], source: str) -> None:
     for k, stage in enumerate(preset.get("curriculum", [])):
         if not isinstance(stage, dict) or set(stage) != {"timestep", "change"}:
             raise ValueError(f"{source}: curriculum[{k}] = {stage!r}, expected a table of 'timestep' and 'change'")
+    for k, part in enumerate(preset.get("training_suites", [])):
+        if not (isinstance(part, str) or (isinstance(part, dict) and "suite" in part and set(part) <= {"suite", "overrides"})):
+            raise ValueError(f"{source}: training_suites[{k}] = {part!r}, expected a suite's name or a table of 'suite' and 'overrides'")
+
+
+def training_parts(preset: dict[str, Any]) -> list[tuple[str, dict[str, Any]]]:
+    """The preset's ``training_suites`` as (suite, overrides of that part alone) pairs.
+
+    An entry is a suite's name, or a table of ``suite`` and training-only
+    ``overrides`` of that part (a part of the wind suite's scenarios with
+    light payloads, say); empty without ``training_suites``.
+    """
+    return [(part, {}) if isinstance(part, str) else (part["suite"], part.get("overrides", {})) for part in preset.get("training_suites", [])]
 
 
 def curriculum(preset: dict[str, Any], after: int) -> list[CurriculumCallback]:
@@ -390,19 +403,19 @@ def training_envs(preset: dict[str, Any], num_envs: int, seed: int) -> VecEnv:
 
     Every part gets the preset's scenario overrides (``env_overrides``,
     e.g. reward weights) and controller settings (``controller``) on top
-    of its own; part ``k`` is seeded ``seed + k * num_envs`` so that no two
-    envs share a stream.
+    of its suite's and its own (:func:`training_parts`); part ``k`` is
+    seeded ``seed + k * num_envs`` so that no two envs share a stream.
     """
     layers = [preset.get("env_overrides", {}), preset.get("controller", {})]
-    names = preset.get("training_suites")
-    if not names:
+    named = training_parts(preset)
+    if not named:
         return CraneVecEnv(num_envs, config=preset["env"], seed=seed, **merge_overrides(*layers))
     definitions = evaluation.suites()
-    sizes = [num_envs // len(names) + (k < num_envs % len(names)) for k in range(len(names))]
+    sizes = [num_envs // len(named) + (k < num_envs % len(named)) for k in range(len(named))]
     parts = []
-    for k, (name, size) in enumerate(zip(names, sizes, strict=True)):
+    for k, ((name, own), size) in enumerate(zip(named, sizes, strict=True)):
         suite = definitions[name]
-        overrides = merge_overrides(suite.get("overrides") or {}, *layers)
+        overrides = merge_overrides(suite.get("overrides") or {}, own, *layers)
         parts.append(CraneVecEnv(size, config=suite["config"], seed=seed + k * num_envs, **overrides))
     return SuiteMixture(parts)
 
