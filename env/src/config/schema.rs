@@ -138,15 +138,16 @@ pub struct AnemometerConfig {
     /// `false`.
     pub enabled: bool,
     /// Standard deviation of the noise on each horizontal component of a
-    /// reading [m/s]. Default `0.1`: a class-1 cup anemometer's accuracy
-    /// (IEC 61400-12-1 annex I) at the speeds cranes work in.
+    /// reading [m/s]. Default `0.1`: the ±0.1 m/s (plus a percent of the
+    /// reading) that cup anemometers are specified to at the speeds cranes
+    /// work in.
     pub noise: f64,
     /// Control periods between the wind and its reading. Default `1`.
     pub delay: usize,
     /// Time constant of the running mean [s] (a first-order filter of the
-    /// readings, started at the first one). Default `10.0`: a few gusts of
-    /// Kaimal's spectrum at 6 m/s and a 283.5 m length scale (`T = L/U`
-    /// = 47 s), and about the settling of a move.
+    /// readings, started at the first one). Default `10.0`: a few swing
+    /// periods, and short beside the slowest gusts (the wind suite's
+    /// `T = L / U` is 57 s at 6 m/s).
     pub averaging_time: f64,
 }
 
