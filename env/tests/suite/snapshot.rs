@@ -9,7 +9,9 @@ use rand_pcg::Pcg64;
 
 /// Residual actions (an embedded operator with plans and shaper filters),
 /// observation noise (the RNG stream moves every observation), a delay line,
-/// force drives, gusts and pushes (their streams and processes), and short
+/// force drives, gusts and pushes (their streams and processes), an
+/// anemometer (its stream, delay line and running mean), the error filter,
+/// and short
 /// episodes so that a few hundred steps cross several autoresets.
 fn stateful_config() -> ValidConfig {
     let overrides = r#"
@@ -19,6 +21,8 @@ fn stateful_config() -> ValidConfig {
         observation_noise = 0.01
         action_delay = 2
         residual = { shaper = "zvd", scale = 0.5 }
+        anemometer = { enabled = true, noise = 0.3, delay = 3, averaging_time = 4.0 }
+        error_filter = { enabled = true, time_constant = 2.0 }
         [disturbance.wind]
         mean_speed = { uniform = [4.0, 12.0] }
         spectrum = "kaimal"
@@ -204,5 +208,5 @@ fn bytes_that_are_not_a_snapshot_of_this_config_are_refused() {
     let mut privileged = stateful_config().into_inner();
     privileged.task.privileged = true;
     let message = refusal(privileged.validate().expect("valid config"), &snapshot);
-    assert!(message.contains("observations of 22 entries; expected a snapshot of this config's observations of 23 entries"), "{message}");
+    assert!(message.contains("observations of 28 entries; expected a snapshot of this config's observations of 29 entries"), "{message}");
 }
