@@ -172,7 +172,9 @@ def training_parts(preset: dict[str, Any]) -> list[tuple[str, dict[str, Any]]]:
     ``overrides`` of that part (a part of the wind suite's scenarios with
     light payloads, say); empty without ``training_suites``.
     """
-    return [(part, {}) if isinstance(part, str) else (part["suite"], part.get("overrides", {})) for part in preset.get("training_suites", [])]
+    return [
+        (part, {}) if isinstance(part, str) else (part["suite"], part.get("overrides", {})) for part in preset.get("training_suites", [])
+    ]
 
 
 def curriculum(preset: dict[str, Any], after: int) -> list[CurriculumCallback]:

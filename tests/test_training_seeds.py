@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from agents import train
 import cranegym
+from agents import train
 from cranegym import CraneVecEnv, evaluation, merge_overrides
 
 
@@ -41,7 +41,9 @@ def test_a_training_part_may_override_its_suite():
     base = train.TRAIN_SEED + 1000 * 3
     plain = CraneVecEnv(2, config=nominal["config"], seed=base, **merge_overrides(nominal.get("overrides") or {}, *layers)).reset()
     own = merge_overrides(nominal.get("overrides") or {}, short, *layers)
-    np.testing.assert_array_equal(observations, np.concatenate([plain, CraneVecEnv(2, config=nominal["config"], seed=base + 4, **own).reset()]))
+    np.testing.assert_array_equal(
+        observations, np.concatenate([plain, CraneVecEnv(2, config=nominal["config"], seed=base + 4, **own).reset()])
+    )
     # The rope-length entry (l / rope_max) of the overridden part's envs: 6-7 m.
     rope_max = cranegym.load_config("polar_crane")["crane"]["rope_max"]
     assert np.all((observations[2:, 4] * rope_max >= 6.0 - 1e-4) & (observations[2:, 4] * rope_max <= 7.0 + 1e-4))
