@@ -46,7 +46,8 @@ def test_a_training_part_may_override_its_suite():
     )
     # The rope-length entry (l / rope_max) of the overridden part's envs: 6-7 m.
     rope_max = cranegym.load_config("polar_crane")["crane"]["rope_max"]
-    assert np.all((observations[2:, 4] * rope_max >= 6.0 - 1e-4) & (observations[2:, 4] * rope_max <= 7.0 + 1e-4))
+    ropes = np.asarray(observations)[2:, 4] * rope_max
+    assert np.all((ropes >= 6.0 - 1e-4) & (ropes <= 7.0 + 1e-4))
     venv.close()
     with pytest.raises(ValueError, match=r"training_suites\[1\].*a suite's name or a table of 'suite' and 'overrides'"):
         train.check_preset(preset | {"training_suites": ["nominal", {"overrides": short}]}, "test")
