@@ -84,16 +84,19 @@ class Score:
         settle = outcome.column("settle_time")
         return cls(float(np.mean(outcome.column("success_rate"))), float(np.nanmean(settle)) if np.isfinite(settle).any() else float("inf"))
 
+    def as_often(self, other: Score) -> bool:
+        """Settled at least as often, within ``SUCCESS_MARGIN``."""
+        return self.success >= other.success - SUCCESS_MARGIN
+
     def beats(self, other: Score) -> bool:
         """The suite's win rule."""
-        as_often = self.success >= other.success - SUCCESS_MARGIN and self.settle < other.settle
-        return as_often or self.success >= other.success + SUCCESS_LEAD
+        return (self.as_often(other) and self.settle < other.settle) or self.success >= other.success + SUCCESS_LEAD
 
     def standing(self, other: Score) -> str:
         """``"won"`` by the suite's win rule, ``"within"`` reach (as often settled, at most ``SETTLE_WITHIN`` slower), else ``"lost"``."""
         if self.beats(other):
             return "won"
-        if self.success >= other.success - SUCCESS_MARGIN and self.settle <= other.settle * (1.0 + SETTLE_WITHIN):
+        if self.as_often(other) and self.settle <= other.settle * (1.0 + SETTLE_WITHIN):
             return "within"
         return "lost"
 

@@ -289,11 +289,9 @@ impl Disturbances {
     /// (no-op when it is off).
     #[inline]
     pub fn read_anemometer(&mut self, config: &AnemometerConfig) {
-        if self.anemometer.is_some() {
-            let reading = self.sample_wind(config);
-            if let Some(anemometer) = self.anemometer.as_mut() {
-                anemometer.read(reading);
-            }
+        if let Some(mut anemometer) = self.anemometer.take() {
+            anemometer.read(self.sample_wind(config));
+            self.anemometer = Some(anemometer);
         }
     }
 
