@@ -14,7 +14,7 @@ export PATH := $(abspath $(BIN)):$(PATH)
 # disk that CI shares.
 export PIP_NO_CACHE_DIR := 1
 
-.PHONY: all install dist docs docs-rust animation demo curves benchmark test test-rust lint-python test-python test-core bench bench-baseline bench-remote bench-plan bench-oracle bench-ray tune soak reproduce clean
+.PHONY: all install dist docs docs-rust animation demo curves benchmark test test-rust lint-python test-python test-core bench bench-baseline bench-remote bench-plan bench-base bench-oracle bench-ray tune soak reproduce clean
 
 all: demo
 
@@ -150,6 +150,11 @@ bench-remote: install
 # beside their budgets (results/benchmark/planning.md).
 bench-plan: install
 	$(PY) -m agents.bench.planning
+
+# What a residual base costs a training step: the ZV operator, the plan at
+# every reset and a pooled plan (results/benchmark/residual_base.md).
+bench-base: install
+	$(PY) -m agents.bench.residual_base
 
 # The Rust planner against its SciPy oracle on 200 nominal scenarios and
 # 20 robust length_error ones (results/benchmark/oracle.md; about 15 min).

@@ -411,15 +411,23 @@ def training_envs(preset: dict[str, Any], num_envs: int, seed: int) -> VecEnv:
     layers = [preset.get("env_overrides", {}), preset.get("controller", {})]
     named = training_parts(preset)
     if not named:
-        return CraneVecEnv(num_envs, config=preset["env"], seed=seed, **merge_overrides(*layers))
+        return CraneVecEnv(num_envs, config=preset["env"], seed=seed, **merge_overrides(*layers, pool_seed(seed)))
     definitions = evaluation.suites()
     sizes = [num_envs // len(named) + (k < num_envs % len(named)) for k in range(len(named))]
     parts = []
     for k, ((name, own), size) in enumerate(zip(named, sizes, strict=True)):
         suite = definitions[name]
-        overrides = merge_overrides(suite.get("overrides") or {}, own, *layers)
+        overrides = merge_overrides(suite.get("overrides") or {}, own, *layers, pool_seed(seed + k * num_envs))
         parts.append(CraneVecEnv(size, config=suite["config"], seed=seed + k * num_envs, **overrides))
     return SuiteMixture(parts)
+
+
+def pool_seed(seed: int) -> dict[str, Any]:
+    """The override that seeds a part's plan pool (``task.residual.plan_pool``) with the part's seed.
+
+    Without it every training seed would train on the same pooled scenarios.
+    """
+    return {"task": {"residual": {"plan_pool_seed": seed}}}
 
 
 def make_env(preset: dict[str, Any], num_envs: int, seed: int, training: bool) -> VecNormalize:

@@ -75,6 +75,27 @@ def test_policy_env_overrides_are_limited_to_controller_settings(tmp_path):
         evaluation.evaluate({"loose": str(path)}, ["nominal"], episodes=2)
 
 
+def test_a_zero_network_on_a_plan_base_is_the_plan(tmp_path):
+    # 27 inputs: the default 22 and the plan's five. On hoisting the plan is
+    # the time-varying one along the hoist, on length_error the plan of the
+    # told (wrong) rope; the zero correction plays either exactly.
+    residual: dict[str, object] = {"base": "time_optimal"}
+    controller = {"task": {"action_mode": "residual", "residual": residual}}
+    document = policy_document(env_overrides=controller)
+    document.update(observation_mean=[0.0] * 27, observation_var=[1.0] * 27)
+    document["layers"][0]["weight"] = [[0.0] * 27] * 2
+    path = tmp_path / "policy.json"
+    path.write_text(json.dumps(document))
+    results = evaluation.evaluate({"zero": str(path), "time_optimal": "time_optimal"}, ["hoisting", "length_error"], episodes=6, seed=4)
+    for suite in ("hoisting", "length_error"):
+        np.testing.assert_array_equal(results.get(suite, "zero").metrics, results.get(suite, "time_optimal").metrics)
+    # A pool is for training: the evaluation draws its own scenarios.
+    residual["plan_pool"] = 16
+    path.write_text(json.dumps(policy_document(env_overrides=controller)))
+    with pytest.raises(ValueError, match="task.residual.plan_pool"):
+        evaluation.evaluate({"pooled": str(path)}, ["nominal"], episodes=2)
+
+
 def test_selection_keeps_the_best_evaluated_policy(tmp_path):
     preset = train.load_preset("ppo")
     preset.update(num_envs=8, total_timesteps=6 * 1024)

@@ -446,7 +446,13 @@ def docstring_table(section: str) -> list[list[str]]:
 
 def test_the_docstring_observation_table_is_the_native_one():
     # Each row names its entries (``name``); its Num is their index, or a range of them.
-    options = {"privileged": True, "error_filter": {"enabled": True}, "anemometer": {"enabled": True}}
+    options = {
+        "privileged": True,
+        "action_mode": "residual",
+        "residual": {"base": "time_optimal"},
+        "error_filter": {"enabled": True},
+        "anemometer": {"enabled": True},
+    }
     batch = _native.Batch("polar_crane", overrides={"task": options})
     documented: dict[int, str] = {}
     for num, observation, *_ in docstring_table("Observation Space"):

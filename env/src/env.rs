@@ -9,18 +9,19 @@
 //! streams and the bookkeeping that resets need; the batch in [`crate::batch`] owns many of
 //! them and never touches the physics.
 
-use std::sync::Arc;
+use std::sync::{Arc, OnceLock};
 
 use nalgebra::Vector3;
-use rand::SeedableRng;
+use rand::{RngExt, SeedableRng};
 use rand_distr::{Distribution, StandardNormal};
 use rand_pcg::Pcg64;
 
 use crate::batch::snapshot::{EnvRecord, TaskRecord, task_text};
 use crate::config::{ActionAxes, ActionMode, EnvConfig};
 use crate::control::operator::Operator;
+use crate::control::plan::base::PlanBase;
 use crate::error::Fault;
-use crate::model::disturbance::{Disturbances, Disturbed, Period};
+use crate::model::disturbance::{Disturbances, Disturbed, Period, stream};
 use crate::model::drive::{DriveGains, DriveState, axis_output, shaped_rate};
 use crate::model::dynamics::hook::{BodyForces, HookState, Rigging};
 use crate::model::dynamics::{CraneState, KnownTrig, L, Vec5};
@@ -103,8 +104,12 @@ pub fn sample_episode(config: &EnvConfig, rng: &mut Pcg64) -> (Episode, EnvState
         payload_error: task::payload_error(&params, &crane, sling_trig.as_ref(), &episode.target, &trig),
         error_filter: [0.0; 2],
         operator: residual_operator(config, &episode, &crane),
+        plan: None,
         trig: KnownTrig::of(&crane, trig, rigging.as_ref().zip(sling_trig)),
     };
+    if config.task.action_mode == ActionMode::Residual {
+        state.plan = PlanBase::start(config, &episode, &state).map(Box::new);
+    }
     if config.task.error_filter.enabled {
         state.error_filter = task::fine_payload_error(config, &episode, &state);
     }
@@ -122,15 +127,19 @@ fn residual_operator(config: &EnvConfig, episode: &Episode, crane: &CraneState) 
     Some(Box::new(operator))
 }
 
-/// The speed references of a residual step: the operator's command plus
-/// `scale` times the (clipped) correction, clipped to `[−1, 1]`. The
-/// operator's command passes through `f32` as a controller's action does,
-/// so that a zero correction reproduces the operator bit for bit.
+/// The speed references of a residual step: the base's command (the plan's,
+/// else the operator's) plus `scale` times the (clipped) correction,
+/// clipped to `[−1, 1]`. The base's command passes through `f32` as a
+/// controller's action does, so that a zero correction reproduces the base
+/// bit for bit.
 fn add_residual(config: &EnvConfig, episode: &Episode, state: &mut EnvState, correction: &mut [f64; 3]) {
-    let Some(operator) = state.operator.as_mut() else { return };
     let axes = config.task.axes.count();
     let mut command = [0.0f32; 3];
-    operator.command(config, episode, &state.crane, &mut command[..axes]);
+    match (state.plan.as_mut(), state.operator.as_mut()) {
+        (Some(plan), _) => plan.command(&mut command[..axes]),
+        (None, Some(operator)) => operator.command(config, episode, &state.crane, &mut command[..axes]),
+        (None, None) => return,
+    }
     let scale = config.task.residual.scale;
     for (slot, base) in correction.iter_mut().zip(command).take(axes) {
         *slot = (f64::from(base) + scale * *slot).clamp(-1.0, 1.0);
@@ -378,26 +387,57 @@ fn steps_left(config: &EnvConfig, state: &EnvState) -> f64 {
     task::episode_steps(config) - f64::from(state.steps)
 }
 
+/// Where the scenarios of a plan pool (`task.residual.plan_pool`) draw from:
+/// scenario `j` of pool seed `s` is the stream of seed `s` advanced by this
+/// and `j · 2⁶⁴`, apart from every env's own stream and its disturbances'.
+pub const PLAN_POOL_STREAM_JUMP: u128 = 1 << 98;
+
 /// A config as the envs drawn from it hold it: shared, with its observation
 /// scales derived once for all of them (a copy in each env was a quarter
-/// of its size, and a batch's envs pass through the caches every step).
+/// of its size, and a batch's envs pass through the caches every step),
+/// and its plan pool.
 #[derive(Debug, Clone)]
 pub(crate) struct SharedConfig {
     config: Arc<EnvConfig>,
     scales: Arc<ObservationScales>,
+    pool: Option<Arc<ScenarioPool>>,
 }
 
 impl SharedConfig {
-    /// `config` with its scales.
+    /// `config` with its scales and an empty pool.
     pub(crate) fn new(config: Arc<EnvConfig>) -> Self {
         let scales = Arc::new(ObservationScales::new(&config));
-        Self { config, scales }
+        let size = config.task.residual.plan_pool;
+        let pool = (size > 0).then(|| Arc::new(ScenarioPool { slots: (0..size).map(|_| OnceLock::new()).collect() }));
+        Self { config, scales, pool }
     }
 
     /// The config.
     pub(crate) fn config(&self) -> &Arc<EnvConfig> {
         &self.config
     }
+
+    /// The next episode of an env drawing from `rng`: a fresh one, or with
+    /// a pool one of its scenarios, drawn and planned the first time an env
+    /// of the config picks it. Each scenario is a function of the config
+    /// and its index alone, so the envs' draws do not depend on which of
+    /// them, on which thread, planned it first.
+    fn draw(&self, rng: &mut Pcg64) -> (Episode, EnvState) {
+        let config = &self.config;
+        let Some(pool) = &self.pool else { return sample_episode(config, rng) };
+        let j = rng.random_range(0..pool.slots.len());
+        let (episode, state) = pool.slots[j].get_or_init(|| {
+            let seed = config.task.residual.plan_pool_seed;
+            sample_episode(config, &mut stream(seed, PLAN_POOL_STREAM_JUMP + ((j as u128) << 64)))
+        });
+        (*episode, state.clone())
+    }
+}
+
+/// A training config's scenarios, each planned once (`task.residual.plan_pool`).
+#[derive(Debug)]
+struct ScenarioPool {
+    slots: Vec<OnceLock<(Episode, EnvState)>>,
 }
 
 /// One environment with its own RNG stream.
@@ -427,7 +467,7 @@ impl CraneEnv {
     pub(crate) fn sharing(shared: SharedConfig, seed: u64) -> Self {
         let config = &shared.config;
         let mut rng = Pcg64::seed_from_u64(seed);
-        let (episode, state) = sample_episode(config, &mut rng);
+        let (episode, state) = shared.draw(&mut rng);
         let mut disturbances = Disturbances::new(seed);
         disturbances.start_episode(&config.disturbance, config.sim.dt);
         disturbances.start_anemometer(&config.task.anemometer, config.sim.dt);
@@ -468,7 +508,7 @@ impl CraneEnv {
         let config = &self.shared.config;
         self.disturbances.start_episode(&config.disturbance, config.sim.dt);
         self.disturbances.start_anemometer(&config.task.anemometer, config.sim.dt);
-        let (episode, state) = sample_episode(config, &mut self.rng);
+        let (episode, state) = self.shared.draw(&mut self.rng);
         self.episode = episode;
         self.state = state;
     }
@@ -498,7 +538,7 @@ impl CraneEnv {
 
     /// Writes the current observation (with the configured noise).
     pub fn observe(&mut self, out: &mut [f32]) {
-        let SharedConfig { config, scales } = &self.shared;
+        let SharedConfig { config, scales, .. } = &self.shared;
         task::observe(config, scales, &self.episode, &self.state, self.disturbances.anemometer(), out);
         let noise = config.task.observation_noise;
         if noise > 0.0 {

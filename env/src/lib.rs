@@ -42,17 +42,19 @@ pub use batch::{
 };
 pub use config::dist::Dist;
 pub use config::{
-    ActionAxes, ActionMode, AnemometerConfig, DEFAULT_PRESET, DEFAULT_SUBSTEPS, EnvConfig, ErrorFilterConfig, PRESETS, ResidualConfig,
-    RewardConfig, SimConfig, StartConfig, TASK_SECTIONS, TargetConfig, TaskConfig, ValidConfig, merge_overrides, preset_names, preset_text,
+    ActionAxes, ActionMode, AnemometerConfig, DEFAULT_PRESET, DEFAULT_SUBSTEPS, EnvConfig, ErrorFilterConfig, PRESETS, ResidualBase,
+    ResidualConfig, RewardConfig, SimConfig, StartConfig, TASK_SECTIONS, TargetConfig, TaskConfig, ValidConfig, merge_overrides,
+    preset_names, preset_text,
 };
 pub use config::{DisturbanceConfig, PushConfig, Spectrum, WindConfig};
 pub use control::mpc::Mpc;
 pub use control::operator::Operator;
 pub use control::plan::TimeOptimal;
+pub use control::plan::base::PlanBase;
 pub use control::playback::Playback;
 pub use control::policy::Mlp;
 pub use control::{Controller, ControllerReport, Lqr, LqrGains, PolicyController};
-pub use env::{CraneEnv, Transition, sample_episode, step, step_disturbed};
+pub use env::{CraneEnv, PLAN_POOL_STREAM_JUMP, Transition, sample_episode, step, step_disturbed};
 pub use error::{CraneError, Fault, Result};
 pub use evaluation::{Evaluation, TRACE_FIELDS};
 pub use model::drive::{DriveGains, DriveState};

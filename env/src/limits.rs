@@ -58,6 +58,11 @@ pub const MAX_PLAN_PERIODS: usize = 4000;
 /// swing, so a longer hold adds no condition.
 pub const MAX_PLAN_HOLD: usize = 200;
 
+/// Most scenarios of a plan pool (`task.residual.plan_pool`): 65 536
+/// plans of about 20 ms each are 20 minutes of planning and a few hundred
+/// MB of tables, more than any training here draws distinct scenarios.
+pub const MAX_PLAN_POOL: usize = 1 << 16;
+
 /// Most rows kept by the traces of one evaluation: 2^24 rows of 11 `f64`,
 /// 1.5 GB (the default keeps one trace of at most 600 rows).
 pub const MAX_TRACE_ROWS: usize = 1 << 24;

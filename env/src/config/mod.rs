@@ -33,6 +33,6 @@ mod validate;
 pub use load::{PRESETS, TASK_SECTIONS, merge_overrides, preset_names, preset_text};
 pub use schema::{
     ActionAxes, ActionMode, AnemometerConfig, DEFAULT_PRESET, DEFAULT_SUBSTEPS, DisturbanceConfig, EnvConfig, ErrorFilterConfig,
-    PushConfig, ResidualConfig, RewardConfig, SimConfig, Spectrum, StartConfig, TargetConfig, TaskConfig, WindConfig,
+    PushConfig, ResidualBase, ResidualConfig, RewardConfig, SimConfig, Spectrum, StartConfig, TargetConfig, TaskConfig, WindConfig,
 };
 pub use validate::ValidConfig;

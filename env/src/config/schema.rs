@@ -89,23 +89,49 @@ pub enum ActionMode {
     Residual,
 }
 
-/// The shaped operator under a residual agent (`action_mode = "residual"`).
+/// The command a residual action corrects (`docs/task.md`, "Residual
+/// actions").
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ResidualBase {
+    /// The operator's trapezoid after `residual.shaper`.
+    Operator,
+    /// The minimum-time plan at the told rope (the `time_optimal`
+    /// controller's table), planned when the episode starts; where the
+    /// scenario has no plan, the shaped operator.
+    TimeOptimal,
+    /// The robust plan over the band around the told rope
+    /// (`time_optimal_robust`), with the same fallback.
+    TimeOptimalRobust,
+}
+
+/// The base command under a residual agent (`action_mode = "residual"`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct ResidualConfig {
+    /// What the action corrects. Default [`ResidualBase::Operator`].
+    pub base: ResidualBase,
     /// Input shaper of the operator's trapezoid: `"zv"`, `"zvd"`, `"zvdd"`,
     /// `"ei"`, `"ei2"`, one of them with `"_2mode"` (shaping both modes of a
-    /// hook block), or `"unshaped"`. Default `"zv"`.
+    /// hook block), or `"unshaped"`. Default `"zv"`. Also the fallback of a
+    /// plan base.
     pub shaper: String,
     /// Largest correction as a fraction of each drive's `max_speed`: action
     /// `a` adds `scale · a`. Default `1.0` (the agent can command any
     /// speed).
     pub scale: f64,
+    /// Training only: with a plan base, the number of scenarios the episodes
+    /// are drawn from, each planned once and shared by the envs of a config
+    /// (`docs/task.md`, "Plan pool"); `0` draws and plans every episode
+    /// afresh. At most [`crate::limits::MAX_PLAN_POOL`]. Default `0`.
+    pub plan_pool: usize,
+    /// Seed of the pool's scenarios. Default `0`.
+    pub plan_pool_seed: u64,
 }
 
 impl Default for ResidualConfig {
     fn default() -> Self {
-        Self { shaper: "zv".to_owned(), scale: 1.0 }
+        Self { base: ResidualBase::Operator, shaper: "zv".to_owned(), scale: 1.0, plan_pool: 0, plan_pool_seed: 0 }
     }
 }
 

@@ -5,11 +5,11 @@
 
 use crate::config::dist::Dist;
 use crate::error::{CraneError, Result};
-use crate::limits::{MAX_EPISODE_STEPS, validate_resolution, validate_step};
+use crate::limits::{MAX_EPISODE_STEPS, MAX_PLAN_POOL, validate_resolution, validate_step};
 use crate::model::dynamics::BETA_LIMIT;
 use crate::model::params::{Axis, CraneParams, DriveKind};
 
-use super::{EnvConfig, Spectrum};
+use super::{ActionAxes, EnvConfig, ResidualBase, Spectrum};
 
 /// An [`EnvConfig`] that passed [`EnvConfig::validate`]; only `validate`
 /// makes one ([`EnvConfig::load`] and [`EnvConfig::from_toml_str`] return
@@ -211,6 +211,16 @@ impl EnvConfig {
         }
         if t.anemometer.delay > 100 {
             return Err(CraneError::invalid("task.anemometer.delay", t.anemometer.delay, "at most 100 control periods"));
+        }
+        if t.residual.plan_pool > MAX_PLAN_POOL {
+            return Err(CraneError::invalid("task.residual.plan_pool", t.residual.plan_pool, format!("at most {MAX_PLAN_POOL} scenarios")));
+        }
+        if t.residual.base != ResidualBase::Operator && t.axes != ActionAxes::SlewTrolley {
+            return Err(CraneError::invalid(
+                "task.residual.base",
+                format!("{:?}", t.residual.base),
+                "the operator with task.axes = \"all\" (the plans command the slew and the trolley)",
+            ));
         }
         if !(1..=100).contains(&t.action_repeat) {
             return Err(CraneError::invalid("task.action_repeat", t.action_repeat, "1 to 100 control periods"));

@@ -168,6 +168,13 @@ impl Evaluation {
                 format!("at most {MAX_TRACE_ROWS} trace rows in all ({trace_rows} per traced episode of this config)"),
             ));
         }
+        if config.task.residual.plan_pool > 0 {
+            return Err(CraneError::invalid(
+                "task.residual.plan_pool",
+                config.task.residual.plan_pool,
+                "0: a pool is for training, and an evaluation draws scenario i from seed + i",
+            ));
+        }
         let shared = SharedConfig::new(Arc::new(config.into_inner()));
         let mut runs = try_vec("episodes", episodes)?;
         for i in 0..episodes {

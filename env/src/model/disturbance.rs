@@ -88,7 +88,7 @@ pub fn target_spectrum(spectrum: Spectrum, f: f64, mean_speed: f64, intensity: f
 }
 
 /// The stream of the env seeded `seed`, advanced by `jump` draws.
-fn stream(seed: u64, jump: u128) -> Pcg64 {
+pub(crate) fn stream(seed: u64, jump: u128) -> Pcg64 {
     let mut rng = Pcg64::seed_from_u64(seed);
     rng.advance(jump);
     rng

@@ -28,6 +28,7 @@
 //! | next | `time_left` | `1 − steps / episode_steps` (`episode_steps = time_limit / dt`) |
 //! | next, if `privileged` | `mass_ratio` | `m2 / (m1 + m2)` |
 //! | next 4, with rigging | `payload_swing_radial`, `payload_swing_tangential`, `payload_swing_radial_rate`, `payload_swing_tangential_rate` | the payload's `α2, β2` and their rates, scaled as entries 9–12 |
+//! | next 5, with a plan base (`residual.base`) | `plan_time_left`, `plan_position_error_slew`, `plan_position_error_trolley`, `plan_swing_error_slew`, `plan_swing_error_trolley` | the planned horizon's time left `/ time_limit`; the planned minus the measured position along each axis (the slew as an arc), `tanh(·/fine_scale)`, and hook or payload swing, `/ swing_limit` (zero where the scenario has no plan) |
 //! | next 2, with `error_filter.enabled` | `filtered_payload_error_radial`, `filtered_payload_error_tangential` | entries 17 and 18 low-passed with time constant `error_filter.time_constant` |
 //! | last 4, with `anemometer.enabled` | `wind_radial`, `wind_tangential`, `wind_mean_radial`, `wind_mean_tangential` | the anemometer's reading and its running mean along `e_r`, `e_t`, `/ wind_scale` |
 //!
@@ -102,7 +103,8 @@ use std::f64::consts::PI;
 
 use nalgebra::Vector3;
 
-use crate::config::{EnvConfig, Spectrum};
+use crate::config::{ActionMode, EnvConfig, ResidualBase, Spectrum};
+use crate::control::plan::base::PLAN_NAMES;
 use crate::model::disturbance::{AnemometerReading, drag_forces, to_bridge};
 use crate::model::dynamics::hook::{HookTrig, Rigging};
 use crate::model::dynamics::{ALPHA, BETA, CraneState, L, PHI, R, SwingTrig, wrap_angle};
@@ -278,6 +280,9 @@ pub fn observation_names(config: &EnvConfig) -> Vec<String> {
     if has_rigging(config) {
         names.extend(payload::NAMES.iter().map(|name| (*name).to_owned()));
     }
+    if has_plan_base(config) {
+        names.extend(PLAN_NAMES.iter().map(|name| (*name).to_owned()));
+    }
     if config.task.error_filter.enabled {
         names.extend(ERROR_FILTER_NAMES.iter().map(|name| (*name).to_owned()));
     }
@@ -285,6 +290,11 @@ pub fn observation_names(config: &EnvConfig) -> Vec<String> {
         names.extend(ANEMOMETER_NAMES.iter().map(|name| (*name).to_owned()));
     }
     names
+}
+
+/// Whether a residual env's base is a plan, whose entries it observes.
+fn has_plan_base(config: &EnvConfig) -> bool {
+    config.task.action_mode == ActionMode::Residual && config.task.residual.base != ResidualBase::Operator
 }
 
 /// The error filter's observation entries, with `task.error_filter.enabled`.
@@ -301,6 +311,7 @@ pub fn observation_size(config: &EnvConfig) -> usize {
         + 1
         + usize::from(t.privileged)
         + if has_rigging(config) { payload::LEN } else { 0 }
+        + if has_plan_base(config) { PLAN_NAMES.len() } else { 0 }
         + if t.error_filter.enabled { ERROR_FILTER_NAMES.len() } else { 0 }
         + if t.anemometer.enabled { ANEMOMETER_NAMES.len() } else { 0 }
 }
@@ -577,6 +588,15 @@ pub(crate) fn observe(
     if let Some(inverse) = &scales.payload {
         payload::write(&reading, inverse, &mut rest[next..]);
         next += payload::LEN;
+    }
+    if has_plan_base(config) {
+        // Without a plan (the operator standing in) the entries stay zero.
+        let slots = &mut rest[next..next + PLAN_NAMES.len()];
+        match &state.plan {
+            Some(plan) => plan.observe(config, state, slots),
+            None => slots.fill(0.0),
+        }
+        next += PLAN_NAMES.len();
     }
     if t.error_filter.enabled {
         for (slot, value) in rest[next..].iter_mut().zip(state.error_filter) {

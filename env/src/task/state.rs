@@ -6,6 +6,7 @@
 use serde::{Deserialize, Serialize};
 
 use crate::control::operator::Operator;
+use crate::control::plan::base::PlanBase;
 use crate::model::drive::DriveState;
 use crate::model::dynamics::hook::Rigging;
 use crate::model::dynamics::{CraneState, KnownTrig};
@@ -48,6 +49,10 @@ pub struct EnvState {
     /// episodes have one, and held inline its 272 bytes were a fifth of
     /// every env of a batch, residual or not.
     pub operator: Option<Box<Operator>>,
+    /// The plan a residual action corrects (`task.residual.base` a plan and
+    /// the scenario planned; `None` otherwise, the operator then the base).
+    #[serde(default)]
+    pub plan: Option<Box<PlanBase>>,
     /// The swing trigonometry of `crane` as the last step scored it, for
     /// the next step's first RK4 stage (not serialised: a restored state
     /// computes its own).

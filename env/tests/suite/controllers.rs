@@ -1,11 +1,16 @@
-//! Residual actions, the rope-length estimate and the LQR controller.
+//! Residual actions on the operator and on plans, plan pools, the
+//! rope-length estimate and the LQR controller.
 
 use std::sync::Arc;
 
 use cranegym_env::Dist;
 use cranegym_env::physics::{ALPHA, R};
+use cranegym_env::planning::PlanKind;
 use cranegym_env::shaping::ShaperKind;
-use cranegym_env::{ActionMode, Cause, Controller, CraneEnv, EnvConfig, Lqr, LqrGains, Operator, observation_names, observation_size};
+use cranegym_env::{
+    ActionMode, Cause, Controller, CraneEnv, EnvConfig, Evaluation, Lqr, LqrGains, Operator, ResidualBase, TimeOptimal, observation_names,
+    observation_size,
+};
 
 fn residual_config(shaper: &str) -> EnvConfig {
     let mut config = EnvConfig::default();
@@ -210,4 +215,120 @@ fn the_lqr_feeds_back_the_payload_swing_below_a_hook_block_and_nothing_without_o
             assert!((got - expected).abs() < 1e-6, "axis {axis}: {got} vs {expected}");
         }
     }
+}
+
+fn plan_base_config(base: ResidualBase) -> EnvConfig {
+    let mut config = residual_config("zv");
+    config.task.residual.base = base;
+    config
+}
+
+#[test]
+fn a_zero_residual_reproduces_the_plan_bit_for_bit() {
+    for (base, kind) in [(ResidualBase::TimeOptimal, PlanKind::Nominal), (ResidualBase::TimeOptimalRobust, PlanKind::Robust)] {
+        let residual = Arc::new(plan_base_config(base));
+        let speed = Arc::new(EnvConfig::default());
+        for seed in 0..4 {
+            let mut planner = TimeOptimal::new(&speed, kind).expect("planner");
+            let mut played = CraneEnv::new(speed.clone(), seed);
+            planner.reset(&played);
+            assert_eq!(planner.report().expect("a report").fallback, None, "{base:?}, seed {seed}: no plan");
+            let (expected, _, expected_cause) = run(&mut played, |env, obs, action| planner.act(env, obs, action));
+            let mut corrected = CraneEnv::new(residual.clone(), seed);
+            assert!(corrected.state().plan.is_some(), "{base:?}, seed {seed}: the base did not plan");
+            let (states, _, cause) = run(&mut corrected, |_, _, action| action.fill(0.0));
+            assert_eq!(cause, Cause::Success, "{base:?}, seed {seed}");
+            assert_eq!(cause, expected_cause, "{base:?}, seed {seed}");
+            assert!(states == expected, "{base:?}, seed {seed}: the trajectories differ");
+        }
+    }
+}
+
+#[test]
+fn the_plan_entries_follow_the_planned_horizon_and_trajectory() {
+    // Under a zero residual the crane follows its plan: the time left falls
+    // by dt / time_limit a period through zero at the horizon, and the
+    // nonlinear crane stays within half the position and swing tolerances
+    // of the trajectory the linear model planned.
+    let config = Arc::new(plan_base_config(ResidualBase::TimeOptimal));
+    let names = observation_names(&config);
+    let at = |name: &str| names.iter().position(|n| n == name).expect(name);
+    let (time_left, positions, swings) = (
+        at("plan_time_left"),
+        [at("plan_position_error_slew"), at("plan_position_error_trolley")],
+        [at("plan_swing_error_slew"), at("plan_swing_error_trolley")],
+    );
+    let (dt, limit, fine, swing_limit) = (config.sim.dt, config.task.time_limit, config.task.fine_scale, config.task.swing_limit);
+    for seed in 0..4 {
+        let mut env = CraneEnv::new(config.clone(), seed);
+        let (_, observations, cause) = run(&mut env, |_, _, action| action.fill(0.0));
+        assert_eq!(cause, Cause::Success);
+        let first = f64::from(observations[0][time_left]);
+        assert!(first > 10.0 * dt / limit, "seed {seed}: the plan's horizon is {first} of the time limit");
+        for (k, observation) in observations.iter().enumerate() {
+            let expected = (first - k as f64 * dt / limit).clamp(-1.0, 1.0);
+            assert!((f64::from(observation[time_left]) - expected).abs() < 1e-6, "seed {seed}, period {k}");
+            for &i in &positions {
+                let metres = f64::from(observation[i]).atanh() * fine;
+                assert!(
+                    metres.abs() < 0.5 * config.task.position_tolerance,
+                    "seed {seed}, period {k}: {metres} m off the planned position"
+                );
+            }
+            for &i in &swings {
+                let radians = f64::from(observation[i]) * swing_limit;
+                assert!(radians.abs() < 0.5 * config.task.swing_tolerance, "seed {seed}, period {k}: {radians} rad off the planned swing");
+            }
+        }
+    }
+}
+
+#[test]
+fn a_plan_pool_draws_the_same_scenarios_whichever_env_plans_them() {
+    // With one scenario in the pool every env starts every episode on it,
+    // planned once: the pool's stream, not the envs' seeds, draws it.
+    let mut config = plan_base_config(ResidualBase::TimeOptimal);
+    config.task.residual.plan_pool = 1;
+    config.task.residual.plan_pool_seed = 9;
+    let config = Arc::new(config);
+    let mut a = CraneEnv::new(config.clone(), 1);
+    let mut b = CraneEnv::new(config.clone(), 2);
+    let first = *a.episode();
+    assert_eq!(*b.episode(), first);
+    assert!(a.state().plan.is_some());
+    a.reset(None);
+    b.reset(Some(77));
+    assert_eq!((*a.episode(), *b.episode()), (first, first));
+    assert!(a.state() == b.state(), "the pooled start states differ");
+    // A larger pool spreads the envs over its scenarios, and another seed
+    // draws other ones.
+    let mut larger = (*config).clone();
+    larger.task.residual.plan_pool = 64;
+    let larger = Arc::new(larger);
+    let mut env = CraneEnv::new(larger.clone(), 3);
+    let mut episodes = vec![*env.episode()];
+    for _ in 0..20 {
+        env.reset(None);
+        episodes.push(*env.episode());
+    }
+    let distinct = episodes.iter().filter(|e| e.target != first.target).count();
+    assert!(distinct > 10, "{distinct} of 21 episodes differ from the first pool's");
+    let mut reseeded = (*larger).clone();
+    reseeded.task.residual.plan_pool_seed = 10;
+    assert_ne!(*CraneEnv::new(Arc::new(reseeded), 3).episode(), episodes[0]);
+}
+
+#[test]
+fn plan_bases_and_pools_are_checked_by_name() {
+    let load = |text: &str| EnvConfig::load("polar_crane", Some(text.parse().expect("toml"))).map(|_| ()).expect_err(text).to_string();
+    let text = load("[task]\naxes = \"all\"\n[task.residual]\nbase = \"time_optimal\"");
+    assert!(text.contains("task.residual.base") && text.contains("slew and the trolley"), "{text}");
+    let text = load("[task.residual]\nplan_pool = 100000");
+    assert!(text.contains("task.residual.plan_pool") && text.contains("100000") && text.contains("65536"), "{text}");
+    let text = load("[task.residual]\nbase = \"lqr\"");
+    assert!(text.contains("base") && text.contains("time_optimal"), "{text}");
+    let mut config = plan_base_config(ResidualBase::TimeOptimal);
+    config.task.residual.plan_pool = 8;
+    let error = Evaluation::new(config.validate().expect("valid"), 4, 0, Some(1), 0).expect_err("a pooled evaluation");
+    assert!(error.to_string().contains("task.residual.plan_pool"), "{error}");
 }

@@ -46,7 +46,8 @@ class CraneEnv(gym.Env[np.ndarray, np.ndarray]):
     (acceleration references with ``task={"action_mode": "acceleration"}``;
     corrections added to a shaped operator's speed references with
     ``task={"action_mode": "residual", "residual": {"shaper": "zv",
-    "scale": 1.0}}``, where a zero action reproduces the shaped operator
+    "scale": 1.0}}``, or to the minimum-time plan's with
+    ``"base": "time_optimal"``, where a zero action reproduces the base
     exactly).
     Values outside ``[-1, 1]`` are clipped; NaN or infinite values raise
     :class:`cranegym.NonFiniteError`.
@@ -88,14 +89,17 @@ class CraneEnv(gym.Env[np.ndarray, np.ndarray]):
     | 19-20 | ``previous_action_slew``, ``previous_action_trolley`` | last speed references / top speed (3 axes: 3) |
     | 21 | ``time_left`` | ``1 - steps / (time_limit / dt)`` |
     | 22 | ``mass_ratio`` (option ``privileged``) | ``m2 / (m1 + m2)`` |
-    | 23 | ``filtered_payload_error_radial`` (option ``error_filter``) | entry 17 through a first-order lag |
-    | 24 | ``filtered_payload_error_tangential`` (option ``error_filter``) | entry 18 likewise |
-    | 25-26 | ``wind_radial``, ``wind_tangential`` (option ``anemometer``) | the wind reading along, across the bridge ``/ wind_scale`` |
-    | 27-28 | ``wind_mean_radial``, ``wind_mean_tangential`` (option ``anemometer``) | its running mean, likewise |
+    | 23 | ``plan_time_left`` (option ``residual.base``, a plan) | the planned horizon's time left ``/ time_limit`` |
+    | 24-25 | ``plan_position_error_slew``, ``plan_position_error_trolley`` (likewise) | ``tanh((planned - measured) / fine_scale)`` |
+    | 26-27 | ``plan_swing_error_slew``, ``plan_swing_error_trolley`` (likewise) | planned minus measured swing ``/ swing_limit`` |
+    | 28 | ``filtered_payload_error_radial`` (option ``error_filter``) | entry 17 through a first-order lag |
+    | 29 | ``filtered_payload_error_tangential`` (option ``error_filter``) | entry 18 likewise |
+    | 30-31 | ``wind_radial``, ``wind_tangential`` (option ``anemometer``) | the wind reading along, across the bridge ``/ wind_scale`` |
+    | 32-33 | ``wind_mean_radial``, ``wind_mean_tangential`` (option ``anemometer``) | its running mean, likewise |
 
     The numbers are those with every option on; an option that is off
     leaves its entries out and moves the later ones up. In residual mode
-    the previous action (19-20) is the operator's speed
+    the previous action (19-20) is the base's speed
     reference plus the correction. Swing angles are in the bridge frame.
     ``e`` is the episode's rope-length estimate error
     (``task.rope_estimate_error``, 0 by default; the ``length_error`` suite

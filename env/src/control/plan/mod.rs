@@ -15,6 +15,7 @@
 //! solved again until it holds on the nonlinear model. The robust plan
 //! imposes the end conditions at the told rope and across a band around it.
 
+pub(crate) mod base;
 pub(crate) mod lp;
 pub(crate) mod plant;
 
@@ -157,7 +158,37 @@ pub fn plan(env: &CraneEnv, kind: PlanKind) -> Result<Plan, PlanFailure> {
 /// Plans `episode` of `config` from `state`.
 pub fn plan_from(config: &EnvConfig, episode: &Episode, state: &EnvState, kind: PlanKind) -> Result<Plan, PlanFailure> {
     check_plannable(config)?;
+    plan_scenario(config, episode, state, &Scenario::new(config, episode, state, kind))
+}
+
+/// [`plan_from`] with the linear model's planned trajectory: at the start
+/// and after every period of the table and the hold after it, each axis'
+/// position along the axis [m] and swing `θ1` [rad], as
+/// `[x_slew, θ_slew, x_trolley, θ_trolley]`.
+pub(crate) fn plan_with_path(
+    config: &EnvConfig,
+    episode: &Episode,
+    state: &EnvState,
+    kind: PlanKind,
+) -> Result<(Plan, PlannedPath), PlanFailure> {
+    check_plannable(config)?;
     let scenario = Scenario::new(config, episode, state, kind);
+    let plan = plan_scenario(config, episode, state, &scenario)?;
+    let path = PlannedPath { points: scenario.path(&plan), arc: scenario.axes.arc, start: scenario.axes.start };
+    Ok((plan, path))
+}
+
+/// A plan's trajectory in the axes' coordinates ([`plan_with_path`]).
+pub(crate) struct PlannedPath {
+    /// `[x_slew, θ_slew, x_trolley, θ_trolley]` at the start and after every period.
+    pub points: Vec<[f32; 4]>,
+    /// The slew's arc radius [m].
+    pub arc: f64,
+    /// The slew angle [rad] and trolley radius [m] the positions count from.
+    pub start: [f64; 2],
+}
+
+fn plan_scenario(config: &EnvConfig, episode: &Episode, state: &EnvState, scenario: &Scenario) -> Result<Plan, PlanFailure> {
     if !scenario.needs_correction(config) {
         return scenario.solve(&[vec![], vec![]], None);
     }
@@ -184,9 +215,10 @@ pub fn plan_from(config: &EnvConfig, episode: &Episode, state: &EnvState, kind: 
     best.ok_or(PlanFailure::HorizonCap { axis: "slew", cap: scenario.cap })
 }
 
-/// Refuses what the planner does not model.
+/// Refuses what the planner does not model: it plans speed references,
+/// which a speed-mode controller plays and a residual env's base commands.
 pub(crate) fn check_plannable(config: &EnvConfig) -> Result<(), PlanFailure> {
-    if config.task.action_mode != ActionMode::Speed {
+    if config.task.action_mode == ActionMode::Acceleration {
         return Err(PlanFailure::Unsupported {
             field: "task.action_mode",
             value: format!("{:?}", config.task.action_mode).to_lowercase(),
@@ -425,7 +457,8 @@ impl Scenario {
     /// until the episode ends: whether it succeeded, and each axis' offsets
     /// `s_{k+1} − (A s_k + B u_k)` of the linear model along the trajectory.
     fn simulate(&self, config: &EnvConfig, episode: &Episode, state: &EnvState, plan: &Plan) -> (bool, [Vec<DVector<f64>>; 2]) {
-        let mut state = state.clone();
+        // Without a base a residual env steps the references as they are.
+        let mut state = EnvState { operator: None, plan: None, ..state.clone() };
         let mut trajectory = vec![self.axes.measure(&state)];
         let mut inputs = vec![];
         let success = loop {
@@ -449,6 +482,31 @@ impl Scenario {
                 .collect()
         });
         (success, offsets)
+    }
+}
+
+impl Scenario {
+    /// The linear model's trajectory under `plan` (see [`plan_with_path`]),
+    /// with the offsets it was solved with: the start, then the state after
+    /// each period.
+    fn path(&self, plan: &Plan) -> Vec<[f32; 4]> {
+        let rows = plan.table.len() / 2;
+        let periods = rows + self.hold;
+        let mut path = vec![[0.0f32; 4]; periods + 1];
+        for (i, plant) in self.plants.iter().enumerate() {
+            let steps = &self.models(i, periods, &plan.offsets[i])[0].steps;
+            let swing = plant.swing();
+            let mut s = plant.start.clone();
+            path[0][2 * i] = s[0] as f32;
+            path[0][2 * i + 1] = s[swing] as f32;
+            for (k, (a, b, offset)) in steps.iter().enumerate().take(periods) {
+                let u = plan.table.get(2 * k + i).map_or(0.0, |&r| f64::from(r)) * plant.max_speed;
+                s = a * &s + b * u + offset;
+                path[k + 1][2 * i] = s[0] as f32;
+                path[k + 1][2 * i + 1] = s[swing] as f32;
+            }
+        }
+        path
     }
 }
 
