@@ -117,9 +117,8 @@ def verdict(results: evaluation.Results, agent: str = AGENT) -> tuple[list[str],
         best = best_classical(results, suite)
         ours, theirs = Score.of(results, suite, agent), Score.of(results, suite, best)
         won += ours.beats(theirs)
-        lines.append(
-            f"- {suite}: {agent} {ours}; best classical {best} {theirs} — {'the agent wins' if ours.beats(theirs) else f'{best} wins'}"
-        )
+        outcome = {"won": "the agent wins", "within": f"{best} wins, the agent within reach", "lost": f"{best} wins"}[ours.standing(theirs)]
+        lines.append(f"- {suite}: {agent} {ours}; best classical {best} {theirs} — {outcome}")
     return lines, won
 
 

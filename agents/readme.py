@@ -68,25 +68,31 @@ def _score(score: Score) -> str:
 
 
 def verdict_table(results: evaluation.Results) -> str:
-    """Per suite the agent, the best classical controller and who wins by the demo's rule; the count under it."""
+    """Per suite the agent, the best classical controller and who wins by the demo's rule, or the agent's reach; the counts under it."""
     lines = [
         f"Success rate and mean settle time on {results.episodes} held-out scenarios per suite:",
         "",
         "| suite | agent | best classical | verdict |",
         "|---|---|---|---|",
     ]
+    standings = []
     for suite in results.suites:
         best = best_classical(results, suite)
         ours, theirs = Score.of(results, suite, AGENT), Score.of(results, suite, best)
-        if ours.beats(theirs):
+        standing = ours.standing(theirs)
+        if standing == "won":
             points = 100 * (ours.success - theirs.success)
             margin = f"{theirs.settle - ours.settle:.2f} s sooner" + (f", {points:+.1f} points" if abs(points) >= 0.05 else "")
             outcome = f"agent, {margin}"
+        elif standing == "within":
+            outcome = f"{display(best)}; agent within reach, {100 * (ours.settle / theirs.settle - 1):.1f} % slower"
         else:
             outcome = display(best)
+        standings.append(standing)
         lines.append(f"| {suite} | {_score(ours)} | {display(best)} {_score(theirs)} | {outcome} |")
     _, won = verdict(results)
-    lines += ["", f"The agents win {won} of {len(results.suites)} suites."]
+    within = standings.count("within")
+    lines += ["", f"The agents win {won} of {len(results.suites)} suites and are within reach of {within} more."]
     return "\n".join(lines)
 
 

@@ -163,6 +163,7 @@ def check_preset(preset: dict[str, Any], source: str) -> None:
     for k, part in enumerate(preset.get("training_suites", [])):
         if not (isinstance(part, str) or (isinstance(part, dict) and "suite" in part and set(part) <= {"suite", "overrides"})):
             raise ValueError(f"{source}: training_suites[{k}] = {part!r}, expected a suite's name or a table of 'suite' and 'overrides'")
+    evaluation.check_controller_settings(f"{source}: [controller]", preset.get("controller", {}))
 
 
 def training_parts(preset: dict[str, Any]) -> list[tuple[str, dict[str, Any]]]:
@@ -404,20 +405,23 @@ def training_envs(preset: dict[str, Any], num_envs: int, seed: int) -> VecEnv:
     """The training envs: the preset's env, or an even mixture of its ``training_suites``.
 
     Every part gets the preset's scenario overrides (``env_overrides``,
-    e.g. reward weights) and controller settings (``controller``) on top
-    of its suite's and its own (:func:`training_parts`); part ``k`` is
+    e.g. reward weights) and controller settings (``controller``, with its
+    suite's ``controller.suites.<name>`` table, as the evaluation applies
+    them) on top of its suite's and its own (:func:`training_parts`); part ``k`` is
     seeded ``seed + k * num_envs`` so that no two envs share a stream.
     """
-    layers = [preset.get("env_overrides", {}), preset.get("controller", {})]
+    scenario, controller = preset.get("env_overrides", {}), preset.get("controller", {})
     named = training_parts(preset)
     if not named:
-        return CraneVecEnv(num_envs, config=preset["env"], seed=seed, **merge_overrides(*layers, pool_seed(seed)))
+        layers = [scenario, evaluation.suite_settings(controller, ""), pool_seed(seed)]
+        return CraneVecEnv(num_envs, config=preset["env"], seed=seed, **merge_overrides(*layers))
     definitions = evaluation.suites()
     sizes = [num_envs // len(named) + (k < num_envs % len(named)) for k in range(len(named))]
     parts = []
     for k, ((name, own), size) in enumerate(zip(named, sizes, strict=True)):
         suite = definitions[name]
-        overrides = merge_overrides(suite.get("overrides") or {}, own, *layers, pool_seed(seed + k * num_envs))
+        layers = [scenario, evaluation.suite_settings(controller, name), pool_seed(seed + k * num_envs)]
+        overrides = merge_overrides(suite.get("overrides") or {}, own, *layers)
         parts.append(CraneVecEnv(size, config=suite["config"], seed=seed + k * num_envs, **overrides))
     return SuiteMixture(parts)
 

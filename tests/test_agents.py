@@ -77,18 +77,21 @@ def test_policy_env_overrides_are_limited_to_controller_settings(tmp_path):
 
 def test_a_zero_network_on_a_plan_base_is_the_plan(tmp_path):
     # 27 inputs: the default 22 and the plan's five. On hoisting the plan is
-    # the time-varying one along the hoist, on length_error the plan of the
-    # told (wrong) rope; the zero correction plays either exactly.
+    # the time-varying one along the hoist; length_error's own table of
+    # settings puts the robust plan there. The zero correction plays either
+    # exactly.
     residual: dict[str, object] = {"base": "time_optimal"}
-    controller = {"task": {"action_mode": "residual", "residual": residual}}
+    robust = {"length_error": {"task": {"residual": {"base": "time_optimal_robust"}}}}
+    controller = {"task": {"action_mode": "residual", "residual": residual}, "suites": robust}
     document = policy_document(env_overrides=controller)
     document.update(observation_mean=[0.0] * 27, observation_var=[1.0] * 27)
     document["layers"][0]["weight"] = [[0.0] * 27] * 2
     path = tmp_path / "policy.json"
     path.write_text(json.dumps(document))
-    results = evaluation.evaluate({"zero": str(path), "time_optimal": "time_optimal"}, ["hoisting", "length_error"], episodes=6, seed=4)
-    for suite in ("hoisting", "length_error"):
-        np.testing.assert_array_equal(results.get(suite, "zero").metrics, results.get(suite, "time_optimal").metrics)
+    plans = ["time_optimal", "time_optimal_robust"]
+    results = evaluation.evaluate({"zero": str(path), **{plan: plan for plan in plans}}, ["hoisting", "length_error"], episodes=6, seed=4)
+    for suite, plan in zip(("hoisting", "length_error"), plans, strict=True):
+        np.testing.assert_array_equal(results.get(suite, "zero").metrics, results.get(suite, plan).metrics)
     # A pool is for training: the evaluation draws its own scenarios.
     residual["plan_pool"] = 16
     path.write_text(json.dumps(policy_document(env_overrides=controller)))
@@ -207,7 +210,10 @@ def test_the_verdict_judges_the_agent_against_the_best_classical_controller():
     lines, won = demo.verdict(results)
     assert won == 1
     assert lines[0].startswith("- hook: agent 99.0% settled, 29.00 s; best classical lqr 99.0% settled, 30.00 s")
-    assert lines[0].endswith("the agent wins") and lines[1].endswith("zv wins")
+    # 21.5 s against ZV's 21.0 s: 2.4 % slower, within reach; 22 s would not be.
+    assert lines[0].endswith("the agent wins") and lines[1].endswith("zv wins, the agent within reach")
+    results.outcomes[-1] = _outcome("nominal", "agent", 1.0, 22.0)
+    assert demo.verdict(results)[0][1].endswith("zv wins")
 
 
 def test_the_planners_verdict_takes_the_better_plan_and_names_the_shapers_it_does_not_beat():

@@ -89,7 +89,7 @@ def test_the_verdict_read_from_results_csv_is_the_live_one(tmp_path: Path) -> No
     theirs = Score.of(live, "nominal", best)
     who = readme.display(best)
     assert f"| nominal | 0.0 %, — | {who} {100 * theirs.success:.1f} %, {theirs.settle:.2f} s | {who} |" in table
-    assert "The agents win 0 of 2 suites." in table and Score.of(read, "nominal", AGENT).success == 0.0
+    assert "The agents win 0 of 2 suites and are within reach of 0 more." in table and Score.of(read, "nominal", AGENT).success == 0.0
 
 
 def test_refresh_rewrites_only_the_tables(tmp_path: Path) -> None:

@@ -56,6 +56,8 @@ from cranegym.evaluation.controllers import (
     TWO_MODE_SHAPERS,
     Policy,
     baselines,
+    check_controller_settings,
+    suite_settings,
 )
 from cranegym.evaluation.report import UNITS, markdown, write_csv, write_report, write_tables
 from cranegym.evaluation.results import METRIC_NAMES, TRACE_FIELDS, Outcome, Results
@@ -80,11 +82,13 @@ __all__ = [
     "Results",
     "baselines",
     "bootstrap",
+    "check_controller_settings",
     "evaluate",
     "markdown",
     "run_controller",
     "sensitivity",
     "suite_definition",
+    "suite_settings",
     "suites",
     "summary",
     "write_csv",

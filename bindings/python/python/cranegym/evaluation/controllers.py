@@ -10,6 +10,7 @@ from typing import Any
 import numpy as np
 
 from cranegym import _native
+from cranegym._config import merge_overrides
 from cranegym.evaluation.scenarios import has_hook_block
 
 __all__ = [
@@ -22,10 +23,12 @@ __all__ = [
     "TWO_MODE_SHAPERS",
     "baselines",
     "Policy",
+    "check_controller_settings",
     "controller_name",
     "named_controllers",
     "refuse_string",
     "resolve_controller",
+    "suite_settings",
 ]
 
 SHAPERS: list[str] = list(_native.SHAPERS)
@@ -42,7 +45,9 @@ MPC = "mpc"
 BASELINES = [*RUST_OPERATORS, *TWO_MODE_SHAPERS, "lqr", *TIME_OPTIMAL, MPC]
 # The settings a controller may bring to a suite's config: how its actions
 # are applied and what it observes (the anemometer draws from a stream of
-# its own), never the scenarios or the success definition.
+# its own), never the scenarios or the success definition; a table of them
+# per suite (``suites.<name>``) may add to the common ones, e.g. another
+# residual base where the rope is uncertain.
 CONTROLLER_SETTINGS = {"action_mode", "residual", "action_repeat", "anemometer", "error_filter"}
 Policy = Callable[[np.ndarray], np.ndarray]
 
@@ -78,13 +83,29 @@ def _sb3_policy(run: Path) -> Policy:
     return policy
 
 
+def check_controller_settings(where: str, settings: Mapping[str, Any]) -> None:
+    """Refuses controller-side settings beyond ``task.<CONTROLLER_SETTINGS>`` and per-suite tables of them (``suites.<name>``)."""
+    layers = [("", settings), *((f"suites.{name}.", layer) for name, layer in (settings.get("suites") or {}).items())]
+    for prefix, layer in layers:
+        allowed = {"task", "suites"} if not prefix else {"task"}
+        if not isinstance(layer, Mapping):
+            raise ValueError(f"{where}: {prefix or 'the settings'} must be a table, got {layer!r:.80}")
+        unknown = set(layer) - allowed or set(layer.get("task", {})) - CONTROLLER_SETTINGS
+        if unknown:
+            raise ValueError(f"{where}: env_overrides may set only {prefix}task.{sorted(CONTROLLER_SETTINGS)}, got {sorted(unknown)}")
+
+
+def suite_settings(settings: Mapping[str, Any], suite: str) -> dict[str, Any]:
+    """Controller-side settings for one suite: the common ones with the suite's own (``suites.<suite>``) merged on top."""
+    common = {key: value for key, value in settings.items() if key != "suites"}
+    return merge_overrides(common, (settings.get("suites") or {}).get(suite, {}))
+
+
 def _policy_document(path: Path) -> tuple[str, dict[str, Any]]:
     """The text of a ``policy.json`` and its controller-side env overrides, checked."""
     text = path.read_text()
     overrides = json.loads(text).get("env_overrides") or {}
-    unknown = set(overrides) - {"task"} or set(overrides.get("task", {})) - CONTROLLER_SETTINGS
-    if unknown:
-        raise ValueError(f"{path}: env_overrides may set only task.{sorted(CONTROLLER_SETTINGS)}, got {sorted(unknown)}")
+    check_controller_settings(str(path), overrides)
     return text, overrides
 
 

@@ -12,7 +12,7 @@ from cranegym import _native
 from cranegym._buffers import as_actions
 from cranegym._config import merge_overrides
 from cranegym._seeding import check_seed
-from cranegym.evaluation.controllers import RUST_OPERATORS, named_controllers, refuse_string, resolve_controller
+from cranegym.evaluation.controllers import RUST_OPERATORS, named_controllers, refuse_string, resolve_controller, suite_settings
 from cranegym.evaluation.results import METRIC_NAMES, Outcome, Results
 from cranegym.evaluation.scenarios import suite_definition
 from cranegym.evaluation.scenarios import suites as known_suites
@@ -41,7 +41,7 @@ def run_controller(
     """
     definition = suite_definition(suite)
     kind, payload, controller_overrides = resolve_controller(spec)
-    merged = merge_overrides(definition.get("overrides") or {}, overrides or {}, controller_overrides)
+    merged = merge_overrides(definition.get("overrides") or {}, overrides or {}, suite_settings(controller_overrides, suite))
     evaluation = _native.Evaluation(definition["config"], episodes, seed, num_threads, traced, merged)
     if kind == "operator":
         evaluation.run_operator(payload)
