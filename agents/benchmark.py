@@ -65,13 +65,26 @@ LIGHT_SUITE, LIGHT_MASS, MASS_COLUMN = "wind", 2500.0, 10
 LIGHT_BASELINES = ["zvd", "ei2", "lqr", "mpc"]
 
 
+def residual_base(residual: dict[str, Any], suites: dict[str, Any]) -> str:
+    """What a residual preset corrects: its plan, or its operator's shaper, with the suites that correct another."""
+
+    def name(table: dict[str, Any]) -> str:
+        return table["shaper"] if table.get("base", "operator") == "operator" else table["base"]
+
+    common = name(residual)
+    others = [
+        f"{name(residual | own['task']['residual'])} on {suite}" for suite, own in suites.items() if "residual" in own.get("task", {})
+    ]
+    return f"{common} ({', '.join(others)})" if others else common
+
+
 @dataclass(frozen=True)
 class Entry:
-    """A benchmarked preset: its name, algorithm, the shaper under it (None: pure), its judged suites and first selection suite."""
+    """A benchmarked preset: its name, algorithm, the base under it (None: pure), its judged suites and first selection suite."""
 
     preset: str
     algorithm: str
-    shaper: str | None
+    base: str | None
     suites: list[str]
     selection_suite: str
 
@@ -79,15 +92,16 @@ class Entry:
     def of(cls, name: str) -> Entry:
         preset = train.load_preset(name)
         judged = {agent.preset: agent.suites for agent in demo.AGENTS.values()}
-        task = preset.get("controller", {}).get("task", {})
-        shaper = task["residual"]["shaper"] if task.get("action_mode") == "residual" else None
+        controller = preset.get("controller", {})
+        task = controller.get("task", {})
+        base = residual_base(task["residual"], controller.get("suites", {})) if task.get("action_mode") == "residual" else None
         polar = demo.AGENTS["polar_crane"].suites
         training = {suite for suite, _ in train.training_parts(preset)}
         trains_on_polar = training <= set(polar) if training else preset["env"] == "polar_crane"
         if name not in judged and not trains_on_polar:
             raise ValueError(f"preset {name!r}: not a default agent, so judged on the polar crane's suites {polar}, but trains elsewhere")
         suites = judged.get(name, polar)
-        return cls(name, preset["algorithm"], shaper, suites, preset["selection"]["suites"][0])
+        return cls(name, preset["algorithm"], base, suites, preset["selection"]["suites"][0])
 
 
 @dataclass(frozen=True)
@@ -182,7 +196,7 @@ def run_rows(plan: Plan, results: evaluation.Results) -> list[dict[str, Any]]:
                     {
                         "preset": entry.preset,
                         "algorithm": entry.algorithm,
-                        "shaper": entry.shaper or "none (pure)",
+                        "base": entry.base or "none (pure)",
                         "seed": k,
                         "steps": trained["steps"],
                         "seconds": trained["seconds"],
@@ -200,13 +214,13 @@ def run_rows(plan: Plan, results: evaluation.Results) -> list[dict[str, Any]]:
 
 def training_table(entries: list[Entry], rows: list[dict[str, Any]]) -> list[str]:
     lines = [
-        "| preset | algorithm | shaper under it | steps | wall time [s] | steps/s | steps to 99 % success | wall time to 99 % [s] |",
+        "| preset | algorithm | base under it | steps | wall time [s] | steps/s | steps to 99 % success | wall time to 99 % [s] |",
         "|---|---|---|---:|---|---|---|---|",
     ]
     for entry in entries:
         first = {r["seed"]: r for r in rows if r["preset"] == entry.preset}.values()  # one row per seed
         lines.append(
-            f"| {entry.preset} | {entry.algorithm} | {entry.shaper or 'none (pure)'} | {max(r['steps'] for r in first)} "
+            f"| {entry.preset} | {entry.algorithm} | {entry.base or 'none (pure)'} | {max(r['steps'] for r in first)} "
             f"| {spread((r['seconds'] for r in first), 0)} | {spread((r['steps_per_second'] for r in first), 0)} "
             f"| {spread((r['steps_to_99'] for r in first), 0)} on {next(iter(first))['to_99_suite']} "
             f"| {spread((r['seconds_to_99'] for r in first), 0)} |"

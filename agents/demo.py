@@ -172,7 +172,7 @@ def train_agents(presets: dict[str, dict[str, Any]], out: Path, timesteps: int |
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--timesteps", type=int, default=None, help="training steps per agent (default: the presets')")
-    parser.add_argument("--episodes", type=int, default=400, help="scenarios per suite")
+    parser.add_argument("--episodes", type=int, default=300, help="scenarios per suite")
     parser.add_argument(
         "--seed", type=int, default=0, help="evaluation seed: scenarios seed..seed+episodes-1 (training uses none below 10000)"
     )

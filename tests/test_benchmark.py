@@ -36,8 +36,8 @@ def test_every_run_is_evaluated_on_the_suites_of_its_crane(tiny_benchmark):
         suites = benchmark.Entry.of(preset).suites
         got = sorted((int(r["seed"]), r["suite"]) for r in rows if r["preset"] == preset)
         assert got == sorted((k, s) for k in SEEDS for s in suites)
-    assert {r["shaper"] for r in rows if r["preset"] == "polar_residual"} == {"zv"}
-    assert {r["shaper"] for r in rows if r["preset"] == "td3"} == {"none (pure)"}
+    assert {r["base"] for r in rows if r["preset"] == "polar_residual"} == {"time_optimal (time_optimal_robust on length_error)"}
+    assert {r["base"] for r in rows if r["preset"] == "td3"} == {"none (pure)"}
     for name in ("benchmark.md", *(f"curves_{p}.png" for p in PRESETS)):
         assert (root / "out" / name).stat().st_size > 0
 

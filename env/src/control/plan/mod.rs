@@ -483,9 +483,7 @@ impl Scenario {
         });
         (success, offsets)
     }
-}
 
-impl Scenario {
     /// The linear model's trajectory under `plan` (see [`plan_with_path`]),
     /// with the offsets it was solved with: the start, then the state after
     /// each period.
