@@ -37,7 +37,7 @@ from gymnasium.envs.classic_control.cartpole import CartPoleVectorEnv
 
 import cranegym
 from agents.bench.numpy_crane import NumpyCraneBatch
-from agents.bench.raw import build, fmt, steps_per_second
+from agents.bench.raw import build, fmt, machine, steps_per_second
 from cranegym import CraneVecEnv, CraneVectorEnv
 from cranegym.evaluation.scenarios import suite_definition
 
@@ -176,7 +176,7 @@ def main() -> None:
     args = parser.parse_args()
 
     build()
-    print(f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, {platform.system()} {platform.release()}")
+    print(f"machine: {machine()}")
     print(f"python {platform.python_version()}, numpy {np.__version__}, cranegym {cranegym.__version__}\n")
     side_by_side(args.raw_sizes, args.threads, args.seconds, args.repeats)
     if args.raw_only:

@@ -16,15 +16,13 @@ from __future__ import annotations
 
 import argparse
 import datetime
-import os
-import platform
 import time
 from pathlib import Path
 
 import numpy as np
 
 from agents.bench import scipy_time_optimal as oracle
-from agents.bench.raw import ROOT
+from agents.bench.raw import ROOT, machine, write_report
 from cranegym import load_config
 from cranegym.evaluation import METRIC_NAMES, Evaluation, suite_definition
 
@@ -67,17 +65,14 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--out", type=Path, default=ROOT / "results" / "benchmark" / "oracle.md")
     args = parser.parse_args()
-    machine = f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores, {platform.system()} {platform.release()}"
     today = datetime.date.today().isoformat()
-    lines = ["# The Rust planner against the SciPy oracle", "", f"`make bench-oracle`, {today}, on {machine}.", ""]
+    lines = ["# The Rust planner against the SciPy oracle", "", f"`make bench-oracle`, {today}, on {machine()}.", ""]
     lines += compare("nominal", args.episodes, args.seed, robust=False)
     if args.robust_episodes:
         lines += compare("length_error", args.robust_episodes, args.seed, robust=True)
     text = "\n".join(lines)
     print(text)
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(text)
-    print(f"Wrote {args.out.relative_to(ROOT)}")
+    write_report(args.out, text)
 
 
 if __name__ == "__main__":

@@ -18,14 +18,13 @@ import argparse
 import datetime
 import json
 import os
-import platform
 import subprocess
 from pathlib import Path
 
 import numpy as np
 
 from agents.bench.__main__ import toml_text
-from agents.bench.raw import ROOT
+from agents.bench.raw import ROOT, machine, write_report
 from cranegym.evaluation.scenarios import suite_definition, suites
 
 __all__ = ["BUDGETS", "main", "timings"]
@@ -60,11 +59,10 @@ def main() -> None:
     parser.add_argument("--out", type=Path, default=ROOT / "results" / "benchmark" / "planning.md")
     args = parser.parse_args()
     subprocess.run(["cargo", "build", "--release", "--quiet", "-p", "cranegym-env", "--example", "control_timing"], check=True, cwd=ROOT)
-    machine = f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores, {platform.system()} {platform.release()}"
     lines = [
         "# Planners and MPC: time per call",
         "",
-        f"`make bench-plan`, {datetime.date.today().isoformat()}, on {machine}; {args.scenarios} scenarios per suite from seed "
+        f"`make bench-plan`, {datetime.date.today().isoformat()}, on {machine()}; {args.scenarios} scenarios per suite from seed "
         f"{args.seed}, half on each of two threads. Per call, in ms: mean / median / p99.",
         "",
         "| suite | " + " | ".join(COLUMNS.values()) + " |",
@@ -90,9 +88,8 @@ def main() -> None:
         lines.append(f"| {label} | {values.mean():.3g} | {np.median(values):.3g} | {np.percentile(values, 99):.3g} | {budget} |")
     text = "\n".join(lines) + "\n"
     print("\n".join(lines[-len(COLUMNS) - 4 :]))
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(text)
-    print(f"\nWrote {args.out.relative_to(ROOT)}")
+    print()
+    write_report(args.out, text)
 
 
 if __name__ == "__main__":

@@ -3,11 +3,12 @@
 from __future__ import annotations
 
 import os
+import platform
 import re
 import subprocess
 from pathlib import Path
 
-__all__ = ["ROOT", "THROUGHPUT", "build", "fmt", "steps_per_second"]
+__all__ = ["ROOT", "THROUGHPUT", "build", "fmt", "machine", "steps_per_second", "write_report"]
 
 ROOT = Path(__file__).resolve().parents[2]
 THROUGHPUT = Path(os.environ.get("CARGO_TARGET_DIR", ROOT / "target")) / "release" / "examples" / "throughput"
@@ -35,3 +36,15 @@ def steps_per_second(preset: str, n: int, threads: int, steps: int, overrides: s
 def fmt(rate: float) -> str:
     """A rate in steps/s, as ``1.234 M`` or ``56.7 k``."""
     return f"{rate / 1e6:.3f} M" if rate >= 1e5 else f"{rate / 1e3:.1f} k"
+
+
+def machine() -> str:
+    """The machine a report was measured on: processor, cores, system and release."""
+    return f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores, {platform.system()} {platform.release()}"
+
+
+def write_report(out: Path, text: str) -> None:
+    """Writes a benchmark's report to ``out`` (creating its folder) and says where."""
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(text)
+    print(f"Wrote {out.relative_to(ROOT)}")

@@ -23,8 +23,6 @@ from __future__ import annotations
 
 import argparse
 import datetime
-import os
-import platform
 import statistics
 import time
 from pathlib import Path
@@ -32,7 +30,7 @@ from typing import Any
 
 import numpy as np
 
-from agents.bench.raw import ROOT
+from agents.bench.raw import ROOT, machine, write_report
 from cranegym import CraneVecEnv, merge_overrides
 from cranegym.evaluation.scenarios import suite_definition
 
@@ -84,11 +82,10 @@ def main() -> None:
             rates[name].append(decisions_per_second(venv, args.seconds, rng))
     medians = {name: statistics.median(values) for name, values in rates.items()}
     reference = medians["operator (ZV)"]
-    machine = f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores, {platform.system()} {platform.release()}"
     lines = [
         "# Residual bases: cost per training step",
         "",
-        f"`make bench-base`, {datetime.date.today().isoformat()}, on {machine}; {args.envs} residual envs of the "
+        f"`make bench-base`, {datetime.date.today().isoformat()}, on {machine()}; {args.envs} residual envs of the "
         f"`{args.suite}` suite, a decision every 5 control periods, corrections of 0.05 standard deviation, "
         f"medians of {args.repeats} alternating runs of {args.seconds:g} s.",
         "",
@@ -98,9 +95,7 @@ def main() -> None:
     lines += [f"| {name} | {rate:,.0f} | {rate / reference:.3f} |" for name, rate in medians.items()]
     text = "\n".join(lines) + "\n"
     print(text)
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(text)
-    print(f"Wrote {args.out.relative_to(ROOT)}")
+    write_report(args.out, text)
 
 
 if __name__ == "__main__":
