@@ -37,6 +37,18 @@ fn run(env: &mut CraneEnv, mut act: impl FnMut(&CraneEnv, &[f32], &mut [f32])) -
     }
 }
 
+/// Runs `controller` on `played` and a zero correction on `corrected` (a
+/// residual env of the same seed), asserts the two trajectories and ends
+/// are the same, and returns the end.
+fn assert_zero_residual_is(controller: &mut dyn Controller, mut played: CraneEnv, mut corrected: CraneEnv, what: &str) -> Cause {
+    controller.reset(&played);
+    let (expected, _, expected_cause) = run(&mut played, |env, obs, action| controller.act(env, obs, action));
+    let (states, _, cause) = run(&mut corrected, |_, _, action| action.fill(0.0));
+    assert_eq!(cause, expected_cause, "{what}");
+    assert!(states == expected, "{what}: the trajectories differ");
+    cause
+}
+
 #[test]
 fn a_zero_residual_reproduces_the_shaped_operator_bit_for_bit() {
     for (shaper, kind) in [("zv", Some(ShaperKind::Zv.into())), ("ei2", Some(ShaperKind::Ei2.into())), ("unshaped", None)] {
@@ -44,13 +56,12 @@ fn a_zero_residual_reproduces_the_shaped_operator_bit_for_bit() {
         let speed = Arc::new(EnvConfig::default());
         for seed in 0..12 {
             let mut operator = Operator::new(&speed, kind).expect("operator");
-            let mut shaped = CraneEnv::new(speed.clone(), seed);
-            operator.reset(&shaped);
-            let (expected, _, expected_cause) = run(&mut shaped, |env, obs, action| operator.act(env, obs, action));
-            let mut corrected = CraneEnv::new(residual.clone(), seed);
-            let (states, _, cause) = run(&mut corrected, |_, _, action| action.fill(0.0));
-            assert_eq!(cause, expected_cause, "{shaper}, seed {seed}");
-            assert!(states == expected, "{shaper}, seed {seed}: the trajectories differ");
+            assert_zero_residual_is(
+                &mut operator,
+                CraneEnv::new(speed.clone(), seed),
+                CraneEnv::new(residual.clone(), seed),
+                &format!("{shaper}, seed {seed}"),
+            );
         }
     }
 }
@@ -230,16 +241,12 @@ fn a_zero_residual_reproduces_the_plan_bit_for_bit() {
         let speed = Arc::new(EnvConfig::default());
         for seed in 0..4 {
             let mut planner = TimeOptimal::new(&speed, kind).expect("planner");
-            let mut played = CraneEnv::new(speed.clone(), seed);
-            planner.reset(&played);
-            assert_eq!(planner.report().expect("a report").fallback, None, "{base:?}, seed {seed}: no plan");
-            let (expected, _, expected_cause) = run(&mut played, |env, obs, action| planner.act(env, obs, action));
-            let mut corrected = CraneEnv::new(residual.clone(), seed);
+            let corrected = CraneEnv::new(residual.clone(), seed);
             assert!(corrected.state().plan.is_some(), "{base:?}, seed {seed}: the base did not plan");
-            let (states, _, cause) = run(&mut corrected, |_, _, action| action.fill(0.0));
+            let cause =
+                assert_zero_residual_is(&mut planner, CraneEnv::new(speed.clone(), seed), corrected, &format!("{base:?}, seed {seed}"));
+            assert_eq!(planner.report().expect("a report").fallback, None, "{base:?}, seed {seed}: no plan");
             assert_eq!(cause, Cause::Success, "{base:?}, seed {seed}");
-            assert_eq!(cause, expected_cause, "{base:?}, seed {seed}");
-            assert!(states == expected, "{base:?}, seed {seed}: the trajectories differ");
         }
     }
 }
