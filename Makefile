@@ -14,7 +14,7 @@ export PATH := $(abspath $(BIN)):$(PATH)
 # disk that CI shares.
 export PIP_NO_CACHE_DIR := 1
 
-.PHONY: all install dist docs docs-rust animation demo curves benchmark test test-rust lint-python test-python test-core bench bench-baseline bench-remote bench-plan bench-base bench-oracle bench-ray tune soak reproduce clean
+.PHONY: all install dist docs docs-rust animation demo curves benchmark test test-rust lint-python test-python test-core bench bench-baseline bench-remote bench-plan bench-base bench-train bench-oracle bench-ray tune soak reproduce clean
 
 all: demo
 
@@ -155,6 +155,11 @@ bench-plan: install
 # every reset and a pooled plan (results/benchmark/residual_base.md).
 bench-base: install
 	$(PY) -m agents.bench.residual_base
+
+# The ppo preset's end-to-end training throughput beside its earlier
+# batching, in alternating runs (results/benchmark/training.md; ~5 min).
+bench-train: install
+	$(PY) -m agents.bench.training
 
 # The Rust planner against its SciPy oracle on 200 nominal scenarios and
 # 20 robust length_error ones (results/benchmark/oracle.md; about 15 min).

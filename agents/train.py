@@ -117,6 +117,7 @@ SECTIONS = {
     "selection",
     "curriculum",
     "tune",
+    "torch_threads",
 }
 # Seeds: training env i of a run seeded s starts its stream at
 # TRAIN_SEED + 1000 s + i, the selection's scenarios are SELECTION_SEED + i,
@@ -163,6 +164,9 @@ def check_preset(preset: dict[str, Any], source: str) -> None:
     for k, part in enumerate(preset.get("training_suites", [])):
         if not (isinstance(part, str) or (isinstance(part, dict) and "suite" in part and set(part) <= {"suite", "overrides"})):
             raise ValueError(f"{source}: training_suites[{k}] = {part!r}, expected a suite's name or a table of 'suite' and 'overrides'")
+    threads = preset.get("torch_threads", 1)
+    if not isinstance(threads, int) or isinstance(threads, bool) or threads < 1:
+        raise ValueError(f"{source}: torch_threads = {threads!r}, expected a whole number of threads, 1 or more")
     evaluation.check_controller_settings(f"{source}: [controller]", preset.get("controller", {}))
 
 
@@ -719,7 +723,7 @@ def run(
     if state is not None and state["complete"]:
         return summary(out, state)
     preset, total, seed = record["preset"], record["total_timesteps"], record["seed"]
-    torch.set_num_threads(1)
+    torch.set_num_threads(preset.get("torch_threads", 1))
     if state is None:
         model, venv = build_model(preset, seed, out / "tb")
     else:

@@ -125,6 +125,30 @@ def test_selection_keeps_the_best_evaluated_policy(tmp_path):
     assert (tmp_path / "last" / "policy.json").is_file() and (tmp_path / "selection.csv").is_file()
 
 
+def test_torch_threads_are_checked_by_name():
+    preset = train.load_preset("ppo")
+    for wrong in (0, 1.5, True):
+        with pytest.raises(ValueError, match=rf"test: torch_threads = {wrong!r}, expected a whole number of threads, 1 or more"):
+            train.check_preset(preset | {"torch_threads": wrong}, "test")
+
+
+def test_the_training_benchmarks_baseline_differs_from_the_preset_in_its_batching_alone():
+    from agents.bench import training
+
+    preset = train.load_preset("ppo")
+    baseline = training.baseline(preset)
+    train.check_preset(baseline, "baseline")
+    assert {key for key in preset.keys() | baseline.keys() if preset.get(key) != baseline.get(key)} <= {
+        "num_envs",
+        "torch_threads",
+        "hyperparameters",
+    }
+    ours, theirs = preset["hyperparameters"], baseline["hyperparameters"]
+    assert {key for key in ours if ours[key] != theirs[key]} <= {"n_steps", "batch_size"}
+    # The same decisions an update: what differs is how they are batched.
+    assert preset["num_envs"] * ours["n_steps"] == baseline["num_envs"] * theirs["n_steps"]
+
+
 def test_the_demos_trainings_side_by_side_train_the_agents_of_one_after_the_other(tmp_path):
     from agents import demo
 
