@@ -144,7 +144,7 @@ def test_the_training_benchmarks_baseline_differs_from_the_preset_in_its_batchin
         "hyperparameters",
     }
     ours, theirs = preset["hyperparameters"], baseline["hyperparameters"]
-    assert {key for key in ours if ours[key] != theirs[key]} <= {"n_steps", "batch_size"}
+    assert {key for key in ours if ours[key] != theirs[key]} <= {"n_steps", "batch_size", "learning_rate"}
     # The same decisions an update: what differs is how they are batched.
     assert preset["num_envs"] * ours["n_steps"] == baseline["num_envs"] * theirs["n_steps"]
 

@@ -3,11 +3,11 @@
 Trains the ``ppo`` preset (or ``--preset``) as ``agents.train`` does —
 rollouts, PPO updates, the periodic selection and checkpoints — for
 ``--timesteps`` agent steps, in alternating runs with the same preset
-under ``BASELINE``: the batching the ``ppo`` preset had before it was
-widened (128 envs of 128 steps a rollout, minibatches of 2048, one torch
-thread). Both learn from the same 16 384 decisions an update with the same
-reward, network and schedules, so the ratio is what the batching and the
-threads buy. The medians of the runs are printed as agent steps per second
+under ``BASELINE``: the batching the ``ppo`` preset had before (128 envs
+of 128 steps a rollout, minibatches of 2048 at a learning rate of 3e-4,
+one torch thread). Both learn from the same 16 384 decisions an update
+with the same reward, network and schedules, so the ratio is what the
+minibatches and the threads buy. The medians of the runs are printed as agent steps per second
 with their ratio to the baseline's, and written to
 ``results/benchmark/training.md`` with the date and the machine. The
 machine is shared and noisy: read the ratios.
@@ -29,8 +29,12 @@ from agents.train import load_preset, train
 
 __all__ = ["BASELINE", "baseline", "main", "steps_per_second"]
 
-# The ppo preset's batching before it was widened: top-level keys and hyperparameters.
-BASELINE: dict[str, Any] = {"num_envs": 128, "torch_threads": 1, "hyperparameters": {"n_steps": 128, "batch_size": 2048}}
+# The ppo preset's batching before its minibatches grew: top-level keys and hyperparameters.
+BASELINE: dict[str, Any] = {
+    "num_envs": 128,
+    "torch_threads": 1,
+    "hyperparameters": {"n_steps": 128, "batch_size": 2048, "learning_rate": 3.0e-4},
+}
 
 
 def baseline(preset: dict[str, Any]) -> dict[str, Any]:
@@ -66,8 +70,8 @@ def main() -> None:
     def batching(config: dict[str, Any]) -> str:
         hyper = config["hyperparameters"]
         return (
-            f"{config['num_envs']} envs × {hyper['n_steps']} steps, minibatch {hyper['batch_size']}, "
-            f"{config.get('torch_threads', 1)} torch thread(s)"
+            f"{config['num_envs']} envs × {hyper['n_steps']} steps, minibatches of {hyper['batch_size']} "
+            f"at {hyper['learning_rate']:g}, {config.get('torch_threads', 1)} torch thread(s)"
         )
 
     lines = [
