@@ -8,7 +8,7 @@ import re
 import subprocess
 from pathlib import Path
 
-__all__ = ["ROOT", "THROUGHPUT", "build", "fmt", "machine", "steps_per_second", "write_report"]
+__all__ = ["ROOT", "THROUGHPUT", "build", "fmt", "machine", "report", "steps_per_second", "write_report"]
 
 ROOT = Path(__file__).resolve().parents[2]
 THROUGHPUT = Path(os.environ.get("CARGO_TARGET_DIR", ROOT / "target")) / "release" / "examples" / "throughput"
@@ -43,8 +43,18 @@ def machine() -> str:
     return f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores, {platform.system()} {platform.release()}"
 
 
+def report(title: str, caption: str, header: list[str], rows: list[list[str]], text_columns: int = 1) -> str:
+    """A benchmark's report in Markdown: its title, the caption saying how it was measured, and its table.
+
+    The first ``text_columns`` columns are left-aligned, the figures right.
+    """
+    align = "|" + "---|" * text_columns + "---:|" * (len(header) - text_columns)
+    table = ["| " + " | ".join(row) + " |" for row in (header, *rows)]
+    return "\n".join([f"# {title}", "", caption, "", table[0], align, *table[1:]]) + "\n"
+
+
 def write_report(out: Path, text: str) -> None:
     """Writes a benchmark's report to ``out`` (creating its folder) and says where."""
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(text)
-    print(f"Wrote {out.relative_to(ROOT)}")
+    print(f"Wrote {out.relative_to(ROOT) if out.is_relative_to(ROOT) else out}")

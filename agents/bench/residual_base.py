@@ -30,7 +30,7 @@ from typing import Any
 
 import numpy as np
 
-from agents.bench.raw import ROOT, machine, write_report
+from agents.bench.raw import ROOT, machine, report, write_report
 from cranegym import CraneVecEnv, merge_overrides
 from cranegym.evaluation.scenarios import suite_definition
 
@@ -82,18 +82,14 @@ def main() -> None:
             rates[name].append(decisions_per_second(venv, args.seconds, rng))
     medians = {name: statistics.median(values) for name, values in rates.items()}
     reference = medians["operator (ZV)"]
-    lines = [
-        "# Residual bases: cost per training step",
-        "",
+    text = report(
+        "Residual bases: cost per training step",
         f"`make bench-base`, {datetime.date.today().isoformat()}, on {machine()}; {args.envs} residual envs of the "
         f"`{args.suite}` suite, a decision every 5 control periods, corrections of 0.05 standard deviation, "
         f"medians of {args.repeats} alternating runs of {args.seconds:g} s.",
-        "",
-        "| base | decisions/s | ratio to the operator |",
-        "|---|---:|---:|",
-    ]
-    lines += [f"| {name} | {rate:,.0f} | {rate / reference:.3f} |" for name, rate in medians.items()]
-    text = "\n".join(lines) + "\n"
+        ["base", "decisions/s", "ratio to the operator"],
+        [[name, f"{rate:,.0f}", f"{rate / reference:.3f}"] for name, rate in medians.items()],
+    )
     print(text)
     write_report(args.out, text)
 

@@ -24,7 +24,7 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
-from agents.bench.raw import ROOT, machine, write_report
+from agents.bench.raw import ROOT, machine, report, write_report
 from agents.train import load_preset, train
 
 __all__ = ["BASELINE", "baseline", "main", "steps_per_second"]
@@ -74,18 +74,15 @@ def main() -> None:
             f"at {hyper['learning_rate']:g}, {config.get('torch_threads', 1)} torch thread(s)"
         )
 
-    lines = [
-        "# Training throughput",
-        "",
+    text = report(
+        "Training throughput",
         f"`make bench-train`, {datetime.date.today().isoformat()}, on {machine()}; the `{args.preset}` preset trained for "
         f"{args.timesteps:,} agent steps a run (selection and checkpoints included), medians of {args.repeats} "
         "alternating runs.",
-        "",
-        "| configuration | batching | agent steps/s | ratio to the baseline |",
-        "|---|---|---:|---:|",
-    ]
-    lines += [f"| {name} | {batching(configs[name])} | {rate:,.0f} | {rate / reference:.2f} |" for name, rate in medians.items()]
-    text = "\n".join(lines) + "\n"
+        ["configuration", "batching", "agent steps/s", "ratio to the baseline"],
+        [[name, batching(configs[name]), f"{rate:,.0f}", f"{rate / reference:.2f}"] for name, rate in medians.items()],
+        text_columns=2,
+    )
     print(text)
     write_report(args.out, text)
 
