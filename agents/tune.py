@@ -72,6 +72,7 @@ __all__ = [
     "run_folder",
     "search_space",
     "sweep",
+    "trial_preset",
     "with_values",
 ]
 
@@ -270,9 +271,15 @@ def connect(address: str | None) -> None:
         ray.init(address=os.environ.get("RAY_ADDRESS", "local"))
 
 
+def trial_preset(preset: dict[str, Any], cpus: float) -> dict[str, Any]:
+    """The preset a trial trains: no more torch threads than the CPUs Ray reserves it, so that trials side by side share the cores."""
+    return {**preset, "torch_threads": max(1, min(preset.get("torch_threads", 1), int(cpus)))}
+
+
 def trainable(record: dict[str, Any]) -> Any:
     """The trial function of a sweep record (``sweep.json``), with its resources."""
-    function = tune.with_parameters(run_trial, preset=record["preset"], timesteps=record["timesteps"])
+    preset = trial_preset(record["preset"], record["cpus_per_trial"])
+    function = tune.with_parameters(run_trial, preset=preset, timesteps=record["timesteps"])
     return tune.with_resources(function, {"cpu": record["cpus_per_trial"]})
 
 

@@ -225,6 +225,15 @@ def test_a_bad_preset_fails_before_any_trial(tmp_path):
     assert not (tmp_path / "sweep").exists()
 
 
+def test_a_trial_uses_no_more_torch_threads_than_ray_reserves_it():
+    preset = train.load_preset("ppo")
+    assert preset["torch_threads"] == 2
+    assert sweeps.trial_preset(preset, 1)["torch_threads"] == 1
+    assert sweeps.trial_preset(preset, 0.5)["torch_threads"] == 1
+    assert sweeps.trial_preset(preset, 4)["torch_threads"] == 2
+    assert sweeps.trial_preset(train.load_preset("sac"), 4)["torch_threads"] == 1
+
+
 @pytest.mark.parametrize("name", ["ppo", "polar_residual", "tower_residual"])
 def test_the_presets_search_spaces_build(name):
     preset = train.load_preset(name)
