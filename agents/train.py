@@ -91,6 +91,7 @@ __all__ = [
     "print_curve",
     "read_run",
     "read_state",
+    "replaces",
     "resume",
     "selection_score",
     "train",
@@ -164,6 +165,9 @@ def check_preset(preset: dict[str, Any], source: str) -> None:
     for k, part in enumerate(preset.get("training_suites", [])):
         if not (isinstance(part, str) or (isinstance(part, dict) and "suite" in part and set(part) <= {"suite", "overrides"})):
             raise ValueError(f"{source}: training_suites[{k}] = {part!r}, expected a suite's name or a table of 'suite' and 'overrides'")
+    tolerance = preset.get("selection", {}).get("tolerance", 0.0)
+    if not isinstance(tolerance, (int, float)) or isinstance(tolerance, bool) or not 0.0 <= tolerance < 1.0:
+        raise ValueError(f"{source}: selection.tolerance = {tolerance!r}, expected a success rate in [0, 1)")
     threads = preset.get("torch_threads", 1)
     if not isinstance(threads, int) or isinstance(threads, bool) or threads < 1:
         raise ValueError(f"{source}: torch_threads = {threads!r}, expected a whole number of threads, 1 or more")
@@ -257,6 +261,24 @@ def selection_score(results: list[dict[str, float]]) -> tuple[float, float]:
     return success, -settle if np.isfinite(settle) else -np.inf
 
 
+def replaces(score: tuple[float, float], kept: tuple[float, float], top: float, tolerance: float) -> bool:
+    """Whether a policy of ``score`` replaces the kept one's (both :func:`selection_score`).
+
+    Success rates within ``tolerance`` of ``top``, the highest seen (this
+    one's included), count as equal: among them the faster policy is kept,
+    and a kept policy that falls below them is replaced. With tolerance 0
+    this is the order of the scores. A tolerance keeps a faster policy
+    that missed one more of the selection's scenarios, a difference the
+    verdict's rule (``docs/evaluation.md``) counts as noise; measured
+    against the highest rate, the kept one's cannot drift down.
+    """
+    if score[0] < top - tolerance:
+        return False
+    if kept[0] < top - tolerance:
+        return True
+    return score[1] > kept[1] or (score[1] == kept[1] and score[0] > kept[0])
+
+
 def evaluate_candidate(policy: Path, suites: list[str], episodes: int) -> list[dict[str, float]]:
     """Success rate and mean settle time of an exported policy on ``episodes`` selection scenarios of each suite."""
     results = []
@@ -300,11 +322,14 @@ class Selection(BaseCallback):
         super().__init__()
         selection = preset["selection"]
         self.every, self.suites, self.episodes = selection["every"], list(selection["suites"]), selection["episodes"]
+        self.tolerance: float = selection.get("tolerance", 0.0)
         self.preset, self.out, self.venv, self.curve, self.on_checkpoint = preset, out, venv, curve, on_checkpoint
         state = state or {}
         self.rows: list[dict[str, Any]] = list(state.get("selection", []))
         best = state.get("best", (-np.inf, -np.inf))
         self.best: tuple[float, float] = (best[0], best[1])
+        rates = [np.mean([row[f"{suite}_success_rate"] for suite in self.suites]) for row in self.rows]
+        self.top = float(max(rates, default=-np.inf))
         self.next_selection: int = state.get("next_selection", 0)
         self.resumed_at: list[int] = list(state.get("resumed_at", []))
         self.checkpoint: str | None = state.get("checkpoint")
@@ -330,7 +355,8 @@ class Selection(BaseCallback):
         row: dict[str, Any] = {"timesteps": steps, "seconds": time.perf_counter() - self.curve.start}
         for suite, result in zip(self.suites, results, strict=True):
             row[f"{suite}_success_rate"], row[f"{suite}_settle_time"] = result["success_rate"], result["settle_time"]
-        row["kept"] = score > self.best
+        self.top = max(self.top, score[0])
+        row["kept"] = replaces(score, self.best, self.top, self.tolerance)
         self.rows.append(row)
         if row["kept"]:
             self.best = score

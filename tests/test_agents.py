@@ -125,6 +125,41 @@ def test_selection_keeps_the_best_evaluated_policy(tmp_path):
     assert (tmp_path / "last" / "policy.json").is_file() and (tmp_path / "selection.csv").is_file()
 
 
+def kept_under(scores, tolerance):
+    """The index of the policy a selection keeps from ``scores`` in order, by :func:`agents.train.replaces`."""
+    kept, top = None, -np.inf
+    for i, score in enumerate(scores):
+        top = max(top, score[0])
+        if kept is None or train.replaces(score, scores[kept], top, tolerance):
+            kept = i
+    return kept
+
+
+def test_without_a_tolerance_the_selection_keeps_the_best_score():
+    rng = np.random.default_rng(0)
+    for _ in range(200):
+        # Success rates of 40 selection scenarios, so that ties happen.
+        scores = [(rng.integers(0, 41) / 40, -float(rng.integers(18, 25))) for _ in range(12)]
+        best = max(scores)
+        assert scores[kept_under(scores, 0.0)] == best
+        assert kept_under(scores, 0.0) == scores.index(best)
+
+
+def test_a_tolerance_keeps_the_faster_of_nearly_equal_success_rates_without_drifting_down():
+    # A later policy missed one more selection scenario in 400 (0.25 points) and is 1 s faster: kept.
+    assert kept_under([(1.0, -22.0), (0.9975, -21.0)], 0.005) == 1
+    assert kept_under([(1.0, -22.0), (0.9975, -21.0)], 0.0) == 0
+    # Each step within half a point of the last, but the last 1.5 points below the best: the band is the best's.
+    assert kept_under([(1.0, -22.0), (0.996, -21.0), (0.992, -20.0), (0.985, -19.0)], 0.005) == 1
+    # A higher rate moves the band: a kept policy below it is replaced, even by a slower one.
+    assert kept_under([(0.9, -20.0), (0.99, -25.0)], 0.005) == 1
+    assert kept_under([(0.9, -20.0), (0.99, -25.0), (0.992, -24.0)], 0.005) == 2
+    preset = train.load_preset("ppo")
+    for wrong in (-0.1, 1.0, "half"):
+        with pytest.raises(ValueError, match=rf"test: selection.tolerance = {wrong!r}, expected a success rate in \[0, 1\)"):
+            train.check_preset(preset | {"selection": preset["selection"] | {"tolerance": wrong}}, "test")
+
+
 def test_torch_threads_are_checked_by_name():
     preset = train.load_preset("ppo")
     for wrong in (0, 1.5, True):
