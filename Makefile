@@ -42,7 +42,7 @@ curves: install
 
 # The algorithms benchmark: every training preset over three seeds, two runs
 # at a time, beside the classical controllers and time_optimal
-# (results/benchmark/; about an hour on 2 cores).
+# (results/benchmark/; an hour and a half or more on 2 cores).
 benchmark: install
 	$(PY) -m agents.benchmark
 
